@@ -1,0 +1,62 @@
+"""The ``kgcop`` command line. Each subcommand lives in its own module ``kgcop.cli.<name>`` exposing
+``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only when their command runs.
+
+Errors derived from :class:`kgcop.errors.KgcopError` are printed as one readable message (never a
+traceback) and turned into their exit code. Any other exception is a bug: it is shown in full and the
+command exits with 3.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from kgcop import __version__
+from kgcop.errors import KgcopError
+
+#: subcommand name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "validate": ("kgcop.cli.validate", "check semantic behaviors, maps and priorities against the SHACL shapes"),
+    "behavior-map": ("kgcop.cli.behavior_map", "build the behavior map of a semantic map and SBs (GeoJSON, PNG)"),
+    "cop": ("kgcop.cli.cop", "print the constraint-based optimisation problem for one robot pose"),
+    "simulate": ("kgcop.cli.simulate", "run a scenario in closed loop with the simulator"),
+    "demo": ("kgcop.cli.demo", "run the paper's experiments on the bundled data"),
+    "bench": ("kgcop.cli.bench", "benchmark the control loop and its stages"),
+    "campaign": ("kgcop.cli.campaign", "randomized closed-loop safety campaign"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="kgcop", description="Program how a mobile robot moves by annotating a map.")
+    parser.add_argument("--version", action="version", version=f"kgcop {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = build_parser()
+    # First pass only finds the command, so that each command's module adds its own arguments.
+    known, _ = parser.parse_known_args(argv)
+    if not getattr(known, "command", None):
+        parser.print_help()
+        return 2
+    module = importlib.import_module(known._module)
+    sub = argparse.ArgumentParser(prog=f"kgcop {known.command}", description=COMMANDS[known.command][1])
+    module.add_arguments(sub)
+    args = sub.parse_args(argv[argv.index(known.command) + 1:])
+    try:
+        return int(module.run(args) or 0)
+    except KgcopError as exc:
+        print(f"kgcop {known.command}: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"kgcop {known.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,74 @@
+"""Errors that reach users. Every one names the place (file, node) and says how to fix it.
+
+Exit codes used by the CLI:
+  0  success / conforms
+  1  input read fine but does not conform (validation report, scenario outcome failed)
+  2  input could not be read or parsed, or was refused (unsafe, too large, unknown format)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+EXIT_OK = 0
+EXIT_INVALID = 1
+EXIT_UNREADABLE = 2
+
+
+@dataclass
+class Problem:
+    """One finding in a report: where, what, and how to fix it."""
+
+    file: str | None
+    node: str | None
+    message: str
+    fix: str = ""
+    line: int | None = None
+    column: int | None = None
+    severity: str = "error"
+    source: str = ""  # which check produced it (a SHACL shape IRI or a Python check name)
+
+    def where(self) -> str:
+        parts = [self.file or "<input>"]
+        if self.line is not None:
+            parts.append(f"line {self.line}" + (f", column {self.column}" if self.column is not None else ""))
+        if self.node:
+            parts.append(f"node {self.node}")
+        return ", ".join(parts)
+
+    def to_dict(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if v not in (None, "")}
+
+    def __str__(self) -> str:
+        text = f"{self.where()}: {self.message}"
+        if self.fix:
+            text += f"\n    fix: {self.fix}"
+        return text
+
+
+class KgcopError(Exception):
+    """Base class of errors with a user-facing message. ``exit_code`` is what the CLI returns."""
+
+    exit_code = EXIT_INVALID
+
+    def __init__(self, message: str, *, file: str | None = None, node: str | None = None, fix: str = "",
+                 line: int | None = None, column: int | None = None):
+        self.problem = Problem(file=file, node=node, message=message, fix=fix, line=line, column=column)
+        super().__init__(str(self.problem))
+
+
+class UnreadableInput(KgcopError):
+    """A file could not be read or parsed (syntax error, unknown format, too large)."""
+
+    exit_code = EXIT_UNREADABLE
+
+
+class UnsafeInput(KgcopError):
+    """A file asked for something kgcop refuses to do while loading (network, other files, entity expansion)."""
+
+    exit_code = EXIT_UNREADABLE
+
+
+class InvalidInput(KgcopError):
+    """A file was read but its content is wrong (e.g. unknown EB, bad parameters)."""
+
+    exit_code = EXIT_INVALID
