@@ -1,0 +1,97 @@
+"""``kgcop cop --map FILE --behaviors FILE... --robot X,Y,THETA [--goal ID] [--priority A,B,C,D]
+[--format text|json]``: print the constraint-based optimisation problem (COP) for one robot pose.
+
+Builds the behavior map of the semantic map and behaviors (Algorithms 1-2), places the robot footprint at
+X, Y (m, map frame) with heading THETA (rad), applies the monitors and Algorithm 3, and prints the COP:
+the kept objectives, the resolved constraints (each with the BA it came from) and the dismissed objectives.
+
+Exit codes: 0 printed, 1 invalid input (unknown goal, bad priority), 2 unreadable files.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from kgcop.errors import EXIT_OK, InvalidInput
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Arguments of ``kgcop cop``."""
+    parser.add_argument("--map", dest="maps", action="extend", nargs="+", required=True, metavar="FILE",
+                        help="semantic map file(s) (.geojson, .ttl, .jsonld)")
+    parser.add_argument("--behaviors", action="extend", nargs="+", required=True, metavar="FILE",
+                        help="semantic behavior file(s) (.ttl, .jsonld, .json); may also hold a priority")
+    parser.add_argument("--robot", required=True, metavar="X,Y,THETA",
+                        help="robot pose: x, y in m (map frame) and heading theta in rad")
+    parser.add_argument("--goal", metavar="ID", help="make this Goal SA the current destination")
+    parser.add_argument("--priority", metavar="A,B,C,D",
+                        help="intentions, highest priority first (default: the files' priority, else "
+                             "control.ttl's default NoDamage,CompleteTask,Safety,Progress)")
+    parser.add_argument("--radius", type=float, default=0.3, help="robot footprint radius in m (default 0.3)")
+    parser.add_argument("--v-max", type=float, default=1.0,
+                        help="platform speed limit in m/s, sizes the look-ahead region (default 1.0)")
+    parser.add_argument("--horizon", type=int, default=15, help="MPC horizon steps N (default 15)")
+    parser.add_argument("--dt", type=float, default=0.1, help="MPC step in s (default 0.1)")
+    parser.add_argument("--format", choices=("text", "json"), default="text", help="output format")
+
+
+def _pose(text: str) -> tuple[float, float, float]:
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        vals = tuple(float(p) for p in parts)
+    except ValueError:
+        vals = ()
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise InvalidInput(f"--robot {text!r} is not X,Y,THETA", fix="write e.g. --robot 2.5,11.25,0 "
+                           "(metres, metres, radians)")
+    return vals  # type: ignore[return-value]
+
+
+def _priority(text: str, known: set[str]) -> tuple[str, ...]:
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        raise InvalidInput(f"--priority names unknown intentions {unknown}" if unknown else "--priority is empty",
+                           fix=f"use intentions from: {', '.join(sorted(known))}")
+    if len(set(names)) != len(names):
+        raise InvalidInput(f"--priority lists an intention twice: {text}", fix="name each intention once")
+    return names
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the COP for the pose; return the exit code."""
+    from rdflib.namespace import RDF
+
+    from kgcop.behavior_map import BehaviorMap
+    from kgcop.control.cop import build_cop
+    from kgcop.control.spec import load_control_spec, lookahead_region, robot_footprint
+    from kgcop.graph import load_application, local_name, priority_order
+    from kgcop.vocab import KG
+
+    x, y, theta = _pose(args.robot)
+    if not (args.radius > 0 and args.v_max >= 0 and args.horizon >= 1 and args.dt > 0):
+        raise InvalidInput("--radius and --dt must be positive, --v-max not negative, --horizon >= 1")
+    graph = load_application([*args.maps, *args.behaviors])
+    spec = load_control_spec(graph)
+    intentions = {local_name(i) for i in graph.subjects(RDF.type, KG.Intention)}
+    priority = _priority(args.priority, intentions) if args.priority else tuple(priority_order(graph))
+    bm = BehaviorMap(graph, robot_radius=args.radius)
+    if args.goal:
+        bm.set_destination(args.goal)
+    bm.set_robot_pose(x, y, theta, args.radius)
+    bas = bm.tick(0.0)
+    footprint = robot_footprint(x, y, args.radius)
+    region = lookahead_region(x, y, args.v_max, args.horizon, args.dt, args.radius)
+    cop = build_cop(bas, footprint, region, priority, spec)
+    if args.format == "json":
+        out = {"robot": {"x": x, "y": y, "theta": theta, "radius": args.radius},
+               "destination": bm.destination,
+               "lookahead_radius": args.v_max * args.horizon * args.dt + args.radius,
+               **cop.to_dict()}
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"robot at ({x:g}, {y:g}, {theta:g} rad), radius {args.radius:g} m, "
+              f"destination {bm.destination or '(none)'}")
+        print(cop)
+    return EXIT_OK

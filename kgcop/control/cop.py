@@ -1,0 +1,181 @@
+"""Algorithm 3 of the paper (§4.2.5): from the relevant BAs' objectives and constraints to the COP.
+
+:func:`generate_cop` implements lines 7-9 on the terms of :meth:`ControlSpec.control_terms` (line 5):
+
+* **line 7** — objectives are grouped by ``input_type``; per input type the objectives of the highest
+  intention priority are kept (the ``f_i``). *Ties*: all objectives of that highest priority are kept and
+  summed (Eq. 1: f is a sum of input-specific objectives). Objectives of the same input type and lower
+  priority are dismissed (``f_i,dis``). An objective without an input type competes with nothing.
+* **line 8** — a dismissed objective adds its replacement constraint where one is specified
+  (``constraint_replacement_fid``): AlignDirection -> MaxAngleDiff 60°. The replacement carries the
+  replacement parameters first and then the dismissed objective's own parameters that are not among them
+  (MaxAngleDiff needs AlignDirection's direction vector), the objective's intention and its source BA.
+* **line 9** — constraints are grouped by ``function_id``; per function_id only those of the highest
+  intention priority are kept. "Duplicates" are read safely: the kept constraints of one function_id are
+  *merged* by the function's merge rule, never thrown away blindly. Speed limits keep the most restrictive
+  (smallest) value; every other function (NoEnterArea, MaxAngleDiff, Standstill, ...) keeps every
+  distinct constraint and drops only exact duplicates (same parameters and same area). A no-enter area is
+  therefore never ignored. :func:`register_merge_rule` adds a rule for a new function_id.
+
+Priority is a sequence of intention names, highest first. An intention that is not listed ranks below all
+listed ones (and ties with other unlisted intentions).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from shapely.geometry.base import BaseGeometry
+
+from kgcop.behavior_area import BehaviorArea
+from kgcop.control.spec import ControlSpec, Term, default_spec
+
+#: function_id -> merge rule: the kept constraints of one function_id and the winning intention -> merged.
+MergeRule = Callable[[list[Term]], list[Term]]
+_MERGE_RULES: dict[str, MergeRule] = {}
+
+
+def register_merge_rule(function_id: str, rule: MergeRule) -> None:
+    """Register how constraints of ``function_id`` with the same (winning) intention merge. Refuses a
+    second rule for the same function_id."""
+    if function_id in _MERGE_RULES:
+        raise ValueError(f"a merge rule for {function_id!r} is already registered")
+    _MERGE_RULES[function_id] = rule
+
+
+def merge_distinct(terms: list[Term]) -> list[Term]:
+    """Keep every distinct constraint (first of each group of exact duplicates, in input order)."""
+    seen: set[Any] = set()
+    out = []
+    for t in terms:
+        k = t.key()
+        if k not in seen:
+            seen.add(k)
+            out.append(t)
+    return out
+
+
+def merge_most_restrictive(terms: list[Term]) -> list[Term]:
+    """Keep the one constraint with the smallest first parameter (a speed limit); first wins ties."""
+    return [min(terms, key=lambda t: float(t.parameter_value[0]))] if terms else []
+
+
+register_merge_rule("SpeedLimitTrans", merge_most_restrictive)
+register_merge_rule("SpeedLimitRot", merge_most_restrictive)
+
+
+@dataclass(frozen=True)
+class COP:
+    """The constraint-based optimisation problem of Eq. 1, as a plain value.
+
+    ``objectives`` are the kept input-specific objectives f_i, ``constraints`` the resolved constraints,
+    ``priority`` the intention order used (highest first). ``dismissed`` lists the dismissed objectives
+    f_i,dis (informative; they are not part of the problem), ``relevant_bas`` the ids of the relevant BAs.
+    """
+
+    objectives: tuple[Term, ...]
+    constraints: tuple[Term, ...]
+    priority: tuple[str, ...]
+    dismissed: tuple[Term, ...] = ()
+    relevant_bas: tuple[str, ...] = field(default=())
+
+    @property
+    def function_ids(self) -> tuple[str, ...]:
+        """Function ids of objectives then constraints, in order (repeated ids kept)."""
+        return tuple(t.function_id for t in (*self.objectives, *self.constraints))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable form: priority, relevant BA ids, objectives, constraints, dismissed objectives."""
+        return {
+            "priority": list(self.priority),
+            "relevant_bas": list(self.relevant_bas),
+            "objectives": [t.to_dict() for t in self.objectives],
+            "constraints": [t.to_dict() for t in self.constraints],
+            "dismissed_objectives": [t.to_dict() for t in self.dismissed],
+        }
+
+    def __str__(self) -> str:
+        lines = [f"COP  (priority: {' > '.join(self.priority)})",
+                 f"relevant BAs: {', '.join(self.relevant_bas) if self.relevant_bas else '(none)'}",
+                 "objectives:"]
+        lines += [f"  {t.describe()}" for t in self.objectives] or ["  (none)"]
+        lines.append("constraints:")
+        lines += [f"  {t.describe()}" for t in self.constraints] or ["  (none)"]
+        if self.dismissed:
+            lines.append("dismissed objectives:")
+            lines += [f"  {t.describe()}" for t in self.dismissed]
+        return "\n".join(lines)
+
+
+def rank(priority: Sequence[str]) -> Callable[[str], int]:
+    """Rank function of a priority list: 0 for the highest; unlisted intentions rank len(priority)."""
+    index = {name: i for i, name in enumerate(priority)}
+    lowest = len(index)
+    return lambda intention: index.get(intention, lowest)
+
+
+def replacement_constraint(objective: Term) -> Term | None:
+    """Algorithm 3, line 8: the replacement constraint of a dismissed objective, or None."""
+    if not objective.constraint_replacement_fid:
+        return None
+    ptypes = list(objective.constraint_replacement_par_type)
+    values = list(objective.constraint_replacement_par_value)
+    for t, v in zip(objective.parameter_type, objective.parameter_value):
+        if t not in ptypes:
+            ptypes.append(t)
+            values.append(v)
+    return Term(function_id=objective.constraint_replacement_fid, parameter_type=tuple(ptypes),
+                parameter_value=tuple(values), intention_type=objective.intention_type,
+                source_ba=objective.source_ba, area=objective.area)
+
+
+def generate_cop(objectives: Iterable[Term], constraints: Iterable[Term], priority: Sequence[str],
+                 relevant_bas: Sequence[str] = ()) -> COP:
+    """Algorithm 3, lines 7-9, on the terms of the relevant BAs; see the module docstring for the rules."""
+    priority = tuple(priority)
+    r = rank(priority)
+    objectives = list(objectives)
+    constraints = list(constraints)
+
+    # line 7: per input type keep the objectives of the highest intention priority
+    best: dict[str, int] = {}
+    for o in objectives:
+        if o.input_type is not None:
+            best[o.input_type] = min(best.get(o.input_type, r(o.intention_type)), r(o.intention_type))
+    kept, dismissed = [], []
+    for o in objectives:
+        if o.input_type is None or r(o.intention_type) == best[o.input_type]:
+            kept.append(o)
+        else:
+            dismissed.append(o)
+    # line 8: replacement constraints of the dismissed objectives
+    for o in dismissed:
+        c = replacement_constraint(o)
+        if c is not None:
+            constraints.append(c)
+    # line 9: per function_id keep the highest intention, then merge duplicates safely
+    groups: dict[str, list[Term]] = {}
+    for c in constraints:
+        groups.setdefault(c.function_id, []).append(c)
+    resolved: list[Term] = []
+    for fid, group in groups.items():
+        top = min(r(c.intention_type) for c in group)
+        winners = [c for c in group if r(c.intention_type) == top]
+        resolved.extend(_MERGE_RULES.get(fid, merge_distinct)(winners))
+    return COP(objectives=tuple(kept), constraints=tuple(resolved), priority=priority,
+               dismissed=tuple(dismissed), relevant_bas=tuple(relevant_bas))
+
+
+def build_cop(bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry, lookahead_region: BaseGeometry,
+              priority: Sequence[str] | None = None, spec: ControlSpec | None = None) -> COP:
+    """Algorithm 3 end to end: monitors (line 4), control specifications (line 5), lines 7-9.
+
+    ``robot_footprint`` and ``lookahead_region`` are the monitor regions (shapely, map frame, m);
+    ``priority`` defaults to the spec's ``kg:default_priority``.
+    """
+    spec = spec or default_spec()
+    relevant = spec.monitor(bas, robot_footprint, lookahead_region)
+    objectives, constraints = spec.control_terms(relevant)
+    return generate_cop(objectives, constraints, spec.default_priority if priority is None else priority,
+                        relevant_bas=[ba.id for ba in relevant])

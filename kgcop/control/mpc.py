@@ -1,0 +1,1111 @@
+"""CasADi MPC that solves the COP of Eq. 1 over a short horizon (paper §4.2.2, §4.2.5).
+
+Model (map frame, metres, radians, seconds): state q = (x, y, θ); input u per step, held for ``dt``:
+
+* ``"unicycle"`` (default, the paper's input): u = (v, ω), v along the heading h = (cos θ, sin θ);
+* ``"holonomic"``: u = (v_x, v_y, ω) in the robot frame (the paper's omniwheel platform); the
+  translational speed limit bounds |(v_x, v_y)|.
+
+Discretisation: multiple shooting with the midpoint rule ``p+ = p + dt R(θ + ω dt/2) v_body``,
+``θ+ = θ + ω dt`` (exact for straight lines). Defaults: N = 15 steps of dt = 0.1 s (1.5 s horizon).
+
+**Function registry.** Each COP ``function_id`` is turned into CasADi expressions by a
+:class:`TermBuilder` registered with ``@register("FunctionId")`` (a second registration of one id is
+refused). A builder declares the number of *slots* it needs (part of the problem structure), adds cost
+terms / inequalities ``g >= 0`` written over symbolic parameters at build time, tightens the active input
+bounds, and fills its parameters from the terms each tick. A control engineer adds a function_id by
+writing one builder; nothing else changes.
+
+**Built once, re-solved.** The NLP is built once per structure — model, horizon, solver and the sorted
+(function_id, slots) pairs — and cached; each tick only the parameter vector, the input bounds and the warm
+start (previous solution shifted by one step, plus multipliers) change.
+
+**Solver** is a setting: IPOPT (default, exact Hessian) or ``sqpmethod`` with a QP solver (``qrqp``
+default, ``osqp``). For sqpmethod the costs are written as least squares and the Lagrangian Hessian is
+Gauss-Newton (plus the curvature of constraints declared concave), clipped to positive semi-definite, so
+every QP is convex. FATROP is not offered: its structure detection requires a stage-separable cost, which
+the input-rate regularisation (coupling u_k and u_{k-1}) is not. The return status is checked
+explicitly: success with a constraint residual within ``constraint_tol``; IPOPT's "acceptable" / "feasible
+point" and sqpmethod's "search direction too small" only with that residual; anything else is rejected.
+
+:meth:`MPC.solve_rebuilding` is the straightforward baseline (a fresh ``casadi.Opti`` and ``solve()`` per
+tick, same formulation) used by ``benchmarks/bench_mpc.py``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import OrderedDict
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from shapely.geometry import Polygon
+
+from kgcop.control.cop import COP
+from kgcop.control.spec import Term
+from kgcop.errors import InvalidInput
+
+MODELS = ("unicycle", "holonomic")
+SOLVERS = ("ipopt", "sqpmethod")
+
+#: Solver return statuses meaning "converged".
+_OK_STATUS = {"Solve_Succeeded"}
+#: Statuses accepted only when the constraint residual is within tolerance: IPOPT's "acceptable" and
+#: "feasible point" results, and sqpmethod stopping because its step became negligible (no KKT proof).
+_ACCEPTABLE_STATUS = {"Solved_To_Acceptable_Level", "Feasible_Point_Found", "Search_Direction_Becomes_Too_Small"}
+
+
+# --------------------------------------------------------------------------------------------------------
+# Settings and plain values
+# --------------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class RobotLimits:
+    """Physical limits of the platform (the COP's speed limits can only tighten them)."""
+
+    #: largest translational speed |v| the platform can do (m/s)
+    v_max: float = 1.0
+    #: largest rotational speed |ω| (rad/s)
+    omega_max: float = 1.5
+    #: largest translational deceleration (m/s²), used by the safe stop
+    a_max: float = 1.5
+    #: largest rotational deceleration (rad/s²), used by the safe stop
+    alpha_max: float = 3.0
+
+
+@dataclass(frozen=True)
+class ActiveLimits:
+    """Input bounds of one tick: platform limits tightened by the COP's constraints."""
+
+    #: bound on the translational speed |v| (m/s); 0 with a Standstill constraint
+    v: float
+    #: bound on the rotational speed |ω| (rad/s); 0 with a Standstill constraint
+    omega: float
+    #: a Standstill constraint is active
+    standstill: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict."""
+        return {"v": self.v, "omega": self.omega, "standstill": self.standstill}
+
+
+@dataclass(frozen=True)
+class MPCSettings:
+    """Settings of the MPC. Units: m, s, rad."""
+
+    #: number of horizon steps N
+    horizon: int = 15
+    #: step length dt (s); also the control period
+    dt: float = 0.1
+    #: "unicycle" (inputs v, ω) or "holonomic" (inputs v_x, v_y in the robot frame, ω)
+    model: str = "unicycle"
+    #: radius of the robot's circular footprint (m)
+    radius: float = 0.3
+    #: NLP solver: "ipopt" or "sqpmethod"
+    solver: str = "ipopt"
+    #: QP solver used by sqpmethod: "qrqp" or "osqp"
+    qpsol: str = "qrqp"
+    #: iteration limit of IPOPT
+    max_iter: int = 100
+    #: iteration limit of the QP solver inside sqpmethod (qrqp)
+    qp_max_iter: int = 50
+    #: Hessian used by sqpmethod: "gauss-newton" (least-squares terms, convex QPs) or "exact"
+    sqp_hessian: str = "gauss-newton"
+    #: iteration limit of sqpmethod (it has no wall-time limit, so this bounds its solve time)
+    sqp_max_iter: int = 80
+    #: optimality tolerance of the NLP solver
+    tol: float = 1e-6
+    #: stationarity tolerance of sqpmethod (its convergence is linear near flat directions, so looser
+    #: than IPOPT's ``tol``)
+    sqp_tol_du: float = 1e-3
+    #: largest constraint residual accepted (m, rad, m/s); also required of "acceptable" statuses
+    constraint_tol: float = 1e-4
+    #: wall-time limit of one IPOPT solve (s); sqpmethod is bounded by ``max_iter`` only
+    max_wall_time: float = 0.05
+    #: backward driving allowed down to -fraction * v limit (unicycle); 0 = forward only
+    reverse_speed_fraction: float = 0.0
+    #: NoEnterArea: half-plane slots per horizon step, filled with the nearest no-enter edges
+    no_enter_slots: int = 6
+    #: AvoidArea: at most this many avoid areas (nearest to the robot) enter the problem
+    max_avoid_areas: int = 8
+    #: AvoidArea: the footprint is penalised when closer than this margin (m) to an avoid area
+    avoid_margin: float = 0.3
+    #: AvoidArea: smoothing length of the hinge max(0, z) ≈ (z + sqrt(z² + ε²)) / 2 (m)
+    avoid_smoothing: float = 0.05
+    #: weight of AlignDirection, per step, on 1 - cos(heading error)
+    w_align: float = 2.0
+    #: weight of MaximizeTranslationalSpeed, per step, on -v / v_max
+    w_speed: float = 1.0
+    #: MaximizeTranslationalSpeed: per-step discount γ of the speed reward; γ < 1 prefers speed now over
+    #: speed later (γ = 1 rewards only the distance covered, and the robot creeps toward obstacles)
+    speed_discount: float = 0.95
+    #: weight of AvoidArea, per step, on the squared hinge (m²) of the linearised signed distance
+    w_avoid: float = 40.0
+    #: weight of the translational input rate, per step, on (Δv / v_max)²
+    w_rate_v: float = 3.0
+    #: weight of the rotational input rate, per step, on (Δω / ω_max)²
+    w_rate_omega: float = 0.2
+    #: weight of the rotational effort, per step, on (ω / ω_max)²
+    w_omega: float = 0.02
+    #: weight of the translational effort, per step, on (v / v_max)²: without a MaximizeTranslationalSpeed
+    #: objective (no relevant drive area) the robot slows down to a stop instead of coasting
+    w_v: float = 0.05
+    #: number of problem structures kept in the cache
+    cache_size: int = 16
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
+        if self.solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
+        if self.horizon < 1 or not self.dt > 0 or not self.radius >= 0:
+            raise ValueError("horizon >= 1, dt > 0 and radius >= 0 are required")
+
+    @property
+    def nu(self) -> int:
+        """Number of inputs per step (2 unicycle, 3 holonomic)."""
+        return 2 if self.model == "unicycle" else 3
+
+
+@dataclass
+class MPCResult:
+    """Outcome of one MPC solve. ``command`` is u_0: (v, ω) or (v_x, v_y, ω)."""
+
+    command: np.ndarray
+    #: inputs over the horizon, shape (N, nu)
+    U: np.ndarray
+    #: predicted states q_0..q_N, shape (N+1, 3)
+    X: np.ndarray
+    #: solver return status string
+    status: str
+    #: the solution may be applied (status checked, residual within tolerance, finite)
+    accepted: bool
+    #: why it was not accepted ("" when accepted)
+    reason: str
+    iterations: int
+    #: largest constraint / bound violation of the returned point
+    residual: float
+    #: objective value
+    cost: float
+    #: solver call time (s)
+    solve_time: float
+    #: time spent building the problem in this call (s); 0 when the structure was cached
+    build_time: float
+    #: structure key: model, solver and the sorted (function_id, slots)
+    structure: tuple[Any, ...]
+    limits: ActiveLimits
+    #: parameter filling and warm-start preparation time (s)
+    prepare_time: float = 0.0
+
+
+class UnsupportedFunction(InvalidInput):
+    """A COP term whose function_id has no registered MPC builder."""
+
+
+# --------------------------------------------------------------------------------------------------------
+# Build and tick contexts
+# --------------------------------------------------------------------------------------------------------
+class BuildContext:
+    """Symbolic problem under construction, handed to :meth:`TermBuilder.build`.
+
+    ``X`` (3 x N+1) holds q_0 (a parameter: the measured state) then the state variables q_1..q_N;
+    ``U`` (nu x N) the inputs u_0..u_{N-1}. Builders add costs with :meth:`add_cost`, inequalities
+    ``expr >= 0`` (element-wise) with :meth:`add_inequality`, and declare numeric parameters with
+    :meth:`parameter`. Works on CasADi SX (``nlpsol``, the default) or on an ``Opti`` (the baseline).
+    """
+
+    def __init__(self, settings: MPCSettings, opti: ca.Opti | None = None):
+        self.settings = settings
+        self.N = settings.horizon
+        self.dt = settings.dt
+        self.model = settings.model
+        self.nu = settings.nu
+        self.radius = settings.radius
+        self.opti = opti
+        self.params: list[tuple[str, int, int, Any]] = []
+        if opti is None:
+            self.Xv = ca.SX.sym("X", 3, self.N)
+            self.U = ca.SX.sym("U", self.nu, self.N)
+        else:
+            self.Xv = opti.variable(3, self.N)
+            self.U = opti.variable(self.nu, self.N)
+        self.x0 = self.parameter("x0", 3)
+        self.u_prev = self.parameter("u_prev", self.nu)
+        self.v_limit = self.parameter("v_limit", 1)
+        self.v_ref = self.parameter("v_ref", 1)
+        self.omega_ref = self.parameter("omega_ref", 1)
+        self.X = ca.horzcat(self.x0, self.Xv)
+        self.cost: Any = 0
+        #: the part of the cost not written as least squares
+        self.other_cost: Any = 0
+        #: least-squares cost terms (residual vector, weight): cost += weight * |residual|²
+        self.least_squares: list[tuple[Any, Any]] = []
+        self.inequalities: list[Any] = []
+        #: (offset, length) of concave inequality blocks within the stacked inequalities
+        self.concave_rows: list[tuple[int, int]] = []
+
+    # -- declarations
+    def parameter(self, name: str, rows: int, cols: int = 1) -> Any:
+        """Declare a numeric parameter of shape (rows, cols), filled each tick under ``name``."""
+        if any(p[0] == name for p in self.params):
+            raise ValueError(f"parameter {name!r} declared twice")
+        sym = ca.SX.sym(name, rows, cols) if self.opti is None else self.opti.parameter(rows, cols)
+        self.params.append((name, rows, cols, sym))
+        return sym
+
+    def add_cost(self, expr: Any) -> None:
+        """Add a general scalar cost term (minimised)."""
+        self.cost = self.cost + expr
+        self.other_cost = self.other_cost + expr
+
+    def add_least_squares(self, residual: Any, weight: Any = 1.0) -> None:
+        """Add the cost ``weight * |residual|²`` (weight >= 0, may depend on parameters). Written this
+        way, a term gets a positive semi-definite Gauss-Newton Hessian for the SQP solver."""
+        r = ca.vec(residual)
+        self.cost = self.cost + weight * ca.sumsqr(r)
+        self.least_squares.append((r, weight))
+
+    def add_inequality(self, expr: Any, concave: bool = False) -> None:
+        """Require ``expr >= 0`` element-wise (hard constraint). ``concave=True`` declares ``expr`` concave
+        (a convex feasible set, e.g. a norm bound): its curvature then enters the SQP's Gauss-Newton
+        Hessian, which otherwise ignores constraint curvature."""
+        e = ca.vec(expr)
+        if concave:
+            self.concave_rows.append((sum(v.shape[0] for v in self.inequalities), e.shape[0]))
+        self.inequalities.append(e)
+
+    # -- views
+    @property
+    def positions(self) -> Any:
+        """Predicted positions p_1..p_N, 2 x N (m)."""
+        return self.X[0:2, 1:]
+
+    @property
+    def headings(self) -> Any:
+        """Predicted headings θ_1..θ_N, 1 x N (rad)."""
+        return self.X[2, 1:]
+
+    @property
+    def forward_speed(self) -> Any:
+        """Translational input along the heading, v (unicycle) or v_x (holonomic), 1 x N (m/s)."""
+        return self.U[0, :]
+
+    @property
+    def omega(self) -> Any:
+        """Rotational input ω, 1 x N (rad/s)."""
+        return self.U[self.nu - 1, :]
+
+
+@dataclass
+class TickContext:
+    """Numeric data of one tick, handed to :meth:`TermBuilder.fill`."""
+
+    settings: MPCSettings
+    #: measured state q_0 = (x, y, θ)
+    x0: np.ndarray
+    #: predicted states q_0..q_N from the shifted previous solution, shape (N+1, 3)
+    X_pred: np.ndarray
+    limits: ActiveLimits
+    robot: RobotLimits
+    #: per-tick cache shared by builders (e.g. edge arrays)
+    scratch: dict[str, Any] = field(default_factory=dict)
+
+
+class TermBuilder:
+    """Turns the COP terms of one function_id into CasADi expressions. Subclass and decorate with
+    ``@register("FunctionId")``; override what the function needs.
+
+    The methods receive all terms of the builder's function_id in the COP (one tick).
+    """
+
+    #: set by :func:`register`
+    function_id: str = ""
+
+    def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
+        """Structural size the terms need (part of the cache key); 0 = nothing to build."""
+        return 0
+
+    def tighten(self, terms: Sequence[Term], limits: ActiveLimits) -> ActiveLimits:
+        """Tighten the input bounds (speed limits, standstill). Default: unchanged."""
+        return limits
+
+    def build(self, ctx: BuildContext, slots: int) -> None:
+        """Add costs / inequalities over parameters declared on ``ctx`` (called once per structure)."""
+
+    def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
+        """Numeric values of the parameters declared in :meth:`build`, by name, each of its declared
+        shape. Unused slots must be filled so that they are inactive."""
+        return {}
+
+
+_REGISTRY: dict[str, TermBuilder] = {}
+
+
+def register(function_id: str) -> Callable[[type[TermBuilder]], type[TermBuilder]]:
+    """Class decorator registering a :class:`TermBuilder` for ``function_id``; duplicates are refused."""
+    def deco(cls: type[TermBuilder]) -> type[TermBuilder]:
+        if function_id in _REGISTRY:
+            raise ValueError(f"an MPC builder for function_id {function_id!r} is already registered "
+                             f"({type(_REGISTRY[function_id]).__name__})")
+        inst = cls()
+        inst.function_id = function_id
+        _REGISTRY[function_id] = inst
+        return cls
+    return deco
+
+
+def unregister(function_id: str) -> None:
+    """Remove a registered builder (for tests and plug-in reloads)."""
+    _REGISTRY.pop(function_id, None)
+
+
+def registered_function_ids() -> tuple[str, ...]:
+    """The function_ids the MPC can build, sorted."""
+    return tuple(sorted(_REGISTRY))
+
+
+def builder(function_id: str) -> TermBuilder:
+    """The registered builder of ``function_id`` (raises :class:`UnsupportedFunction`)."""
+    try:
+        return _REGISTRY[function_id]
+    except KeyError:
+        raise UnsupportedFunction(f"the MPC has no builder for function_id {function_id!r}",
+                                  fix=f"register one with @kgcop.control.mpc.register({function_id!r}); "
+                                      f"known: {', '.join(registered_function_ids())}") from None
+
+
+def _bucket(n: int, cap: int | None = None) -> int:
+    """Slot count for n terms rounded up to a power of two (fewer distinct structures)."""
+    if n <= 0:
+        return 0
+    b = 1 << (n - 1).bit_length()
+    return min(b, cap) if cap else b
+
+
+# --------------------------------------------------------------------------------------------------------
+# Geometry helpers (numpy, vectorised)
+# --------------------------------------------------------------------------------------------------------
+class PolygonEdges:
+    """The boundary edges of polygons as numpy arrays (rings oriented counter-clockwise)."""
+
+    def __init__(self, polygons: Sequence[Polygon]):
+        a_list, b_list, owner = [], [], []
+        for i, poly in enumerate(polygons):
+            ring = np.asarray(poly.exterior.coords, dtype=float)
+            if not poly.exterior.is_ccw:
+                ring = ring[::-1]
+            a_list.append(ring[:-1])
+            b_list.append(ring[1:])
+            owner.append(np.full(len(ring) - 1, i))
+        self.n_polygons = len(polygons)
+        self.A = np.concatenate(a_list) if a_list else np.zeros((0, 2))
+        self.B = np.concatenate(b_list) if b_list else np.zeros((0, 2))
+        self.owner = np.concatenate(owner) if owner else np.zeros(0, dtype=int)
+        self.starts = np.r_[0, np.cumsum([len(a) for a in a_list])[:-1]].astype(int) if a_list else \
+            np.zeros(0, dtype=int)
+        self.D = self.B - self.A
+        length = np.hypot(self.D[:, 0], self.D[:, 1])
+        self.L2 = np.maximum(length ** 2, 1e-18)
+        safe = np.maximum(length, 1e-12)
+        #: outward unit normals (right of the edge direction for a CCW ring)
+        self.normal = np.stack([self.D[:, 1] / safe, -self.D[:, 0] / safe], axis=1)
+
+    @property
+    def n_edges(self) -> int:
+        return len(self.A)
+
+    def nearest(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For points P (K, 2): distances (K, E) to every edge and the nearest points Q (K, E, 2)."""
+        rel = P[:, None, :] - self.A[None, :, :]
+        t = np.clip((rel[..., 0] * self.D[:, 0] + rel[..., 1] * self.D[:, 1]) / self.L2, 0.0, 1.0)
+        Q = self.A[None, :, :] + t[..., None] * self.D[None, :, :]
+        diff = P[:, None, :] - Q
+        return np.hypot(diff[..., 0], diff[..., 1]), Q
+
+    def inside(self, P: np.ndarray) -> np.ndarray:
+        """(K, n_polygons) bool: point inside polygon (crossing number; boundary points arbitrary)."""
+        px, py = P[:, 0:1], P[:, 1:2]
+        ay, by = self.A[:, 1], self.B[:, 1]
+        ax, bx = self.A[:, 0], self.B[:, 0]
+        straddle = (ay > py) != (by > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xcross = ax + (py - ay) * (bx - ax) / (by - ay)
+        crossing = straddle & (px < xcross)
+        counts = np.add.reduceat(crossing.astype(np.int32), self.starts, axis=1)
+        return (counts % 2) == 1
+
+
+_EDGE_CACHE: OrderedDict[tuple[int, ...], tuple[list[Polygon], PolygonEdges]] = OrderedDict()
+
+
+def polygon_edges(polygons: Sequence[Polygon]) -> PolygonEdges:
+    """Edge arrays of ``polygons``, cached by polygon identity (BA polygons are built once)."""
+    key = tuple(id(p) for p in polygons)
+    hit = _EDGE_CACHE.get(key)
+    if hit is not None:
+        _EDGE_CACHE.move_to_end(key)
+        return hit[1]
+    pe = PolygonEdges(polygons)
+    _EDGE_CACHE[key] = (list(polygons), pe)  # keep the polygons alive so that ids stay unique
+    if len(_EDGE_CACHE) > 64:
+        _EDGE_CACHE.popitem(last=False)
+    return pe
+
+
+def _areas(terms: Sequence[Term]) -> list[Polygon]:
+    out = []
+    for t in terms:
+        if t.area is None:
+            raise InvalidInput(f"{t.function_id} term from {t.source_ba} has no area", node=t.source_ba)
+        out.append(t.area)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------------
+# Builders of the paper's function_ids
+# --------------------------------------------------------------------------------------------------------
+@register("SpeedLimitTrans")
+class SpeedLimitTransBuilder(TermBuilder):
+    """Hard bound |v| <= limit ("translational speed limit", m/s); for a holonomic robot |(v_x, v_y)|."""
+
+    def tighten(self, terms: Sequence[Term], limits: ActiveLimits) -> ActiveLimits:
+        lim = min(float(t.parameter("translational speed limit", math.inf)) for t in terms)
+        return replace(limits, v=max(0.0, min(limits.v, lim)))
+
+
+@register("SpeedLimitRot")
+class SpeedLimitRotBuilder(TermBuilder):
+    """Hard bound |ω| <= limit ("rotational speed limit", rad/s)."""
+
+    def tighten(self, terms: Sequence[Term], limits: ActiveLimits) -> ActiveLimits:
+        lim = min(float(t.parameter("rotational speed limit", math.inf)) for t in terms)
+        return replace(limits, omega=max(0.0, min(limits.omega, lim)))
+
+
+@register("Standstill")
+class StandstillBuilder(TermBuilder):
+    """Hard v = 0 and ω = 0 over the whole horizon (a relevant stop area)."""
+
+    def tighten(self, terms: Sequence[Term], limits: ActiveLimits) -> ActiveLimits:
+        return ActiveLimits(v=0.0, omega=0.0, standstill=True)
+
+
+@register("MaximizeTranslationalSpeed")
+class MaximizeSpeedBuilder(TermBuilder):
+    """Objective: maximise the velocity along the heading, -w_speed Σ_k γ^k v_k / v_max (γ =
+    ``speed_discount``). The term has no parameters, so several instances are one and the same
+    objective (counted once)."""
+
+    def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
+        return 1 if terms else 0
+
+    def build(self, ctx: BuildContext, slots: int) -> None:
+        w = ctx.parameter("MaximizeTranslationalSpeed.w", 1)
+        gamma = ctx.settings.speed_discount ** np.arange(ctx.N)
+        ctx.add_cost(-ctx.settings.w_speed * w * ca.dot(ca.DM(gamma), ca.vec(ctx.forward_speed)) / ctx.v_ref)
+
+    def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
+        return {"MaximizeTranslationalSpeed.w": np.array([1.0 if terms else 0.0])}
+
+
+@register("AlignDirection")
+class AlignDirectionBuilder(TermBuilder):
+    """Objective: heading h along the direction vector d, w_align Σ_k (1 - h_k·d) per term (ties of the
+    same intention are summed). Written as least squares: 1 - cos e = 2 sin²(e / 2), e = θ - atan2(d)."""
+
+    def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
+        return _bucket(len(terms))
+
+    def build(self, ctx: BuildContext, slots: int) -> None:
+        TH = ctx.parameter("AlignDirection.theta_d", 1, slots)
+        W = ctx.parameter("AlignDirection.w", 1, slots)
+        for j in range(slots):
+            ctx.add_least_squares(ca.sin(0.5 * (ctx.headings - TH[0, j])), 2 * ctx.settings.w_align * W[0, j])
+
+    def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
+        TH = np.zeros((1, slots))
+        W = np.zeros((1, slots))
+        for j, t in enumerate(terms[:slots]):
+            d = t.parameter("direction vector")
+            # the branch of atan2(d) nearest to the current heading keeps sin(e/2) away from its wrap
+            TH[0, j] = tick.x0[2] - _wrap(tick.x0[2] - math.atan2(d[1], d[0]))
+            W[0, j] = 1.0
+        return {"AlignDirection.theta_d": TH, "AlignDirection.w": W}
+
+
+@register("MaxAngleDiff")
+class MaxAngleDiffBuilder(TermBuilder):
+    """Hard constraint: angle between heading h and direction vector d at most ``angle_diff`` (rad).
+
+    Relaxed so that it is feasible from the current heading: at step k the bound is
+    max(angle_diff, |e_0| - 0.95 ω_lim k dt), with e_0 the current heading error and ω_lim the active
+    rotational limit — it shrinks no faster than the robot can turn. Written as h_k·d >= cos(bound_k).
+    """
+
+    def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
+        return _bucket(len(terms))
+
+    def build(self, ctx: BuildContext, slots: int) -> None:
+        D = ctx.parameter("MaxAngleDiff.d", 2, slots)
+        C = ctx.parameter("MaxAngleDiff.cos_bound", slots, ctx.N)
+        th = ctx.headings
+        c, s = ca.cos(th), ca.sin(th)
+        for j in range(slots):
+            ctx.add_inequality(c * D[0, j] + s * D[1, j] - C[j, :])
+
+    def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
+        N, dt = tick.settings.horizon, tick.settings.dt
+        D = np.zeros((2, slots))
+        D[0, :] = 1.0
+        C = np.full((slots, N), -2.0)
+        k = np.arange(1, N + 1)
+        for j, t in enumerate(terms[:slots]):
+            d = np.asarray(t.parameter("direction vector"), dtype=float)
+            a = float(t.parameter("angle_diff"))
+            e0 = abs(_wrap(tick.x0[2] - math.atan2(d[1], d[0])))
+            bound = np.clip(np.maximum(a, e0 - 0.95 * tick.limits.omega * dt * k), 0.0, math.pi)
+            C[j] = np.where(bound >= math.pi - 1e-9, -2.0, np.cos(bound))
+            D[:, j] = d
+        return {"MaxAngleDiff.d": D, "MaxAngleDiff.cos_bound": C}
+
+
+@register("NoEnterArea")
+class NoEnterAreaBuilder(TermBuilder):
+    """Hard constraint: the circular footprint stays out of every no-enter polygon (non-convex too).
+
+    Per horizon step k and slot m (``no_enter_slots`` per step, filled with the edges nearest to the
+    predicted position p̂_k of the shifted previous solution): a separating half-plane n·p_k >= n·q + b,
+    q the point of the edge nearest to p̂_k, n the unit normal from q toward p̂_k (the edge's outward
+    normal when p̂_k lies inside or on the polygon). By the projection property the whole edge lies in
+    n·(p - q) <= 0, so each half-plane conservatively excludes its edge, whatever the polygon's shape.
+    b = min(radius, current clearance to the edge): the robot is never required to be instantly farther
+    than it is now, so standing still is always feasible and a robot close to an area can move away; a
+    normal that does not fit the current position is rotated toward it just enough (see
+    :func:`_nearest_halfplanes`). Unused slots are inactive (n = 0).
+    """
+
+    def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
+        return settings.no_enter_slots if terms else 0
+
+    def build(self, ctx: BuildContext, slots: int) -> None:
+        Nrm = ctx.parameter("NoEnterArea.n", 2, ctx.N * slots)
+        Off = ctx.parameter("NoEnterArea.c", 1, ctx.N * slots)
+        P = ca.kron(ctx.positions, ca.DM.ones(1, slots))
+        ctx.add_inequality(ca.sum1(Nrm * P) - Off)
+
+    def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
+        N, r = tick.settings.horizon, tick.settings.radius
+        pe = polygon_edges(_areas(terms))
+        P = tick.X_pred[1:, :2]
+        n, c = _nearest_halfplanes(pe, P, tick.x0[:2], r, slots)      # (N, m, 2), (N, m)
+        m = n.shape[1]
+        Nrm = np.zeros((2, N, slots))
+        Off = np.full((N, slots), -1.0)
+        Nrm[:, :, :m] = n.transpose(2, 0, 1)
+        Off[:, :m] = c
+        tick.scratch["NoEnterArea.edges"] = pe
+        return {"NoEnterArea.n": Nrm.reshape(2, N * slots), "NoEnterArea.c": Off.reshape(1, N * slots)}
+
+
+@register("AvoidArea")
+class AvoidAreaBuilder(TermBuilder):
+    """Objective: discourage entering or lingering in avoid areas. Per step and area, a squared hinge
+    w_avoid · max(0, radius + avoid_margin - s_k)² on the signed distance s (m, negative inside)
+    linearised at the predicted position p̂_k: s_k ≈ s(p̂_k) + g·(p_k - p̂_k), g its gradient."""
+
+    def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
+        return _bucket(len(terms), settings.max_avoid_areas)
+
+    def build(self, ctx: BuildContext, slots: int) -> None:
+        G = ctx.parameter("AvoidArea.g", 2, ctx.N * slots)
+        H = ctx.parameter("AvoidArea.h", 1, ctx.N * slots)
+        P = ca.kron(ctx.positions, ca.DM.ones(1, slots))
+        s = ca.sum1(G * P) + H
+        z = ctx.radius + ctx.settings.avoid_margin - s
+        eps = ctx.settings.avoid_smoothing
+        hinge = 0.5 * (z + ca.sqrt(z ** 2 + eps ** 2))  # smooth max(0, z): C-infinity, for SQP
+        ctx.add_least_squares(hinge, ctx.settings.w_avoid)
+
+    def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
+        N = tick.settings.horizon
+        G = np.zeros((2, N, slots))
+        H = np.full((N, slots), 1e3)
+        areas = _areas(terms)
+        if len(areas) > slots:  # keep the areas nearest to the robot
+            pe_all = polygon_edges(areas)
+            d, _ = pe_all.nearest(tick.x0[None, :2])
+            per_poly = np.minimum.reduceat(d[0], pe_all.starts)
+            inside = pe_all.inside(tick.x0[None, :2])[0]
+            per_poly[inside] = -1.0
+            areas = [areas[i] for i in np.argsort(per_poly, kind="stable")[:slots]]
+        pe = polygon_edges(areas)
+        P = tick.X_pred[1:, :2]
+        dist, Q = pe.nearest(P)
+        inside = pe.inside(P)
+        for j in range(pe.n_polygons):
+            lo = pe.starts[j]
+            hi = pe.starts[j + 1] if j + 1 < pe.n_polygons else pe.n_edges
+            e = lo + np.argmin(dist[:, lo:hi], axis=1)
+            dk = dist[np.arange(N), e]
+            qk = Q[np.arange(N), e]
+            ins = inside[:, j]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                g = (P - qk) / dk[:, None]
+            g = np.where(ins[:, None], -g, g)
+            bad = dk < 1e-9
+            g[bad] = pe.normal[e[bad]]
+            s0 = np.where(ins, -dk, dk)
+            G[:, :, j] = g.T
+            H[:, j] = s0 - np.einsum("ki,ki->k", g, P)
+        return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots)}
+
+
+def _nearest_halfplanes(pe: PolygonEdges, P: np.ndarray, p0: np.ndarray, radius: float,
+                        slots: int) -> tuple[np.ndarray, np.ndarray]:
+    """Separating half-planes n·p >= c for the m = min(slots, E) edges nearest to each predicted position
+    P_k (N, 2), given the current position p0; returns n (N, m, 2) and c (N, m).
+
+    Each half-plane is n·p >= max(n·a, n·b) + β for its edge [a, b] (so the whole edge lies beyond its
+    boundary line, by β). n is the unit normal from the edge point nearest to P_k toward P_k — the edge's
+    outward normal when P_k is inside or on the polygon. With the robot outside the polygon now,
+    β = min(radius, d0), d0 its current distance to the edge; when that normal does not fit the current
+    position (p0 would violate the half-plane), n is rotated toward the normal from the edge to p0 just
+    as far as needed (bisection on the angle), so p0 always satisfies every half-plane. With the robot
+    overlapping the polygon now, β = min(radius, n·p0 - max(n·a, n·b)): it may not get worse.
+    """
+    dist, Q = pe.nearest(P)
+    E = pe.n_edges
+    K = len(P)
+    rows = np.arange(K)[:, None]
+    if E > slots:
+        idx = np.argpartition(dist, slots - 1, axis=1)[:, :slots]
+    else:
+        idx = np.broadcast_to(np.arange(E), (K, E))
+    d = dist[rows, idx]
+    q = Q[rows, idx]
+    A, B = pe.A[idx], pe.B[idx]                                   # (K, m, 2)
+    owner = pe.owner[idx]
+    inside = pe.inside(P)[rows, owner]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        n = (P[:, None, :] - q) / d[..., None]
+    n = np.where((inside | (d < 1e-9))[..., None], pe.normal[idx], n)
+    # the current position against the same edges
+    d0_all, q0_all = pe.nearest(p0[None, :])
+    d0, q0 = d0_all[0][idx], q0_all[0][idx]                      # (K, m), (K, m, 2)
+    p0_inside = pe.inside(p0[None, :])[0][owner]                 # (K, m)
+    rel_a, rel_b = p0 - A, p0 - B
+
+    def margin(nn: np.ndarray) -> np.ndarray:   # min over the edge of nn·(p0 - x)
+        return np.minimum(np.einsum("kmi,kmi->km", nn, rel_a), np.einsum("kmi,kmi->km", nn, rel_b))
+
+    beta0 = np.minimum(radius, d0)
+    misfit = ~p0_inside & (d0 > 1e-9) & (margin(n) < beta0 - 1e-12)
+    if np.any(misfit):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            n0 = (p0[None, None, :] - q0) / d0[..., None]
+        phi0 = np.arctan2(n0[..., 1], n0[..., 0])
+        dphi = (np.arctan2(n[..., 1], n[..., 0]) - phi0 + np.pi) % (2 * np.pi) - np.pi
+        lo, hi = np.zeros_like(phi0), np.ones_like(phi0)          # t = 0 (normal toward p0) is feasible
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            ang = phi0 + mid * dphi
+            ok = margin(np.stack([np.cos(ang), np.sin(ang)], axis=-1)) >= beta0
+            lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+        ang = phi0 + lo * dphi
+        n = np.where(misfit[..., None], np.stack([np.cos(ang), np.sin(ang)], axis=-1), n)
+    support = np.maximum(np.einsum("kmi,kmi->km", n, A), np.einsum("kmi,kmi->km", n, B))
+    beta = np.where(p0_inside, np.minimum(radius, np.einsum("kmi,i->km", n, p0) - support), beta0)
+    return n, support + beta
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+# --------------------------------------------------------------------------------------------------------
+# The MPC
+# --------------------------------------------------------------------------------------------------------
+@dataclass
+class _Problem:
+    key: tuple[Any, ...]
+    solver: Any
+    layout: list[tuple[str, int, int, int]]  # name, rows, cols, offset
+    n_p: int
+    lbg: np.ndarray
+    ubg: np.ndarray
+    u_idx: np.ndarray  # (N, nu) indices into w
+    x_idx: np.ndarray  # (N, 3) indices into w
+    n_w: int
+    slots: dict[str, int]
+    build_time: float
+
+
+class MPC:
+    """The receding-horizon controller: one :meth:`solve` per tick."""
+
+    def __init__(self, settings: MPCSettings | None = None):
+        self.settings = settings or MPCSettings()
+        self._cache: OrderedDict[tuple[Any, ...], _Problem] = OrderedDict()
+        self._prev: dict[str, Any] | None = None
+
+    def reset(self) -> None:
+        """Forget the warm start (e.g. after a safe stop or a teleport)."""
+        self._prev = None
+
+    # -- structure
+    def _terms_by_function(self, cop: COP) -> dict[str, list[Term]]:
+        by: dict[str, list[Term]] = {}
+        for t in (*cop.objectives, *cop.constraints):
+            builder(t.function_id)  # raises UnsupportedFunction
+            by.setdefault(t.function_id, []).append(t)
+        return by
+
+    def active_limits(self, cop: COP, robot: RobotLimits) -> ActiveLimits:
+        """Platform limits tightened by the COP's builders (speed limits, standstill). Terms without a
+        builder are skipped here (:meth:`solve` refuses them)."""
+        by: dict[str, list[Term]] = {}
+        for t in (*cop.objectives, *cop.constraints):
+            if t.function_id in _REGISTRY:
+                by.setdefault(t.function_id, []).append(t)
+        return self._limits(by, robot)
+
+    def _limits(self, by: dict[str, list[Term]], robot: RobotLimits) -> ActiveLimits:
+        lim = ActiveLimits(v=max(0.0, float(robot.v_max)), omega=max(0.0, float(robot.omega_max)))
+        standstill = False
+        for fid, terms in by.items():
+            lim = builder(fid).tighten(terms, lim)
+            standstill |= lim.standstill
+        return replace(lim, standstill=standstill) if standstill else lim
+
+    def structure(self, cop: COP) -> tuple[Any, ...]:
+        """Cache key of the problem a COP needs."""
+        by = self._terms_by_function(cop)
+        return self._key({fid: builder(fid).slots(terms, self.settings) for fid, terms in by.items()})
+
+    def _key(self, slots: dict[str, int]) -> tuple[Any, ...]:
+        s = self.settings
+        return (s.model, s.horizon, s.dt, s.solver, s.qpsol,
+                tuple(sorted((fid, n) for fid, n in slots.items() if n > 0)))
+
+    def _problem(self, key: tuple[Any, ...], slots: dict[str, int]) -> tuple[_Problem, float]:
+        prob = self._cache.get(key)
+        if prob is not None:
+            self._cache.move_to_end(key)
+            return prob, 0.0
+        t0 = time.perf_counter()
+        prob = self._build(key, {fid: n for fid, n in slots.items() if n > 0})
+        prob.build_time = time.perf_counter() - t0
+        self._cache[key] = prob
+        if len(self._cache) > self.settings.cache_size:
+            self._cache.popitem(last=False)
+        return prob, prob.build_time
+
+    def _formulate(self, ctx: BuildContext, slots: dict[str, int]) -> tuple[list[Any], list[Any]]:
+        """Dynamics, base costs and the builders' terms on ``ctx``; returns (equalities, inequalities)."""
+        s = self.settings
+        N, dt = s.horizon, s.dt
+        X, U = ctx.X, ctx.U
+        eqs = []
+        for k in range(N):
+            th_mid = X[2, k] + 0.5 * dt * ctx.omega[k]
+            c, sn = ca.cos(th_mid), ca.sin(th_mid)
+            if s.model == "unicycle":
+                dx, dy = U[0, k] * c, U[0, k] * sn
+            else:
+                dx = U[0, k] * c - U[1, k] * sn
+                dy = U[0, k] * sn + U[1, k] * c
+            eqs.append(X[:, k + 1] - (X[:, k] + dt * ca.vertcat(dx, dy, ctx.omega[k])))
+        # input-rate regularisation and rotational effort
+        dU = ca.horzcat(U[:, 0] - ctx.u_prev, U[:, 1:] - U[:, :-1])
+        ctx.add_least_squares(dU[0:ctx.nu - 1, :] / ctx.v_ref, s.w_rate_v)
+        ctx.add_least_squares(dU[ctx.nu - 1, :] / ctx.omega_ref, s.w_rate_omega)
+        ctx.add_least_squares(ctx.omega / ctx.omega_ref, s.w_omega)
+        ctx.add_least_squares(U[0:ctx.nu - 1, :] / ctx.v_ref, s.w_v)
+        if s.model == "holonomic":  # |(v_x, v_y)| <= v limit
+            ctx.add_inequality(ctx.v_limit ** 2 - U[0, :] ** 2 - U[1, :] ** 2, concave=True)
+        for fid in sorted(slots):
+            builder(fid).build(ctx, slots[fid])
+        return eqs, ctx.inequalities
+
+    def _solver_options(self) -> tuple[str, dict[str, Any]]:
+        s = self.settings
+        if s.solver == "ipopt":
+            return "ipopt", {
+                "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "error_on_fail": False,
+                "ipopt.max_iter": s.max_iter, "ipopt.tol": s.tol,
+                "ipopt.constr_viol_tol": s.constraint_tol * 0.1,
+                "ipopt.acceptable_tol": max(s.tol * 100, 1e-4),
+                "ipopt.acceptable_constr_viol_tol": s.constraint_tol,
+                "ipopt.max_wall_time": s.max_wall_time,
+                "ipopt.warm_start_init_point": "yes",
+                "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                "ipopt.mu_init": 1e-3,
+            }
+        if s.qpsol == "osqp":
+            qp_opts: dict[str, Any] = {"osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7,
+                                                "polish": True}, "error_on_fail": False}
+        else:
+            qp_opts = {"print_iter": False, "print_header": False, "print_info": False, "error_on_fail": False,
+                       "max_iter": s.qp_max_iter}
+        return "sqpmethod", {
+            "qpsol": s.qpsol, "qpsol_options": qp_opts, "print_header": False, "print_iteration": False,
+            "print_status": False, "print_time": False, "error_on_fail": False, "max_iter": s.sqp_max_iter,
+            "tol_pr": s.constraint_tol * 0.1, "tol_du": s.sqp_tol_du,
+            "convexify_strategy": "eigen-clip" if s.sqp_hessian != "exact" else "regularize",
+        }
+
+    def _build(self, key: tuple[Any, ...], slots: dict[str, int]) -> _Problem:
+        s = self.settings
+        N, nu = s.horizon, s.nu
+        ctx = BuildContext(s)
+        eqs, ineqs = self._formulate(ctx, slots)
+        # stage-wise decision vector: u_0, q_1, u_1, q_2, ..., u_{N-1}, q_N
+        w = ca.vertcat(*[ca.vertcat(ctx.U[:, k], ctx.Xv[:, k]) for k in range(N)])
+        stride = nu + 3
+        u_idx = np.array([[k * stride + i for i in range(nu)] for k in range(N)])
+        x_idx = np.array([[k * stride + nu + i for i in range(3)] for k in range(N)])
+        g_eq = ca.vertcat(*eqs)
+        g_in = ca.vertcat(*ineqs) if ineqs else ca.SX(0, 1)
+        g = ca.vertcat(g_eq, g_in)
+        layout, off = [], 0
+        for name, rows, cols, _ in ctx.params:
+            layout.append((name, rows, cols, off))
+            off += rows * cols
+        p = ca.vertcat(*[ca.vec(sym) for _, _, _, sym in ctx.params])
+        plugin, opts = self._solver_options()
+        if plugin == "sqpmethod" and s.sqp_hessian != "exact":
+            opts = {**opts, "hess_lag": _gauss_newton_hessian(ctx, w, p, g, g_eq.shape[0])}
+        solver = ca.nlpsol(f"mpc_{len(self._cache)}", plugin, {"x": w, "p": p, "f": ctx.cost, "g": g}, opts)
+        n_eq, n_in = g_eq.shape[0], g_in.shape[0]
+        lbg = np.zeros(n_eq + n_in)
+        ubg = np.r_[np.zeros(n_eq), np.full(n_in, np.inf)]
+        return _Problem(key=key, solver=solver, layout=layout, n_p=off, lbg=lbg, ubg=ubg, u_idx=u_idx,
+                        x_idx=x_idx, n_w=w.shape[0], slots=slots, build_time=0.0)
+
+    def prebuild(self, cop: COP) -> float:
+        """Build (and cache) the problem structure ``cop`` needs ahead of time; returns the build time (s)."""
+        by = self._terms_by_function(cop)
+        slots = {fid: builder(fid).slots(terms, self.settings) for fid, terms in by.items()}
+        return self._problem(self._key(slots), slots)[1]
+
+    # -- per tick
+    def input_bounds(self, limits: ActiveLimits) -> tuple[np.ndarray, np.ndarray]:
+        """Per-step (lower, upper) input bounds, shape (nu,), from the active limits."""
+        s = self.settings
+        if s.model == "unicycle":
+            lo = np.array([-s.reverse_speed_fraction * limits.v, -limits.omega])
+            hi = np.array([limits.v, limits.omega])
+        else:
+            lo = np.array([-limits.v, -limits.v, -limits.omega])
+            hi = np.array([limits.v, limits.v, limits.omega])
+        return lo, hi
+
+    def rollout(self, x0: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Predicted states (N+1, 3) under inputs U (N, nu) with the model's discretisation."""
+        dt = self.settings.dt
+        X = np.empty((len(U) + 1, 3))
+        X[0] = x0
+        for k, u in enumerate(U):
+            om = u[-1]
+            th = X[k, 2] + 0.5 * dt * om
+            c, s = math.cos(th), math.sin(th)
+            if len(u) == 2:
+                dx, dy = u[0] * c, u[0] * s
+            else:
+                dx, dy = u[0] * c - u[1] * s, u[0] * s + u[1] * c
+            X[k + 1] = (X[k, 0] + dt * dx, X[k, 1] + dt * dy, X[k, 2] + dt * om)
+        return X
+
+    def _warm_inputs(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        N, nu = self.settings.horizon, self.settings.nu
+        if self._prev is None:
+            return np.zeros((N, nu)).clip(lo, hi)
+        U = self._prev["U"]
+        return np.vstack([U[1:], U[-1:]]).clip(lo, hi)
+
+    def solve(self, state: Sequence[float], cop: COP, robot: RobotLimits,
+              u_prev: Sequence[float] | None = None) -> MPCResult:
+        """Solve the COP from ``state`` = (x, y, θ) (map frame). ``u_prev`` is the last applied input
+        (for the rate regularisation; default zeros). Raises :class:`UnsupportedFunction` for a term
+        without builder; solver trouble is reported in the result, never raised."""
+        t_prep = time.perf_counter()
+        s = self.settings
+        nu = s.nu
+        x0 = np.asarray(state, dtype=float)[:3]
+        by = self._terms_by_function(cop)
+        limits = self._limits(by, robot)
+        slots = {fid: builder(fid).slots(terms, s) for fid, terms in by.items()}
+        key = self._key(slots)
+        prob, build_time = self._problem(key, slots)
+        t_prep += build_time
+        lo, hi = self.input_bounds(limits)
+        U0 = self._warm_inputs(lo, hi)
+        X_pred = self.rollout(x0, U0)
+        up = np.zeros(nu) if u_prev is None else np.asarray(u_prev, dtype=float)[:nu]
+        tick = TickContext(settings=s, x0=x0, X_pred=X_pred, limits=limits, robot=robot)
+        values: dict[str, np.ndarray] = {
+            "x0": x0, "u_prev": np.nan_to_num(up), "v_limit": np.array([limits.v]),
+            "v_ref": np.array([max(robot.v_max, 1e-3)]), "omega_ref": np.array([max(robot.omega_max, 1e-3)]),
+        }
+        for fid, n in prob.slots.items():
+            values.update(builder(fid).fill(tick, by.get(fid, []), n))
+        p = np.empty(prob.n_p)
+        for name, rows, cols, off in prob.layout:
+            p[off:off + rows * cols] = np.asarray(values[name], dtype=float).reshape(rows, cols).ravel(order="F")
+        w0 = np.empty(prob.n_w)
+        w0[prob.u_idx] = U0
+        w0[prob.x_idx] = X_pred[1:]
+        lbx = np.full(prob.n_w, -np.inf)
+        ubx = np.full(prob.n_w, np.inf)
+        lbx[prob.u_idx] = lo
+        ubx[prob.u_idx] = hi
+        warm = self._prev is not None and self._prev["key"] == key
+        lam_x0 = self._prev["lam_x"] if warm else np.zeros(prob.n_w)
+        lam_g0 = self._prev["lam_g"] if warm else np.zeros(len(prob.lbg))
+        prepare_time = time.perf_counter() - t_prep
+        t0 = time.perf_counter()
+        sol = prob.solver(x0=w0, p=p, lbx=lbx, ubx=ubx, lbg=prob.lbg, ubg=prob.ubg, lam_x0=lam_x0,
+                          lam_g0=lam_g0)
+        solve_time = time.perf_counter() - t0
+        stats = _stats(prob.solver)
+        w = np.asarray(sol["x"]).ravel()
+        gval = np.asarray(sol["g"]).ravel()
+        U = w[prob.u_idx]
+        X = np.vstack([x0, w[prob.x_idx]])
+        status = str(stats.get("return_status", "unknown"))
+        residual = _residual(w, gval, lbx, ubx, prob.lbg, prob.ubg)
+        accepted, reason = _accept(status, bool(stats.get("success", False)), residual, s.constraint_tol,
+                                   U, X)
+        U = np.clip(U, lo, hi)  # remove bound violations within the accepted residual
+        if accepted:
+            self._prev = {"key": key, "U": U.copy(), "lam_x": np.asarray(sol["lam_x"]).ravel(),
+                          "lam_g": np.asarray(sol["lam_g"]).ravel()}
+        else:
+            self._prev = None
+        return MPCResult(command=U[0].copy(), U=U, X=X, status=status, accepted=accepted, reason=reason,
+                         iterations=int(stats.get("iter_count", -1)), residual=residual,
+                         cost=float(np.asarray(sol["f"]).ravel()[0]), solve_time=solve_time,
+                         build_time=build_time, structure=key, limits=limits, prepare_time=prepare_time)
+
+    # -- the straightforward baseline (benchmarks)
+    def solve_rebuilding(self, state: Sequence[float], cop: COP, robot: RobotLimits,
+                         u_prev: Sequence[float] | None = None) -> MPCResult:
+        """Baseline: build a fresh ``casadi.Opti`` problem from the same builders and call ``solve()``
+        (no cache, no warm start). Same formulation and solver settings as :meth:`solve`; for benchmarks."""
+        t0 = time.perf_counter()
+        s = self.settings
+        x0 = np.asarray(state, dtype=float)[:3]
+        by = self._terms_by_function(cop)
+        limits = self._limits(by, robot)
+        slots = {fid: n for fid, terms in by.items() if (n := builder(fid).slots(terms, s)) > 0}
+        opti = ca.Opti()
+        ctx = BuildContext(s, opti=opti)
+        eqs, ineqs = self._formulate(ctx, slots)
+        for e in eqs:
+            opti.subject_to(e == 0)
+        for e in ineqs:
+            opti.subject_to(e >= 0)
+        lo, hi = self.input_bounds(limits)
+        for i in range(s.nu):
+            opti.subject_to(opti.bounded(lo[i], ctx.U[i, :], hi[i]))
+        opti.minimize(ctx.cost)
+        U0 = np.zeros((s.horizon, s.nu)).clip(lo, hi)
+        X_pred = self.rollout(x0, U0)
+        up = np.zeros(s.nu) if u_prev is None else np.asarray(u_prev, dtype=float)[:s.nu]
+        tick = TickContext(settings=s, x0=x0, X_pred=X_pred, limits=limits, robot=robot)
+        values: dict[str, np.ndarray] = {
+            "x0": x0, "u_prev": up, "v_limit": np.array([limits.v]),
+            "v_ref": np.array([max(robot.v_max, 1e-3)]), "omega_ref": np.array([max(robot.omega_max, 1e-3)]),
+        }
+        for fid, n in slots.items():
+            values.update(builder(fid).fill(tick, by.get(fid, []), n))
+        for name, rows, cols, sym in ctx.params:
+            opti.set_value(sym, np.asarray(values[name], dtype=float).reshape(rows, cols))
+        opti.set_initial(ctx.Xv, X_pred[1:].T)
+        plugin, opts = self._solver_options()
+        opts = {k: v for k, v in opts.items() if not k.startswith("ipopt.warm_start")}
+        if plugin == "sqpmethod":   # the baseline uses sqpmethod's own (exact) Hessian
+            opts["convexify_strategy"] = "regularize"
+        opti.solver(plugin, opts)
+        t1 = time.perf_counter()
+        try:
+            sol = opti.solve()
+            stats = sol.stats()
+            U = np.atleast_2d(sol.value(ctx.U)).reshape(s.nu, s.horizon).T
+            Xv = np.atleast_2d(sol.value(ctx.Xv)).reshape(3, s.horizon).T
+        except RuntimeError:
+            stats = opti.stats()
+            U = np.atleast_2d(opti.debug.value(ctx.U)).reshape(s.nu, s.horizon).T
+            Xv = np.atleast_2d(opti.debug.value(ctx.Xv)).reshape(3, s.horizon).T
+        X = np.vstack([x0, Xv])
+        status = str(stats.get("return_status", "unknown"))
+        ok = status in _OK_STATUS and bool(np.all(np.isfinite(U)))
+        return MPCResult(command=U[0].copy(), U=U, X=X, status=status, accepted=ok,
+                         reason="" if ok else f"solver status {status}",
+                         iterations=int(stats.get("iter_count", -1)), residual=float("nan"), cost=float("nan"),
+                         solve_time=time.perf_counter() - t0, build_time=t1 - t0,
+                         structure=self._key(slots), limits=limits)
+
+
+def _gauss_newton_hessian(ctx: BuildContext, w: Any, p: Any, g: Any, n_eq: int) -> ca.Function:
+    """Hessian of the Lagrangian for sqpmethod: Gauss-Newton on the least-squares terms
+    (2 Σ weight J^T J, positive semi-definite), the exact Hessian of the other cost terms and of the
+    inequalities declared concave (positive semi-definite at a KKT point), no other constraint curvature."""
+    lam_f = ca.SX.sym("lam_f")
+    lam_g = ca.SX.sym("lam_g", g.shape[0])
+    n = w.shape[0]
+    H = ca.hessian(ctx.other_cost, w)[0] if isinstance(ctx.other_cost, ca.SX) else ca.SX(n, n)
+    for r, weight in ctx.least_squares:
+        J = ca.jacobian(r, w)
+        H = H + 2 * weight * ca.mtimes(J.T, J)
+    H = lam_f * H
+    for off, length in ctx.concave_rows:
+        rows = slice(n_eq + off, n_eq + off + length)
+        H = H + ca.hessian(ca.dot(lam_g[rows], g[rows]), w)[0]
+    return ca.Function("nlp_hess_l", [w, p, lam_f, lam_g], [H],
+                       ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+
+
+def _stats(solver: Any) -> dict[str, Any]:
+    """Solver statistics; some plugins fail to report on error paths (then status "unknown")."""
+    try:
+        return dict(solver.stats())
+    except RuntimeError:
+        return {"return_status": "unknown", "success": False}
+
+
+def _residual(w: np.ndarray, g: np.ndarray, lbx: np.ndarray, ubx: np.ndarray, lbg: np.ndarray,
+              ubg: np.ndarray) -> float:
+    """Largest violation of variable bounds and constraints (inf for non-finite values)."""
+    if not (np.all(np.isfinite(w)) and np.all(np.isfinite(g))):
+        return math.inf
+    viol = 0.0
+    if len(g):
+        viol = max(viol, float(np.max(lbg - g)), float(np.max(g - ubg)))
+    viol = max(viol, float(np.max(lbx - w)), float(np.max(w - ubx)))
+    return max(viol, 0.0)
+
+
+def _accept(status: str, success: bool, residual: float, tol: float, U: np.ndarray,
+            X: np.ndarray) -> tuple[bool, str]:
+    if not (np.all(np.isfinite(U)) and np.all(np.isfinite(X))):
+        return False, f"non-finite solution (status {status})"
+    if status in _OK_STATUS and success:
+        if residual <= tol:
+            return True, ""
+        return False, f"status {status} but constraint residual {residual:.3g} > {tol:.3g}"
+    if status in _ACCEPTABLE_STATUS:
+        if residual <= tol:
+            return True, ""
+        return False, f"status {status} with constraint residual {residual:.3g} > {tol:.3g}"
+    return False, f"solver status {status}"
+
+
+def cop_from_terms(terms: Iterable[Term], priority: Sequence[str] = ()) -> COP:
+    """A COP made directly of already-resolved terms (objectives by input_type, the rest constraints);
+    convenient for tests and tools that bypass Algorithm 3."""
+    terms = list(terms)
+    return COP(objectives=tuple(t for t in terms if t.input_type is not None),
+               constraints=tuple(t for t in terms if t.input_type is None), priority=tuple(priority))

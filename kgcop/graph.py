@@ -1,0 +1,318 @@
+"""The application knowledge graph: ontology + control knowledge + application files, with inference.
+
+:func:`load_application` loads the bundled ontology (``ontology/kgcop.ttl``), the bundled control
+knowledge (``ontology/control.ttl``, when present) and the application files (each through
+:func:`kgcop.io.load_file`), then runs :func:`expand`, the single inference entry point.
+
+Inference and its cost
+----------------------
+:func:`expand` computes the OWL 2 RL closure (owlrl, ``owlrl.DeductiveClosure(owlrl.OWLRL_Semantics)``).
+owlrl is pure Python and re-scans the whole graph in every round, so its time grows with the data.
+Measured on the development machine (2 cores, Python 3.11, rdflib 7.6, owlrl 7.6) on the bundled knowledge
+plus N synthetic SAs with WKT polygons (``tests/test_ontology.py::_synthetic_map``), full owlrl takes
+0.43 s / 5.1 s / 22 s for N = 0 / 1000 / 5000, every time a file set is loaded.
+
+The application ABox (maps, behaviors, priorities) only ever meets a TBox made of ``rdfs:subClassOf``,
+``rdfs:subPropertyOf``, ``rdfs:domain``, ``rdfs:range``, ``owl:equivalentClass``, ``owl:equivalentProperty``
+and ``owl:hasValue`` restrictions. On ABox facts, the OWL-RL rules that can then fire are cax-sco/cax-eqc,
+prp-spo1/prp-eqp, prp-dom, prp-rng, cls-hv1 and cls-hv2. So by default :func:`expand`
+
+1. splits the graph into the TBox (RDFS/OWL schema triples) and the ABox (everything else),
+2. closes the TBox with owlrl, cached per distinct TBox (the bundled one is the same for every load, so a
+   process pays for it once; a user's ``:WoodenWall rdfs:subClassOf kg:Wall`` makes a new cache entry),
+3. closes the ABox with exactly those rules, as a worklist over dictionaries built from the closed TBox.
+
+The result has the same ``rdf:type`` and property triples as full owlrl (``tests/test_ontology.py`` compares
+them), without owlrl's bookkeeping triples (``x owl:sameAs x``, literals as subjects typed with their
+datatype, disjointness axioms between XSD datatypes). If any file uses OWL
+outside that set (functional, inverse, transitive or symmetric properties, property chains,
+some/allValuesFrom, cardinalities, intersection/union/complement/oneOf, disjointness, keys,
+``owl:sameAs``/``owl:differentFrom``), or an ABox fact would derive a schema triple, :func:`expand` runs full
+owlrl on everything instead: slower, never wrong. The fast path takes 0.27 s for a new TBox (then cached)
+plus 0.08 s / 0.7 s for the ABox of 1000 / 5000 SAs.
+"""
+from __future__ import annotations
+
+import os
+from collections import defaultdict
+from collections.abc import Iterable
+from typing import Any
+
+import owlrl
+from rdflib import Graph, Literal, URIRef
+from rdflib.collection import Collection
+from rdflib.namespace import RDF, RDFS
+
+from kgcop import io, resources
+from kgcop.errors import InvalidInput
+from kgcop.vocab import APP, GEO, KG, OWL
+
+#: Used when neither the application files nor control.ttl give a kg:PriorityBetweenIntentions.
+FALLBACK_PRIORITY: tuple[str, ...] = ("NoDamage", "CompleteTask", "Safety", "Progress")
+
+#: OWL vocabulary whose presence makes :func:`expand` use full owlrl on the whole graph.
+_UNSUPPORTED_PREDICATES = frozenset({
+    OWL.inverseOf, OWL.propertyChainAxiom, OWL.intersectionOf, OWL.unionOf, OWL.complementOf, OWL.oneOf,
+    OWL.someValuesFrom, OWL.allValuesFrom, OWL.hasSelf, OWL.onClass, OWL.maxCardinality, OWL.minCardinality,
+    OWL.cardinality, OWL.maxQualifiedCardinality, OWL.minQualifiedCardinality, OWL.qualifiedCardinality,
+    OWL.disjointWith, OWL.propertyDisjointWith, OWL.disjointUnionOf, OWL.members, OWL.distinctMembers,
+    OWL.hasKey, OWL.sameAs, OWL.differentFrom, OWL.sourceIndividual, OWL.assertionProperty,
+    OWL.targetIndividual, OWL.targetValue,
+})
+_UNSUPPORTED_TYPES = frozenset({
+    OWL.FunctionalProperty, OWL.InverseFunctionalProperty, OWL.TransitiveProperty, OWL.SymmetricProperty,
+    OWL.AsymmetricProperty, OWL.IrreflexiveProperty, OWL.ReflexiveProperty, OWL.AllDisjointClasses,
+    OWL.AllDisjointProperties, OWL.AllDifferent, OWL.NegativePropertyAssertion,
+})
+#: RDFS/OWL classes whose instances are plain individuals (typing with them is an ABox fact)
+_ABOX_CLASSES = frozenset({OWL.Thing, OWL.NamedIndividual, RDFS.Resource})
+#: RDFS predicates that make a triple part of the TBox (every owl: predicate does too)
+_SCHEMA_PREDICATES = frozenset({RDFS.subClassOf, RDFS.subPropertyOf, RDFS.domain, RDFS.range})
+_META_NS = (str(RDF), str(RDFS), str(OWL))
+
+
+
+def _is_meta(term: Any) -> bool:
+    return isinstance(term, URIRef) and str(term).startswith(_META_NS)
+
+
+# ------------------------------------------------------------------------------------------------------
+# Loading
+# ------------------------------------------------------------------------------------------------------
+
+def bundled_parts() -> list[tuple[str, Graph]]:
+    """The bundled knowledge as ``(file name, graph)``: the ontology, then control.ttl when it exists."""
+    parts = [(str(resources.ontology_path()), io.load_bundled(resources.ontology_path()))]
+    try:
+        control = resources.control_path()
+    except FileNotFoundError:
+        return parts
+    parts.append((str(control), io.load_bundled(control)))
+    return parts
+
+
+def load_parts(paths: Iterable[str | os.PathLike[str]]) -> list[tuple[str, Graph]]:
+    """Bundled parts followed by each application file, loaded separately as ``(file name, graph)``.
+
+    Keeping the parts apart lets :mod:`kgcop.validate` map a node back to the file that defines it.
+    """
+    parts = bundled_parts()
+    for p in paths:
+        parts.append((str(p), io.load_file(p)))
+    return parts
+
+
+def merge(parts: Iterable[tuple[str, Graph]]) -> Graph:
+    """One graph holding all triples of ``parts``, with the kgcop prefixes bound."""
+    graph = Graph()
+    graph.bind("kg", KG)
+    graph.bind("geo", GEO)
+    graph.bind("app", APP)
+    for _, g in parts:
+        graph += g
+    return graph
+
+
+def load_application(paths: Iterable[str | os.PathLike[str]], *, infer: bool = True) -> Graph:
+    """Ontology + control knowledge + the application files ``paths``, closed under :func:`expand`.
+
+    Raises :class:`kgcop.errors.UnreadableInput` / :class:`kgcop.errors.UnsafeInput` for files that cannot
+    be read safely (see :func:`kgcop.io.load_file`).
+    """
+    graph = merge(load_parts(paths))
+    if infer:
+        expand(graph)
+    return graph
+
+
+# ------------------------------------------------------------------------------------------------------
+# Inference
+# ------------------------------------------------------------------------------------------------------
+
+def _needs_full_closure(graph: Graph) -> bool:
+    for p in _UNSUPPORTED_PREDICATES:
+        if (None, p, None) in graph:
+            return True
+    for t in _UNSUPPORTED_TYPES:
+        if (None, RDF.type, t) in graph:
+            return True
+    return False
+
+
+def _is_schema(t: tuple[Any, Any, Any]) -> bool:
+    """A TBox triple: an RDFS/OWL schema predicate, or an rdf:type whose class is RDFS/OWL vocabulary."""
+    _, p, o = t
+    if p == RDF.type:
+        return _is_meta(o) and o not in _ABOX_CLASSES
+    return p in _SCHEMA_PREDICATES or (isinstance(p, URIRef) and str(p).startswith(str(OWL)))
+
+
+#: closed TBoxes by their input triples (the bundled TBox is the same for every load)
+_TBOX_CACHE: dict[frozenset[tuple[Any, Any, Any]], tuple[tuple[Any, Any, Any], ...]] = {}
+_TBOX_CACHE_SIZE = 8
+
+
+def _closed_tbox(schema: frozenset[tuple[Any, Any, Any]]) -> tuple[tuple[Any, Any, Any], ...]:
+    cached = _TBOX_CACHE.get(schema)
+    if cached is None:
+        g = Graph()
+        for t in schema:
+            g.add(t)
+        _owlrl(g)
+        cached = tuple(g)
+        if len(_TBOX_CACHE) >= _TBOX_CACHE_SIZE:
+            _TBOX_CACHE.pop(next(iter(_TBOX_CACHE)))
+        _TBOX_CACHE[schema] = cached
+    return cached
+
+
+class _TBox:
+    """Lookup tables of a closed TBox for the ABox rules (closure is transitive already: scm-sco, scm-spo)."""
+
+    def __init__(self, closed: Iterable[tuple[Any, Any, Any]]):
+        self.supers: dict[Any, set[Any]] = defaultdict(set)
+        self.superprops: dict[Any, set[Any]] = defaultdict(set)
+        self.domains: dict[Any, set[Any]] = defaultdict(set)
+        self.ranges: dict[Any, set[Any]] = defaultdict(set)
+        on_property: dict[Any, set[Any]] = defaultdict(set)
+        has_value: dict[Any, set[Any]] = defaultdict(set)
+        for s, p, o in closed:
+            if p == RDFS.subClassOf:
+                self.supers[s].add(o)
+            elif p == OWL.equivalentClass:
+                self.supers[s].add(o)
+                self.supers[o].add(s)
+            elif p == RDFS.subPropertyOf:
+                self.superprops[s].add(o)
+            elif p == OWL.equivalentProperty:
+                self.superprops[s].add(o)
+                self.superprops[o].add(s)
+            elif p == RDFS.domain:
+                self.domains[s].add(o)
+            elif p == RDFS.range:
+                self.ranges[s].add(o)
+            elif p == OWL.onProperty:
+                on_property[s].add(o)
+            elif p == OWL.hasValue:
+                has_value[s].add(o)
+        self.hv_of: dict[Any, list[tuple[Any, Any]]] = defaultdict(list)   # restriction -> [(p, v)]
+        self.hv_by_pv: dict[tuple[Any, Any], list[Any]] = defaultdict(list)  # (p, v) -> [restriction]
+        for r, values in has_value.items():
+            for p in on_property.get(r, ()):
+                for v in values:
+                    self.hv_of[r].append((p, v))
+                    self.hv_by_pv[(p, v)].append(r)
+
+    def consequences(self, t: tuple[Any, Any, Any]) -> Iterable[tuple[Any, Any, Any]]:
+        """Direct consequences of one ABox triple under cax-sco, prp-spo1, prp-dom, prp-rng, cls-hv1/2."""
+        s, p, o = t
+        for q in self.superprops.get(p, ()):
+            yield (s, q, o)
+        for d in self.domains.get(p, ()):
+            yield (s, RDF.type, d)
+        if not isinstance(o, Literal):
+            for r in self.ranges.get(p, ()):
+                yield (o, RDF.type, r)
+        for r in self.hv_by_pv.get((p, o), ()):
+            yield (s, RDF.type, r)
+        if p == RDF.type:
+            for c in self.supers.get(o, ()):
+                yield (s, RDF.type, c)
+            for q, v in self.hv_of.get(o, ()):
+                yield (s, q, v)
+
+
+def _owlrl(graph: Graph) -> None:
+    owlrl.DeductiveClosure(owlrl.OWLRL_Semantics).expand(graph)
+
+
+def expand(graph: Graph, *, fast: bool = True) -> Graph:
+    """Close ``graph`` in place under OWL 2 RL and return it.
+
+    The single inference entry point of kgcop. With ``fast=True`` (default) owlrl closes only the TBox
+    (cached per distinct TBox) and the ABox is closed by the six rules that can apply to it (see the module
+    docstring); the result has the same ``rdf:type`` and property triples as full owlrl. ``fast=False``, or
+    any OWL construct outside the supported set, runs owlrl on the whole graph.
+    """
+    if not fast or _needs_full_closure(graph):
+        _owlrl(graph)
+        return graph
+    schema = frozenset(t for t in graph if _is_schema(t))
+    closed = _closed_tbox(schema)
+    closed_set = set(closed)
+    tbox = _TBox(closed)
+    known = set(graph)
+    work = [t for t in known if t not in schema]
+    derived: set[tuple[Any, Any, Any]] = set()
+    while work:
+        t = work.pop()
+        for c in tbox.consequences(t):
+            if c in known or c in derived:
+                continue
+            if _is_schema(c) and c not in closed_set:
+                # an ABox fact turned into schema (e.g. a range of owl:Class): let owlrl do everything
+                _owlrl(graph)
+                return graph
+            derived.add(c)
+            work.append(c)
+    for t in closed:
+        graph.add(t)
+    for t in derived:
+        graph.add(t)
+    return graph
+
+
+# ------------------------------------------------------------------------------------------------------
+# Priority between intentions
+# ------------------------------------------------------------------------------------------------------
+
+def local_name(term: Any) -> str:
+    """The local name of an IRI (after ``#`` or the last ``/``); str(term) for other terms."""
+    text = str(term)
+    for sep in ("#", "/"):
+        if sep in text:
+            text = text.rsplit(sep, 1)[1] or text
+            break
+    return text
+
+
+def priority_nodes(graph: Graph) -> tuple[list[Any], list[Any]]:
+    """``(user, default)``: the kg:PriorityBetweenIntentions nodes of application files and of kgcop.
+
+    A node counts as kgcop's own (the default of control.ttl) when its IRI is in the ``kg:`` namespace.
+    """
+    nodes = set(graph.subjects(RDF.type, KG.PriorityBetweenIntentions)) | set(graph.subjects(KG.priority_order, None))
+    user = sorted((n for n in nodes if not str(n).startswith(str(KG))), key=str)
+    default = sorted((n for n in nodes if str(n).startswith(str(KG))), key=str)
+    return user, default
+
+
+def priority_list(graph: Graph, node: Any) -> list[Any]:
+    """The intentions of ``node``'s kg:priority_order list, highest first (as graph terms)."""
+    head = graph.value(node, KG.priority_order)
+    if head is None:
+        return []
+    return list(Collection(graph, head))
+
+
+def priority_order(graph: Graph) -> list[str]:
+    """Local names of the intentions of the effective priority, highest first.
+
+    The effective priority is the application's kg:PriorityBetweenIntentions if one is given, else the
+    default of control.ttl, else :data:`FALLBACK_PRIORITY`. Two application priorities are an error.
+    """
+    user, default = priority_nodes(graph)
+    if len(user) > 1:
+        raise InvalidInput(
+            f"{len(user)} priorities between intentions are given ({', '.join(local_name(n) for n in user)}); "
+            "kgcop needs exactly one",
+            node=local_name(user[1]), fix="keep one kg:PriorityBetweenIntentions and delete the others",
+        )
+    chosen = user or default
+    if not chosen:
+        return list(FALLBACK_PRIORITY)
+    return [local_name(i) for i in priority_list(graph, chosen[0])]
+
+
+__all__ = ["FALLBACK_PRIORITY", "bundled_parts", "expand", "load_application", "load_parts", "local_name", "merge",
+           "priority_list", "priority_nodes", "priority_order"]

@@ -1,0 +1,562 @@
+"""Safe loading of application files (Turtle, JSON-LD, GeoJSON) into rdflib graphs.
+
+Application files are untrusted. Loading one never opens a network connection and never opens any file
+other than the one named (plus kgcop's own bundled files, such as the JSON-LD context). To guarantee that:
+
+* Only ``.ttl`` (Turtle), ``.jsonld`` / ``.json`` (JSON-LD, or GeoJSON when the JSON is a
+  FeatureCollection) and ``.geojson`` are read. RDF/XML (``.rdf``, ``.owl``, ``.xml``) and any content that
+  looks like XML are refused: XML parsers can be made to expand entities or fetch external DTDs.
+* Files larger than :data:`MAX_FILE_BYTES` are refused before being read.
+* JSON-LD is parsed with :func:`json.loads` first; every ``@context`` at any depth (including scoped
+  contexts inside term definitions) must be the bundled context IRI :data:`kgcop.resources.CONTEXT_IRI`,
+  ``null`` or an inline object without ``@import``. The bundled IRI is replaced by the bundled context
+  document, so rdflib receives a self-contained document and has nothing to fetch. Remote or relative
+  contexts are refused.
+* ``owl:imports`` anywhere is refused (kgcop never follows imports; loading all files yourself is explicit).
+* SHACL statements (``sh:`` vocabulary, e.g. ``sh:sparql``) in application files are refused: kgcop
+  validates with its bundled shapes only.
+* rdflib's SPARQL engine is configured when this module is imported so that no query can ``LOAD`` a
+  graph, read ``FROM`` a remote graph or call a ``SERVICE``.
+
+Relative IRIs resolve against :data:`kgcop.vocab.APP`, so files loaded together share one namespace.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import os
+import re
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import rdflib
+import rdflib.plugins.sparql as _sparql
+from rdflib import Graph
+from rdflib.plugins.parsers.notation3 import BadSyntax
+
+from kgcop import resources
+from kgcop.errors import UnreadableInput, UnsafeInput
+from kgcop.vocab import APP, GEO, KG, OWL, SH
+
+#: Largest application file kgcop reads, in bytes (32 MiB). Larger files are refused unread.
+MAX_FILE_BYTES: int = 32 * 1024 * 1024
+
+#: file extension -> format handled by :func:`load_file`
+FORMATS: dict[str, str] = {".ttl": "turtle", ".jsonld": "json-ld", ".json": "json-ld", ".geojson": "geojson"}
+
+_XML_EXTENSIONS = {".rdf", ".owl", ".xml", ".rdfxml", ".owx", ".xsd", ".svg"}
+
+#: The paper's JSON keys whose GeoJSON property values are passed on to the graph unchanged.
+_GEOJSON_RESERVED = {"id", "SA_type", "displaceable"}
+
+_BAD_IRI_CHARS = re.compile(r'[\s<>"{}|\\^`]')
+
+_FIX_CONTEXT = f'use "@context": "{resources.CONTEXT_IRI}" (resolved offline from the kgcop package)'
+
+
+# ------------------------------------------------------------------------------------------------------
+# SPARQL: no remote data, ever.
+# ------------------------------------------------------------------------------------------------------
+
+def _refuse_service(ctx: Any, part: Any) -> Any:
+    """rdflib custom evaluation hook: refuse ``SERVICE``; let rdflib evaluate everything else."""
+    if getattr(part, "name", None) == "ServiceGraphPattern":
+        raise UnsafeInput(
+            "a SPARQL query uses SERVICE, which would contact a remote endpoint",
+            fix="kgcop evaluates queries on the loaded files only; remove the SERVICE clause",
+        )
+    raise NotImplementedError
+
+
+def harden_sparql() -> None:
+    """Configure rdflib's SPARQL engine so that queries cannot ``LOAD``/``FROM`` remote data or ``SERVICE``.
+
+    Idempotent; called when :mod:`kgcop.io` is imported.
+    """
+    _sparql.SPARQL_LOAD_GRAPHS = False
+    _sparql.CUSTOM_EVALS["kgcop_refuse_service"] = _refuse_service
+
+
+harden_sparql()
+
+
+# ------------------------------------------------------------------------------------------------------
+# Helpers
+# ------------------------------------------------------------------------------------------------------
+
+@contextmanager
+def _quiet_rdflib() -> Iterator[None]:
+    """Silence rdflib's per-literal warnings (ill-typed literals); kgcop reports them itself."""
+    logger = logging.getLogger("rdflib.term")
+    old = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(old)
+
+
+def _line_col(text: str, index: int) -> tuple[int, int]:
+    """1-based line and column of character ``index`` in ``text``."""
+    index = max(0, min(index, len(text)))
+    line = text.count("\n", 0, index) + 1
+    column = index - (text.rfind("\n", 0, index) + 1) + 1
+    return line, column
+
+
+def _read_text(path: Path) -> str:
+    """Read ``path`` as UTF-8 text after the size check; raise UnreadableInput/UnsafeInput."""
+    name = str(path)
+    try:
+        if not path.is_file():
+            raise UnreadableInput(
+                "no such file" if not path.exists() else "not a regular file",
+                file=name, fix="check the path",
+            )
+        size = path.stat().st_size
+    except OSError as exc:
+        raise UnreadableInput(f"cannot read file: {exc.strerror}", file=name, fix="check the path and permissions") from None
+    if size > MAX_FILE_BYTES:
+        raise UnreadableInput(
+            f"file is {size} bytes, larger than the limit of {MAX_FILE_BYTES} bytes (32 MiB)",
+            file=name, fix="split the map or behaviors into several smaller files",
+        )
+    try:
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise UnreadableInput(f"cannot read file: {exc.strerror}", file=name, fix="check the path and permissions") from None
+    if len(data) > MAX_FILE_BYTES:  # the file grew while we looked at it
+        raise UnreadableInput(f"file is larger than the limit of {MAX_FILE_BYTES} bytes (32 MiB)", file=name,
+                              fix="split it into several smaller files")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        prefix = data[: exc.start].decode("utf-8", errors="replace")
+        line, col = _line_col(prefix, len(prefix))
+        raise UnreadableInput(f"not valid UTF-8 text (byte 0x{data[exc.start]:02x})", file=name, line=line,
+                              column=col, fix="save the file as UTF-8") from None
+    head = text.lstrip()[:512].lower()
+    if head.startswith(("<?xml", "<!doctype", "<rdf:rdf", "<rdf ")) or "<!entity" in head:
+        raise UnsafeInput(
+            "the file contains XML (RDF/XML or a DTD), which kgcop refuses: XML entity expansion and external "
+            "entities can read other files or exhaust memory",
+            file=name, fix="convert it to Turtle, e.g. `rdfpipe -i xml -o turtle FILE > FILE.ttl` on a trusted machine",
+        )
+    return text
+
+
+def _check_lists(graph: Graph, name: str) -> None:
+    """Refuse malformed RDF lists: a cell with several rdf:first/rdf:rest, or a cyclic rdf:rest chain."""
+    rest: dict[Any, Any] = {}
+    for cell in set(graph.subjects(rdflib.RDF.rest, None)) | set(graph.subjects(rdflib.RDF.first, None)):
+        firsts = list(graph.objects(cell, rdflib.RDF.first))
+        rests = list(graph.objects(cell, rdflib.RDF.rest))
+        if len(firsts) != 1 or len(rests) != 1:
+            raise UnreadableInput(
+                f"malformed RDF list: a list cell has {len(firsts)} rdf:first and {len(rests)} rdf:rest",
+                file=name, node=_node_name(graph, cell),
+                fix="write lists as ( a b c ) in Turtle or [a, b, c] in JSON-LD instead of rdf:first/rdf:rest")
+        rest[cell] = rests[0]
+    done: set[Any] = set()
+    for start in rest:
+        path: set[Any] = set()
+        node = start
+        while node in rest and node not in done:
+            if node in path:
+                raise UnreadableInput("malformed RDF list: its rdf:rest chain loops back on itself", file=name,
+                                      fix="write lists as ( a b c ) in Turtle or [a, b, c] in JSON-LD")
+            path.add(node)
+            node = rest[node]
+        done |= path
+
+
+def _check_graph(graph: Graph, name: str) -> None:
+    """Refuse owl:imports, SHACL statements and malformed lists in an application graph."""
+    _check_lists(graph, name)
+    imports = sorted(graph.subject_objects(OWL.imports), key=lambda so: (isinstance(so[0], rdflib.BNode), str(so)))
+    if imports:
+        s, o = imports[0]
+        raise UnsafeInput(
+            f"owl:imports {o} is refused: kgcop never follows imports",
+            file=name, node=_node_name(graph, s),
+            fix="remove the owl:imports statement and pass the imported file to kgcop explicitly",
+        )
+    shacl = sorted(((s, p, o) for s, p, o in graph
+                    if str(p).startswith(str(SH)) or (p == rdflib.RDF.type and str(o).startswith(str(SH)))),
+                   key=lambda t: (isinstance(t[0], rdflib.BNode), str(t)))
+    if shacl:
+        s, p, o = shacl[0]
+        raise UnsafeInput(
+            f"SHACL statement ({_short(p)} {_short(o)}) in an application file is refused: kgcop validates "
+            "with its bundled shapes only, and user shapes could run arbitrary SPARQL (sh:sparql)",
+            file=name, node=_node_name(graph, s), fix="remove the SHACL shapes from this file",
+        )
+
+
+def _node_name(graph: Graph, node: Any) -> str:
+    """Readable name of ``node``; a blank node is named by the nearest IRI that refers to it."""
+    for _ in range(16):
+        if not isinstance(node, rdflib.BNode):
+            break
+        ref = next(iter(graph.subjects(None, node)), None)
+        if ref is None:
+            return "(anonymous node)"
+        node = ref
+    return _short(node) if not isinstance(node, rdflib.BNode) else "(anonymous node)"
+
+
+def _short(term: Any) -> str:
+    text = str(term)
+    for prefix, ns in (("kg:", KG), ("", APP), ("geo:", GEO), ("owl:", OWL), ("sh:", SH), ("rdf:", rdflib.RDF),
+                       ("xsd:", rdflib.XSD)):
+        if text.startswith(str(ns)):
+            return prefix + text[len(str(ns)):]
+    return text
+
+
+# ------------------------------------------------------------------------------------------------------
+# JSON-LD
+# ------------------------------------------------------------------------------------------------------
+
+@lru_cache(maxsize=1)
+def _bundled_context() -> dict[str, Any]:
+    """The bundled context object (the value of ``@context`` in ontology/context.jsonld)."""
+    with open(resources.context_path(), encoding="utf-8") as fh:
+        return json.load(fh)["@context"]
+
+
+@lru_cache(maxsize=1)
+def _list_keys() -> frozenset[str]:
+    """Terms of the bundled context whose values are ordered lists (``@container: @list``)."""
+    return frozenset(k for k, v in _bundled_context().items() if isinstance(v, dict) and v.get("@container") == "@list")
+
+
+def _json_loads(text: str, name: str) -> Any:
+    def no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+        obj: dict[str, Any] = {}
+        for key, value in pairs:
+            if key in obj:
+                raise UnreadableInput(
+                    f"key {key!r} appears twice in one JSON object (the second would silently replace the first)",
+                    file=name, fix=f"merge the two {key!r} entries into one",
+                )
+            obj[key] = value
+        return obj
+
+    try:
+        return json.loads(text, object_pairs_hook=no_duplicates)
+    except json.JSONDecodeError as exc:
+        raise UnreadableInput(f"JSON syntax error: {exc.msg}", file=name, line=exc.lineno, column=exc.colno,
+                              fix="fix the JSON syntax at that position") from None
+    except RecursionError:
+        raise UnreadableInput("JSON nesting is too deep", file=name, fix="flatten the document") from None
+
+
+def _resolve_context(ctx: Any, name: str) -> Any:
+    """Return a self-contained copy of the context value ``ctx``; refuse anything that would be fetched."""
+    if ctx is None:
+        return None
+    if isinstance(ctx, str):
+        if ctx == resources.CONTEXT_IRI:
+            return copy.deepcopy(_bundled_context())
+        kind = "remote" if "://" in ctx or ctx.startswith("//") else "relative (another file)"
+        raise UnsafeInput(f"@context {ctx!r} is {kind}; kgcop never fetches contexts", file=name, fix=_FIX_CONTEXT)
+    if isinstance(ctx, list):
+        return [_resolve_context(c, name) for c in ctx]
+    if isinstance(ctx, dict):
+        if "@import" in ctx:
+            raise UnsafeInput(f"@import {ctx['@import']!r} in a @context is refused; kgcop never fetches contexts",
+                              file=name, fix=_FIX_CONTEXT + " instead of @import")
+        out: dict[str, Any] = {}
+        for key, value in ctx.items():
+            if isinstance(value, dict) and "@context" in value:  # scoped context of a term definition
+                value = dict(value)
+                value["@context"] = _resolve_context(value["@context"], name)
+            out[key] = value
+        return out
+    raise UnreadableInput(f"@context must be a string, object or list, not {type(ctx).__name__}", file=name,
+                          fix=_FIX_CONTEXT)
+
+
+def _check_id(value: Any, name: str) -> None:
+    if isinstance(value, str) and _BAD_IRI_CHARS.search(value):
+        raise UnreadableInput(
+            f"@id {value!r} is not a valid IRI (it contains spaces or one of <>\"{{}}|\\^`), so JSON-LD would "
+            "silently drop the entity", file=name, node=value,
+            fix="use letters, digits, '_', '-' and '.' in names, e.g. SB_stop_at_goal")
+
+
+def _make_self_contained(doc: Any, name: str) -> Any:
+    """Walk the whole JSON value, resolve every ``@context`` (see :func:`_resolve_context`) and refuse
+    ``@id`` values that are not IRIs (rdflib would drop them without a word)."""
+    if isinstance(doc, list):
+        return [_make_self_contained(x, name) for x in doc]
+    if isinstance(doc, dict):
+        out: dict[str, Any] = {}
+        for key, value in doc.items():
+            if key == "@context":
+                out[key] = _resolve_context(value, name)
+            elif key == "@id":
+                _check_id(value, name)
+                out[key] = value
+            else:
+                if (isinstance(value, list) and key not in _list_keys() and not key.startswith("@")
+                        and any(isinstance(v, list) for v in value)):
+                    raise UnreadableInput(
+                        f"key {key!r} holds an array of arrays, but it is not a list-valued key",
+                        file=name, fix=f"give {key!r} one value or a flat array of values "
+                                       "(only keys such as EB_parameter_value hold nested lists)")
+                out[key] = _make_self_contained(value, name)
+        return out
+    return doc
+
+
+def _has_context(doc: Any) -> bool:
+    if isinstance(doc, dict):
+        return "@context" in doc
+    if isinstance(doc, list):
+        return bool(doc) and all(_has_context(x) for x in doc)
+    return False
+
+
+def _parse_jsonld(doc: Any, name: str, base: str) -> Graph:
+    if not _has_context(doc):
+        raise UnreadableInput(
+            "JSON-LD document has no @context, so none of its keys would mean anything",
+            file=name, fix=f'add "@context": "{resources.CONTEXT_IRI}" at the top level',
+        )
+    try:
+        doc = _make_self_contained(doc, name)
+        text = json.dumps(doc)
+    except RecursionError:
+        raise UnreadableInput("JSON nesting is too deep", file=name, fix="flatten the document") from None
+    graph = Graph()
+    try:
+        with warnings.catch_warnings(), _quiet_rdflib():  # rdflib warns about its own use of ConjunctiveGraph
+            warnings.simplefilter("ignore", DeprecationWarning)
+            graph.parse(data=text, format="json-ld", base=base)
+    except Exception as exc:  # noqa: BLE001 - untrusted input; rdflib's JSON-LD parser raises assorted types
+        raise UnreadableInput(f"invalid JSON-LD: {exc}", file=name,
+                              fix="check the document against the JSON-LD 1.1 syntax") from None
+    return graph
+
+
+# ------------------------------------------------------------------------------------------------------
+# GeoJSON
+# ------------------------------------------------------------------------------------------------------
+
+def _fmt_number(v: Any) -> str:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise TypeError(f"coordinate {v!r} is not a number")
+    if isinstance(v, int):
+        return str(v)
+    if not math.isfinite(v):
+        return "nan" if math.isnan(v) else ("inf" if v > 0 else "-inf")
+    return str(int(v)) if v.is_integer() and abs(v) < 1e15 else repr(v)
+
+
+def _fmt_position(p: Any) -> str:
+    if not isinstance(p, list) or len(p) < 2:
+        raise TypeError(f"position {p!r} is not a list of 2 or 3 numbers")
+    return " ".join(_fmt_number(v) for v in p)
+
+
+def _fmt_ring(ring: Any) -> str:
+    if not isinstance(ring, list):
+        raise TypeError(f"{ring!r} is not a list of positions")
+    return "(" + ", ".join(_fmt_position(p) for p in ring) + ")"
+
+
+def geojson_to_wkt(geometry: Any) -> str:
+    """WKT of a GeoJSON geometry object, numbers written as in the file (``10`` -> ``10``, ``0.5`` -> ``0.5``).
+
+    The formatting is canonical so that a GeoJSON map and the Turtle written from it give identical WKT
+    literals: ``POLYGON ((0 0, 10 0, 10 6, 0 6, 0 0))``. Raises ``TypeError``/``ValueError`` on a malformed
+    geometry; validity (self-intersection, NaN, too few vertices) is checked by :mod:`kgcop.validate`.
+    """
+    if not isinstance(geometry, dict):
+        raise TypeError("geometry is not a JSON object")
+    gtype = geometry.get("type")
+    coords = geometry.get("coordinates")
+    if gtype == "Point":
+        return f"POINT ({_fmt_position(coords)})"
+    if gtype == "LineString":
+        return f"LINESTRING {_fmt_ring(coords)}"
+    if gtype == "Polygon":
+        if not isinstance(coords, list) or not coords:
+            raise TypeError("Polygon coordinates must be a non-empty list of rings")
+        return "POLYGON (" + ", ".join(_fmt_ring(r) for r in coords) + ")"
+    if gtype == "MultiPoint":
+        if not isinstance(coords, list):
+            raise TypeError("MultiPoint coordinates must be a list of positions")
+        return "MULTIPOINT (" + ", ".join(f"({_fmt_position(p)})" for p in coords) + ")"
+    if gtype == "MultiLineString":
+        if not isinstance(coords, list):
+            raise TypeError("MultiLineString coordinates must be a list of line strings")
+        return "MULTILINESTRING (" + ", ".join(_fmt_ring(r) for r in coords) + ")"
+    if gtype == "MultiPolygon":
+        if not isinstance(coords, list):
+            raise TypeError("MultiPolygon coordinates must be a list of polygons")
+        parts = []
+        for poly in coords:
+            if not isinstance(poly, list) or not poly:
+                raise TypeError("each MultiPolygon member must be a non-empty list of rings")
+            parts.append("(" + ", ".join(_fmt_ring(r) for r in poly) + ")")
+        return "MULTIPOLYGON (" + ", ".join(parts) + ")"
+    raise ValueError(f"unsupported GeoJSON geometry type {gtype!r}")
+
+
+def _geojson_to_jsonld(doc: Any, name: str) -> dict[str, Any]:
+    """Translate a GeoJSON FeatureCollection into a JSON-LD document under the bundled context.
+
+    Each feature becomes ``{"@id": id, "@type": SA_type, "displaceable": ..., <annotations>,
+    "hasGeometry": {"asWKT": WKT}}``. A geometry kgcop cannot turn into WKT is kept verbatim as
+    ``geo:asGeoJSON`` so that ``kgcop validate`` reports it on the feature's node.
+    """
+    if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
+        raise UnreadableInput("GeoJSON must be a FeatureCollection", file=name,
+                              fix='write {"type": "FeatureCollection", "features": [...]}')
+    features = doc.get("features")
+    if not isinstance(features, list):
+        raise UnreadableInput('GeoJSON FeatureCollection has no "features" list', file=name,
+                              fix='add "features": [ ... ]')
+    nodes: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for i, feat in enumerate(features):
+        where = f"feature #{i}"
+        if not isinstance(feat, dict) or feat.get("type") != "Feature":
+            raise UnreadableInput(f'{where} is not a GeoJSON Feature object', file=name,
+                                  fix='give each feature "type": "Feature", "properties" and "geometry"')
+        props = feat.get("properties")
+        if not isinstance(props, dict):
+            raise UnreadableInput(f'{where} has no "properties" object', file=name,
+                                  fix='add "properties": {"id": ..., "SA_type": ...}')
+        fid = props.get("id", feat.get("id"))
+        if not isinstance(fid, str) or not fid:
+            raise UnreadableInput(f'{where} has no "id" string in its properties', file=name,
+                                  fix='add "id": "L1" (a name for the semantic annotation) to its properties')
+        where = f"feature #{i} ({fid})"
+        if _BAD_IRI_CHARS.search(fid):
+            raise UnreadableInput(f'{where}: id {fid!r} contains spaces or one of <>"{{}}|\\^`', file=name,
+                                  node=fid, fix="use letters, digits, '_', '-' and '.' in ids, e.g. L1 or wall_3")
+        if fid in seen:
+            raise UnreadableInput(f'{where}: id {fid!r} is used by two features', file=name, node=fid,
+                                  fix="give every feature its own id")
+        seen.add(fid)
+        sa_type = props.get("SA_type")
+        if not isinstance(sa_type, str) or not sa_type:
+            raise UnreadableInput(f'{where} has no "SA_type"', file=name, node=fid,
+                                  fix='add "SA_type": "Lane" (or Wall, Pillar, Goal, ...) to its properties')
+        node: dict[str, Any] = {"@id": fid, "@type": sa_type}
+        if "displaceable" in props:
+            if not isinstance(props["displaceable"], bool):
+                raise UnreadableInput(f'{where}: "displaceable" must be true or false', file=name, node=fid,
+                                      fix='write "displaceable": true or "displaceable": false')
+            node["displaceable"] = props["displaceable"]
+        for key, value in props.items():
+            if key in _GEOJSON_RESERVED:
+                continue
+            if key.startswith("@"):
+                raise UnsafeInput(f'{where}: property key {key!r} is a JSON-LD keyword and is refused', file=name,
+                                  node=fid, fix="rename the property")
+            node[key] = value
+        geometry = feat.get("geometry")
+        try:
+            node["hasGeometry"] = {"asWKT": geojson_to_wkt(geometry)}
+        except (TypeError, ValueError, RecursionError):
+            node["hasGeometry"] = {"geo:asGeoJSON": {"@value": json.dumps(geometry),
+                                                     "@type": "geo:geoJSONLiteral"}}
+        nodes.append(node)
+    return {"@context": resources.CONTEXT_IRI, "@graph": nodes}
+
+
+# ------------------------------------------------------------------------------------------------------
+# Public API
+# ------------------------------------------------------------------------------------------------------
+
+def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
+    """Load one application file into a new graph, refusing anything unsafe.
+
+    Formats by extension: ``.ttl`` Turtle; ``.jsonld``/``.json`` JSON-LD under the bundled context (a
+    ``.json`` file that is a GeoJSON FeatureCollection is read as GeoJSON); ``.geojson`` a GeoJSON
+    FeatureCollection of semantic annotations. Relative IRIs resolve against ``base``.
+
+    Raises :class:`kgcop.errors.UnreadableInput` (missing, too large, unknown format, syntax error with
+    line and column) or :class:`kgcop.errors.UnsafeInput` (XML, remote/relative @context, @import,
+    owl:imports, SHACL statements).
+    """
+    p = Path(path)
+    name = str(path)
+    ext = p.suffix.lower()
+    if ext in _XML_EXTENSIONS:
+        raise UnsafeInput(
+            f"{ext} files (RDF/XML, OWL/XML) are refused: XML entity expansion and external entities can read "
+            "other files or exhaust memory",
+            file=name, fix="convert it to Turtle (.ttl) on a trusted machine, e.g. `rdfpipe -i xml -o turtle`",
+        )
+    fmt = FORMATS.get(ext)
+    if fmt is None:
+        raise UnreadableInput(
+            f"unknown file type {ext or '(no extension)'!r}",
+            file=name, fix="kgcop reads Turtle (.ttl), JSON-LD (.jsonld, .json) and GeoJSON (.geojson)",
+        )
+    text = _read_text(p)
+    if fmt == "turtle":
+        graph = Graph()
+        try:
+            with _quiet_rdflib():
+                graph.parse(data=text, format="turtle", publicID=base)
+        except BadSyntax as exc:
+            src = exc._str.decode("utf-8", errors="replace") if isinstance(exc._str, bytes) else str(exc._str)
+            line, col = _line_col(src, exc._i)
+            raise UnreadableInput(f"Turtle syntax error: {exc._why}", file=name, line=line, column=col,
+                                  fix="fix the Turtle syntax at that position") from None
+        except Exception as exc:  # noqa: BLE001 - untrusted input; other rdflib parser errors (bad IRIs, ...)
+            raise UnreadableInput(f"Turtle could not be parsed: {exc}", file=name,
+                                  fix="fix the Turtle syntax") from None
+    else:
+        doc = _json_loads(text, name)
+        if fmt == "geojson" or (isinstance(doc, dict) and doc.get("type") == "FeatureCollection"
+                                and "@context" not in doc):
+            doc = _geojson_to_jsonld(doc, name)
+        graph = _parse_jsonld(doc, name, base)
+    _check_graph(graph, name)
+    for s, _, o in graph:
+        if not isinstance(o, rdflib.Literal) or o.datatype is None:
+            continue
+        if "@" in str(o.datatype):
+            raise UnreadableInput(f"malformed value {str(o)!r}: the JSON-LD could not be interpreted as written",
+                                  file=name, node=_node_name(graph, s),
+                                  fix="check the nesting of arrays and objects around this value")
+        if o.ill_typed:
+            raise UnreadableInput(f"value {str(o)!r} is not a valid {_short(o.datatype)}", file=name,
+                                  node=_node_name(graph, s), fix=f"write a valid {_short(o.datatype)} or a plain string")
+    return graph
+
+
+def load_bundled(path: str | os.PathLike[str]) -> Graph:
+    """Load one of kgcop's own bundled Turtle files (ontology, control knowledge, shapes).
+
+    Bundled files are trusted, so SHACL statements are allowed; everything else is as in :func:`load_file`.
+    """
+    p = Path(path)
+    text = _read_text(p)
+    graph = Graph()
+    try:
+        graph.parse(data=text, format="turtle", publicID=str(APP))
+    except BadSyntax as exc:
+        src = exc._str.decode("utf-8", errors="replace") if isinstance(exc._str, bytes) else str(exc._str)
+        line, col = _line_col(src, exc._i)
+        raise UnreadableInput(f"bundled file has a Turtle syntax error: {exc._why}", file=str(p), line=line,
+                              column=col, fix="reinstall kgcop; this is a bug in the package") from None
+    return graph
+
+
+__all__ = ["FORMATS", "MAX_FILE_BYTES", "geojson_to_wkt", "harden_sparql", "load_bundled", "load_file"]

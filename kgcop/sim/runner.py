@@ -1,0 +1,277 @@
+"""Closed-loop simulation of a scenario: the adapter between :mod:`kgcop.sim` and :mod:`kgcop.loop`.
+
+This module is the only place where the simulator and the control loop meet, and it plays the role a
+ROS 2 node would play on a robot: it reads the simulated odometry, laser and human detections, passes
+them to :class:`kgcop.loop.ControlLoop` as plain values, and applies the returned command. It also plays
+the mission layer: a goal sequence (the next goal becomes the destination once the robot has stopped in
+the current one) and the scenario's scheduled events.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from kgcop.behavior_area import BehaviorArea
+from kgcop.behavior_map import BehaviorMap
+from kgcop.control.mpc import MPCSettings, RobotLimits
+from kgcop.control.safety import Command, Controller, ControllerSettings
+from kgcop.graph import load_application
+from kgcop.loop import ControlLoop, DetectedHuman, Perception, RobotState, TickDiagnostics
+from kgcop.sim.metrics import RunMetrics
+from kgcop.sim.scenario import (AddBehaviorArea, LaserDropout, RemoveBehaviorArea, Scenario, SetGoal,
+                                SetPriority)
+from kgcop.sim.world import Obstacle, World
+from kgcop.vocab import KG
+
+#: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide)
+PHYSICAL_CLASSES = {str(KG.Wall): "wall", str(KG.Pillar): "pillar"}
+#: the robot counts as stopped in its goal below these speeds (m/s, rad/s)
+STOPPED_V, STOPPED_OMEGA = 0.02, 0.05
+
+
+@dataclass
+class TickRecord:
+    """One row of ``trajectory.csv``."""
+
+    t: float
+    x: float
+    y: float
+    theta: float
+    v: float
+    omega: float
+    vy: float
+    destination: str | None
+    relevant_bas: list[str]
+    function_ids: list[str]
+    solver_status: str
+    fallback: str | None
+    tick_ms: float
+
+
+@dataclass
+class RunResult:
+    """Everything a run produced; :meth:`write` puts it on disk."""
+
+    scenario: Scenario
+    priority: tuple[str, ...]
+    summary: dict[str, Any]
+    records: list[TickRecord]
+    behavior_map: BehaviorMap
+    world: World
+    frames: list[dict[str, Any]] = field(default_factory=list)
+    failures: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        """True when the scenario's ``expect`` block (if any) holds."""
+        return not self.failures
+
+
+def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
+    """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator."""
+    out = []
+    for sa in bm.store.static():
+        kind = next((k for c, k in PHYSICAL_CLASSES.items() if c in sa.classes), None)
+        if kind is not None and sa.geometry.area > 0:
+            out.append(Obstacle(id=sa.id, kind=kind, polygon=sa.geometry))
+    return out
+
+
+def build_loop(scn: Scenario, priority: Sequence[str] | None = None, *, solver: str = "ipopt",
+               graph: Any = None) -> ControlLoop:
+    """The control loop for a scenario: behavior map of its map and SBs, controller for its robot."""
+    graph = load_application([scn.map, *scn.behaviors]) if graph is None else graph
+    bm = BehaviorMap(graph, robot_radius=scn.robot.radius)
+    if scn.behavior_subset is not None:
+        keep = set(scn.behavior_subset)
+        unknown = keep - set(bm.semantic_behaviors)
+        if unknown:
+            from kgcop.errors import InvalidInput
+            raise InvalidInput(f"behavior_subset names SBs that the behaviors files do not define: "
+                               f"{', '.join(sorted(unknown))}", file=str(scn.path), node="behavior_subset",
+                               fix=f"use ids among {', '.join(bm.semantic_behaviors)}")
+        for sb in list(bm.semantic_behaviors):
+            if sb not in keep:
+                bm.remove_behavior(sb)
+    settings = ControllerSettings(
+        mpc=MPCSettings(dt=scn.dt, model=scn.robot.kinematics, radius=scn.robot.radius, solver=solver),
+        robot=RobotLimits(v_max=scn.robot.v_max, omega_max=scn.robot.omega_max))
+    controller = Controller(settings=settings)
+    return ControlLoop(bm, controller, priority or scn.priority)
+
+
+def _progress(i: int, n: int, t: float, started: float) -> None:
+    width = 30
+    done = int(width * (i + 1) / n)
+    rate = (i + 1) / max(time.perf_counter() - started, 1e-9)
+    sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] t={t:5.1f} s  {rate:5.0f} ticks/s")
+    if i + 1 == n:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progress: bool | None = None,
+                 frame_every: int = 0, solver: str = "ipopt", stop_when_done: bool = True,
+                 on_tick: Callable[[TickDiagnostics], None] | None = None) -> RunResult:
+    """Simulate ``scn`` in closed loop and measure it.
+
+    ``priority`` overrides the scenario's priority; ``progress`` shows a progress bar (default: when
+    stderr is a terminal); ``frame_every`` > 0 keeps a snapshot every that many ticks for an animation;
+    ``stop_when_done`` ends the run one second after the last goal is reached.
+    """
+    loop = build_loop(scn, priority, solver=solver)
+    bm = loop.behavior_map
+    world = scn.build_world(map_obstacles(bm))
+    laser = scn.build_laser()
+    metrics = RunMetrics()
+    goals = list(scn.goals)
+    goal_index = 0
+    if goals:
+        loop.set_destination(goals[0])
+    records: list[TickRecord] = []
+    frames: list[dict[str, Any]] = []
+    show = sys.stderr.isatty() if progress is None else progress
+    injected: dict[str, str] = {}  # scenario BA id -> behavior map id
+    n = scn.n_ticks
+    dt = scn.dt
+    done_at: float | None = None
+    started = time.perf_counter()
+    stopped_ticks = 0
+    for i in range(n):
+        t = world.t
+        # scheduled events, fired on the nearest tick
+        for ev in scn.events_between(t - dt / 2, t + dt / 2):
+            if isinstance(ev, AddBehaviorArea):
+                ba = ev.to_behavior_area(world.state.pose)
+                injected[ba.id] = bm.inject(_paper_structure(ba), lifetime=ev.duration, now=t)
+            elif isinstance(ev, RemoveBehaviorArea):
+                if ev.id in injected:
+                    bm.remove_injected(injected.pop(ev.id))
+            elif isinstance(ev, SetPriority):
+                loop.set_priority(ev.priority)
+            elif isinstance(ev, SetGoal):
+                loop.set_destination(ev.goal)
+                if ev.goal in goals:
+                    goal_index = goals.index(ev.goal)
+            elif isinstance(ev, LaserDropout):
+                pass  # scheduled on the scanner by build_laser()
+        s = world.state
+        scan = laser.scan(world)
+        humans = [DetectedHuman(id=h.id, x=h.x, y=h.y, radius=h.radius)
+                  for h in world.visible_humans(max_range=scn.laser.range_max)]
+        state = RobotState(x=s.x, y=s.y, theta=s.theta, v=s.v, omega=s.omega, vy=getattr(s, "vy", 0.0), stamp=t)
+        perception = Perception(stamp=t, scan=None if scan is None else scan.points, humans=humans)
+        command, diag = loop.tick(state, perception, t)
+        if on_tick is not None:
+            on_tick(diag)
+        bas = bm.bas
+        world.step(command, dt)
+        binding = _binding_bas(bas, diag)
+        metrics.record_tick(world, behavior_areas=binding, command=_command_tuple(command, scn.robot.kinematics),
+                            tick_time=diag.timings.get("tick", 0.0) / 1e3,
+                            stage_times={k: v / 1e3 for k, v in diag.timings.items() if k != "tick"},
+                            solver_ok=(diag.solver_status in ("", "ok", "Solve_Succeeded")) if diag.solver_status
+                            else None,
+                            solver_status=diag.solver_status or None, fallback=diag.fallback)
+        records.append(TickRecord(t=world.t, x=world.state.x, y=world.state.y, theta=world.state.theta,
+                                  v=command.v, omega=command.omega, vy=command.vy,
+                                  destination=bm.destination, relevant_bas=diag.relevant_bas,
+                                  function_ids=diag.function_ids, solver_status=diag.solver_status,
+                                  fallback=diag.fallback, tick_ms=diag.timings.get("tick", 0.0)))
+        if frame_every and i % frame_every == 0:
+            frames.append({"t": world.t, "pose": (world.state.x, world.state.y, world.state.theta),
+                           "bas": list(bas), "humans": [(h.x, h.y, h.radius) for h in world.human_states()],
+                           "relevant": set(diag.relevant_bas)})
+        # goal sequence: the robot has stopped inside the current destination
+        if goal_index < len(goals) and done_at is None:
+            goal_sa = bm.store.get(goals[goal_index])
+            stopped = abs(command.v) < STOPPED_V and abs(command.omega) < STOPPED_OMEGA
+            stopped_ticks = stopped_ticks + 1 if stopped and world.inside(goal_sa.geometry) else 0
+            if stopped_ticks >= 3:
+                metrics.record_goal(goals[goal_index], world.t)
+                goal_index += 1
+                stopped_ticks = 0
+                if goal_index < len(goals):
+                    loop.set_destination(goals[goal_index])
+                else:
+                    done_at = world.t
+        if show:
+            _progress(i, n, world.t, started)
+        if stop_when_done and done_at is not None and world.t >= done_at + 1.0:
+            if show:
+                _progress(n - 1, n, world.t, started)
+            break
+    summary = metrics.summary()
+    summary = {"scenario": scn.name, "file": str(scn.path), "priority": list(loop.priority),
+               "goals": list(goals), "all_goals_reached": goal_index >= len(goals) and bool(goals),
+               **summary}
+    failures = scn.expect.check(summary) if scn.expect is not None else []
+    summary["expectations_failed"] = failures
+    return RunResult(scenario=scn, priority=tuple(loop.priority), summary=summary, records=records,
+                     behavior_map=bm, world=world, frames=frames, failures=failures)
+
+
+def _paper_structure(ba: BehaviorArea) -> dict[str, Any]:
+    d = ba.to_dict()
+    return {k: d[k] for k in ("id", "EB_type", "EB_parameter_type", "EB_parameter_value", "intention_type",
+                              "coordinates_x", "coordinates_y", "remove_at_every_loop")}
+
+
+def _command_tuple(cmd: Command, kinematics: str) -> tuple[float, ...]:
+    return (cmd.v, cmd.vy, cmd.omega) if kinematics == "holonomic" else (cmd.v, cmd.omega)
+
+
+def _binding_bas(bas: list[BehaviorArea], diag: TickDiagnostics) -> list[BehaviorArea]:
+    """The BAs whose limits bind this tick: every no-enter BA (entries are measured against all of them)
+    and the avoid/drive BAs whose speed-limit constraints survived Algorithm 3."""
+    sources = {c.get("source_ba") for c in diag.controller.get("constraints", [])
+               if c.get("function_id") in ("SpeedLimitTrans", "SpeedLimitRot")}
+    return [b for b in bas if b.EB_type == "no_enter" or (b.EB_type in ("avoid", "drive") and b.id in sources)]
+
+
+# ------------------------------------------------------------------------------------------------ output
+CSV_FIELDS = ["t", "x", "y", "theta", "v", "omega", "vy", "destination", "active_bas", "function_ids",
+              "solver_status", "fallback", "tick_ms"]
+
+
+def write_outputs(result: RunResult, out_dir: Path, *, animate: bool = False) -> list[Path]:
+    """Write ``trajectory.csv``, ``summary.json``, ``trajectory.png`` (and ``animation.gif``) to ``out_dir``."""
+    from kgcop import plot
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    p = out_dir / "trajectory.csv"
+    with p.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(CSV_FIELDS)
+        for r in result.records:
+            w.writerow([f"{r.t:.3f}", f"{r.x:.4f}", f"{r.y:.4f}", f"{r.theta:.4f}", f"{r.v:.4f}",
+                        f"{r.omega:.4f}", f"{r.vy:.4f}", r.destination or "", ";".join(r.relevant_bas),
+                        ";".join(r.function_ids), r.solver_status, r.fallback or "", f"{r.tick_ms:.3f}"])
+    written.append(p)
+    p = out_dir / "summary.json"
+    p.write_text(json.dumps(result.summary, indent=2, default=_json_default) + "\n")
+    written.append(p)
+    p = out_dir / "trajectory.png"
+    plot.save_trajectory_png(p, result)
+    written.append(p)
+    if animate:
+        p = out_dir / "animation.gif"
+        plot.save_animation_gif(p, result)
+        written.append(p)
+    return written
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, (set, tuple)):
+        return list(o)
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    return str(o)

@@ -1,0 +1,106 @@
+"""Physical values with units, per quantity kind.
+
+Application files write plain numbers in SI units (m, m/s, rad/s, rad) or strings ``"<number> <unit>"``
+such as ``"40 deg/s"``, ``"7.2 km/h"``, ``"50 cm"`` or ``"60 deg"``. :func:`to_si` turns either into a float
+in the SI unit of the quantity kind. An unknown unit, or a unit of another kind (``"2 m"`` where a speed is
+expected), raises :class:`kgcop.errors.InvalidInput` naming the unit and listing the accepted ones.
+
+The quantity kind of each parameter type is data in the ontology (``kg:quantity_kind``).
+"""
+from __future__ import annotations
+
+import math
+import re
+from decimal import Decimal
+from fractions import Fraction
+from typing import Any
+
+from kgcop.errors import InvalidInput
+
+#: quantity kind -> {unit symbol: factor to the kind's SI unit}. The first unit of each kind is its SI unit.
+KINDS: dict[str, dict[str, float]] = {
+    "speed": {"m/s": 1.0, "km/h": 1000.0 / 3600.0, "cm/s": 0.01, "mm/s": 0.001},
+    "angular_speed": {"rad/s": 1.0, "deg/s": math.pi / 180.0},
+    "length": {"m": 1.0, "cm": 0.01, "mm": 0.001, "km": 1000.0},
+    "angle": {"rad": 1.0, "deg": math.pi / 180.0},
+}
+
+#: Human-readable name of each kind, for messages.
+KIND_NAMES: dict[str, str] = {
+    "speed": "a speed",
+    "angular_speed": "an angular speed",
+    "length": "a length",
+    "angle": "an angle",
+}
+
+_NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+_VALUE_RE = re.compile(rf"^\s*(?P<num>{_NUMBER})\s*(?P<unit>\S.*?)?\s*$")
+
+
+def si_unit(kind: str) -> str:
+    """The SI unit symbol of a quantity kind (``"speed"`` -> ``"m/s"``)."""
+    return next(iter(_units(kind)))
+
+
+def _units(kind: str) -> dict[str, float]:
+    try:
+        return KINDS[kind]
+    except KeyError:
+        raise ValueError(f"unknown quantity kind {kind!r}; kinds are {', '.join(KINDS)}") from None
+
+
+def _kind_of_unit(unit: str) -> str | None:
+    for kind, units in KINDS.items():
+        if unit in units:
+            return kind
+    return None
+
+
+def to_si(value: Any, kind: str) -> float:
+    """Convert ``value`` to a float in the SI unit of ``kind`` (m/s, rad/s, m or rad).
+
+    ``value`` is a plain number (int, float, Decimal as Turtle decimals give, Fraction; already SI), a numeric string without unit (SI), or a string
+    ``"<number> <unit>"`` with a unit accepted for ``kind`` (see :data:`KINDS`). rdflib literals are
+    accepted and converted with ``toPython()``. Raises :class:`kgcop.errors.InvalidInput` for an unknown
+    unit, a unit of another kind, a non-numeric value or a NaN/infinite number.
+    """
+    units = _units(kind)
+    accepted = ", ".join(units)
+    if hasattr(value, "toPython"):
+        value = value.toPython()
+    if isinstance(value, bool) or not isinstance(value, (int, float, Decimal, Fraction, str)):
+        raise InvalidInput(
+            f"{value!r} is not {KIND_NAMES[kind]}",
+            fix=f"write a number in {si_unit(kind)} or a string \"<number> <unit>\" with a unit in: {accepted}",
+        )
+    if isinstance(value, str):
+        m = _VALUE_RE.match(value)
+        if not m:
+            raise InvalidInput(
+                f"{value!r} is not {KIND_NAMES[kind]}: expected \"<number> <unit>\"",
+                fix=f"write e.g. \"1.5 {si_unit(kind)}\"; accepted units: {accepted}",
+            )
+        number = float(m.group("num"))
+        unit = m.group("unit")
+        if unit is not None:
+            if unit not in units:
+                other = _kind_of_unit(unit)
+                if other is not None:
+                    raise InvalidInput(
+                        f"unit {unit!r} in {value!r} is {KIND_NAMES[other]} unit, "
+                        f"but {KIND_NAMES[kind]} is expected here",
+                        fix=f"use one of: {accepted}",
+                    )
+                raise InvalidInput(
+                    f"unknown unit {unit!r} in {value!r} for {KIND_NAMES[kind]}",
+                    fix=f"use one of: {accepted}",
+                )
+            number *= units[unit]
+    else:
+        number = float(value)
+    if not math.isfinite(number):
+        raise InvalidInput(f"{value!r} is not a finite number", fix=f"write a finite number in {si_unit(kind)}")
+    return number
+
+
+__all__ = ["KINDS", "KIND_NAMES", "si_unit", "to_si"]

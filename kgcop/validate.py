@@ -1,0 +1,743 @@
+"""``kgcop validate``: check application files before a robot ever moves.
+
+:func:`validate` loads the files safely (:mod:`kgcop.io`), adds the bundled ontology and control knowledge,
+runs inference (:func:`kgcop.graph.expand`), then
+
+* the bundled SHACL shapes (``shapes/kgcop-shapes.ttl``, SHACL core only) with pySHACL, and
+* the checks SHACL core cannot express, in Python (same report): parameter lists against
+  ``EB_parameter_type`` / ``transformation_parameter_type`` (length, quantity kind, unit, range), WKT /
+  GeoJSON geometry (syntax, NaN/inf, fewer than 3 distinct vertices, self-intersection), cyclic filtered-SA
+  chains, the priority list (duplicates, omitted intentions, several priorities), lane directions,
+  misspelled ``kg:`` keys and classes, and displaceable values that contradict their class (warning).
+
+Every :class:`kgcop.errors.Problem` names the file and the node (with a best-effort line number) and says
+how to fix it. Unreadable or refused input raises :class:`kgcop.errors.UnreadableInput` /
+:class:`kgcop.errors.UnsafeInput` (exit code 2) instead of producing a report.
+"""
+from __future__ import annotations
+
+import difflib
+import json
+import math
+import os
+import re
+import warnings
+from collections import defaultdict
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from decimal import Decimal
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import pyshacl
+import shapely
+import shapely.errors
+import shapely.wkt
+from rdflib import BNode, Graph, Literal, URIRef
+from rdflib.namespace import RDF, RDFS
+
+from kgcop import graph as kgraph
+from kgcop import io, resources, units
+from kgcop.errors import InvalidInput, Problem, UnreadableInput
+from kgcop.vocab import APP, GEO, KG, OWL, SH
+
+_LIST_LIMIT = 10_000
+
+#: example values per quantity kind, for "how to fix" hints
+_EXAMPLES = {"speed": '"1.5 m/s"', "angular_speed": '"30 deg/s"', "length": "0.5", "angle": '"60 deg"',
+             "vector2": "[1, 0]"}
+
+#: predicates whose kg: objects are checked (with a did-you-mean) by the SHACL shapes
+_SHAPE_CHECKED = frozenset({KG.execute_EB, KG.transformation_query, KG.filter_SQ, KG.intention_type,
+                            KG.SA_type, KG.FSQ, KG.controls, KG.input_type, RDF.first})
+
+
+# ------------------------------------------------------------------------------------------------------
+# Report
+# ------------------------------------------------------------------------------------------------------
+
+@dataclass
+class Report:
+    """The outcome of :func:`validate`: every problem found, with file, node, message and fix."""
+
+    files: list[str]
+    problems: list[Problem] = field(default_factory=list)
+    semantic_behaviors: int = 0
+    semantic_annotations: int = 0
+
+    @property
+    def errors(self) -> list[Problem]:
+        """Problems of severity ``error`` (these make the files non-conforming)."""
+        return [p for p in self.problems if p.severity == "error"]
+
+    @property
+    def warnings(self) -> list[Problem]:
+        """Problems of lower severity (reported, but the files still conform)."""
+        return [p for p in self.problems if p.severity != "error"]
+
+    @property
+    def conforms(self) -> bool:
+        """True when no problem of severity ``error`` was found (warnings do not count)."""
+        return not self.errors
+
+    def summary(self) -> str:
+        """One line: ``OK: 3 files, 13 semantic behaviors, 42 semantic annotations conform`` or a count."""
+        n = len(self.files)
+        files = f"{n} file{'s' if n != 1 else ''}"
+        sbs = f"{self.semantic_behaviors} semantic behavior{'s' if self.semantic_behaviors != 1 else ''}"
+        sas = f"{self.semantic_annotations} semantic annotation{'s' if self.semantic_annotations != 1 else ''}"
+        if self.conforms:
+            extra = f" ({len(self.warnings)} warning{'s' if len(self.warnings) != 1 else ''})" if self.warnings else ""
+            return f"OK: {files}, {sbs}, {sas} conform{extra}"
+        ne, nw = len(self.errors), len(self.warnings)
+        text = f"NOT OK: {ne} error{'s' if ne != 1 else ''}"
+        if nw:
+            text += f", {nw} warning{'s' if nw != 1 else ''}"
+        return text + f" in {files} ({sbs}, {sas})"
+
+    def to_text(self) -> str:
+        """Human-readable report: one entry per problem (where, what, fix), then the summary line."""
+        lines = []
+        for p in self.problems:
+            tag = "" if p.severity == "error" else f"[{p.severity}] "
+            lines.append(tag + str(p))
+        lines.append(self.summary())
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report as plain JSON-serialisable data."""
+        return {
+            "conforms": self.conforms,
+            "files": list(self.files),
+            "semantic_behaviors": self.semantic_behaviors,
+            "semantic_annotations": self.semantic_annotations,
+            "errors": len(self.errors),
+            "warnings": len(self.warnings),
+            "problems": [p.to_dict() for p in self.problems],
+        }
+
+    def to_json(self) -> str:
+        """The same report as JSON (see :meth:`to_dict`)."""
+        return json.dumps(self.to_dict(), indent=2)
+
+
+# ------------------------------------------------------------------------------------------------------
+# Where things come from: node -> file, line; readable node names
+# ------------------------------------------------------------------------------------------------------
+
+class _Where:
+    """Maps graph nodes to the file that defines them, a best-effort line number and a readable name."""
+
+    def __init__(self, parts: list[tuple[str, Graph]], n_bundled: int, graph: Graph):
+        self.graph = graph
+        self.app_files = [name for name, _ in parts[n_bundled:]]
+        self.bundled_files = [name for name, _ in parts[:n_bundled]]
+        self.subject_file: dict[Any, str] = {}
+        self.object_file: dict[Any, str] = {}
+        for name, g in parts[n_bundled:] + parts[:n_bundled]:
+            for s in g.subjects(unique=True):
+                self.subject_file.setdefault(s, name)
+            for o in g.objects(unique=True):
+                if not isinstance(o, Literal):
+                    self.object_file.setdefault(o, name)
+        self.bundled_subjects: set[Any] = set()
+        for _, g in parts[:n_bundled]:
+            self.bundled_subjects.update(g.subjects(unique=True))
+        self._texts: dict[str, list[str]] = {}
+
+    def owner(self, node: Any) -> tuple[Any, list[Any]]:
+        """The nearest IRI that leads to ``node`` through blank nodes, and the predicates on the way."""
+        path: list[Any] = []
+        current = node
+        for _ in range(8):
+            if not isinstance(current, BNode):
+                break
+            ref = next(iter(self.graph.subject_predicates(current)), None)
+            if ref is None:
+                break
+            current, pred = ref
+            path.insert(0, pred)
+        return current, path
+
+    def name(self, node: Any) -> str:
+        """Readable name: ``SB_2``, ``kg:EB_drive``, or ``L1 (geo:hasGeometry)`` for a blank node."""
+        if isinstance(node, Literal):  # a literal where a node was expected: name the subject that uses it
+            user = next(iter(self.graph.subjects(None, node)), None)
+            return self.name(user) if user is not None else short(node)
+        if isinstance(node, BNode):
+            owner, path = self.owner(node)
+            if isinstance(owner, BNode):
+                return "(anonymous node)"
+            inner = [short(p) for p in path if p not in (RDF.rest,)]
+            return f"{short(owner)} ({' / '.join(inner)})" if inner else short(owner)
+        return short(node)
+
+    def file(self, node: Any) -> str | None:
+        """The (first) file in which ``node`` is a subject, else one in which it is referred to."""
+        if isinstance(node, Literal):
+            node = next(iter(self.graph.subjects(None, node)), node)
+        if isinstance(node, BNode):
+            f = self.subject_file.get(node)
+            if f:
+                return f
+            node = self.owner(node)[0]
+        return self.subject_file.get(node) or self.object_file.get(node)
+
+    def line(self, file: str | None, node: Any) -> int | None:
+        """Best-effort line of ``node``'s definition in ``file`` (its @id / id / Turtle subject)."""
+        if not file:
+            return None
+        if isinstance(node, Literal):
+            node = next(iter(self.graph.subjects(None, node)), node)
+        if isinstance(node, BNode):
+            node = self.owner(node)[0]
+            if isinstance(node, BNode):
+                return None
+        if not isinstance(node, URIRef):
+            return None
+        text = self._lines(file)
+        text_node = str(node)
+        local = text_node
+        for ns in (str(APP), str(KG)):
+            if text_node.startswith(ns):
+                local = text_node[len(ns):]
+                break
+        if not local:
+            return None
+        esc = re.escape(local)
+        patterns = [
+            rf'"@id"\s*:\s*"(?:app:|kg:)?{esc}"', rf'"id"\s*:\s*"{esc}"',
+            rf"^\s*(?:app|kg)?:{esc}(?![\w\-.])", rf"^\s*<{re.escape(text_node)}>", rf"^\s*<{esc}>",
+        ]
+        for pat in patterns:
+            rx = re.compile(pat)
+            for i, line in enumerate(text, 1):
+                if rx.search(line):
+                    return i
+        rx = re.compile(rf"(?<![\w\-]){esc}(?![\w\-])")
+        for i, line in enumerate(text, 1):
+            if rx.search(line):
+                return i
+        return None
+
+    def _lines(self, file: str) -> list[str]:
+        if file not in self._texts:
+            try:
+                self._texts[file] = Path(file).read_text(encoding="utf-8-sig").splitlines()
+            except (OSError, UnicodeDecodeError):
+                self._texts[file] = []
+        return self._texts[file]
+
+    def problem(self, node: Any, message: str, fix: str = "", *, severity: str = "error", source: str = "",
+                file: str | None = None) -> Problem:
+        f = file or self.file(node)
+        return Problem(file=f, node=self.name(node) if node is not None else None, message=message, fix=fix,
+                       line=self.line(f, node) if node is not None else None, severity=severity, source=source)
+
+
+def short(term: Any) -> str:
+    """Readable form of an RDF term: application names bare, kgcop names as ``kg:X``."""
+    text = str(term)
+    if isinstance(term, Literal):
+        return json.dumps(term.toPython()) if isinstance(term.toPython(), str) else text
+    for prefix, ns in (("", APP), ("kg:", KG), ("geo:", GEO), ("rdf:", RDF), ("rdfs:", RDFS), ("owl:", OWL)):
+        if text.startswith(str(ns)):
+            return prefix + text[len(str(ns)):]
+    return f"<{text}>" if isinstance(term, URIRef) else text
+
+
+# ------------------------------------------------------------------------------------------------------
+# RDF helpers
+# ------------------------------------------------------------------------------------------------------
+
+class _NotAList(Exception):
+    pass
+
+
+def read_list(g: Graph, head: Any) -> list[Any]:
+    """Items of the RDF list at ``head``; raises _NotAList for a non-list, a broken or a cyclic list."""
+    items: list[Any] = []
+    seen: set[Any] = set()
+    node = head
+    while node != RDF.nil:
+        if isinstance(node, Literal) or node in seen or len(items) > _LIST_LIMIT:
+            raise _NotAList(node)
+        seen.add(node)
+        first = list(g.objects(node, RDF.first))
+        rest = list(g.objects(node, RDF.rest))
+        if len(first) != 1 or len(rest) != 1:
+            raise _NotAList(node)
+        items.append(first[0])
+        node = rest[0]
+    return items
+
+
+def _one(g: Graph, s: Any, p: Any) -> Any:
+    values = list(g.objects(s, p))
+    return values[0] if len(values) == 1 else None
+
+
+@lru_cache(maxsize=1)
+def _shapes() -> Graph:
+    return io.load_bundled(resources.shapes_path())
+
+
+def _did_you_mean(term: Any, known: Iterable[str]) -> str:
+    """``"; did you mean X?"`` when ``term``'s local name is close to one of ``known``, else ``""``."""
+    if not isinstance(term, URIRef):
+        return ""
+    local = kgraph.local_name(term)
+    candidates = {k.lower(): k for k in known}
+    match = difflib.get_close_matches(local.lower(), list(candidates), n=1, cutoff=0.7)
+    if match and candidates[match[0]] != local:
+        return f"; did you mean {candidates[match[0]]}?"
+    return ""
+
+
+# ------------------------------------------------------------------------------------------------------
+# Checks
+# ------------------------------------------------------------------------------------------------------
+
+class _Checker:
+    """All checks of one validation run; each appends :class:`Problem` objects to ``problems``."""
+
+    def __init__(self, parts: list[tuple[str, Graph]], n_bundled: int, g: Graph):
+        self.parts = parts
+        self.n_bundled = n_bundled
+        self.g = g
+        self.where = _Where(parts, n_bundled, g)
+        self.problems: list[Problem] = []
+        self.known_kg = {kgraph.local_name(s) for s in self.where.bundled_subjects
+                         if isinstance(s, URIRef) and str(s).startswith(str(KG))}
+        self.app_names = {str(s)[len(str(APP)):] for _, part in parts[n_bundled:] for s in part.subjects(unique=True)
+                          if isinstance(s, URIRef) and str(s).startswith(str(APP))}
+
+    def add(self, node: Any, message: str, fix: str = "", **kw: Any) -> None:
+        self.problems.append(self.where.problem(node, message, fix, **kw))
+
+    # -- SHACL ---------------------------------------------------------------------------------------
+    def shacl(self) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            _, results, _ = pyshacl.validate(
+                self.g, shacl_graph=_shapes(), inference="none", abort_on_first=False, allow_warnings=True,
+                advanced=False, meta_shacl=False, do_owl_imports=False, inplace=True,
+            )
+        for r in results.objects(None, SH.result):  # top-level results only, not nested sh:detail
+            focus = results.value(r, SH.focusNode)
+            value = results.value(r, SH.value)
+            text = str(results.value(r, SH.resultMessage) or "does not conform to the kgcop shapes")
+            message, _, fix = text.partition(" Fix: ")
+            if value is not None and value != focus and not isinstance(value, BNode):
+                known = self.app_names if str(value).startswith(str(APP)) else self.known_kg
+                message = message.rstrip(".") + f" (found: {short(value)}{_did_you_mean(value, known)})."
+            sev = results.value(r, SH.resultSeverity)
+            severity = "error" if sev in (None, SH.Violation) else kgraph.local_name(sev).lower()
+            shape = results.value(r, SH.sourceShape)
+            self.add(focus, message, fix, severity=severity,
+                     source=short(shape) if isinstance(shape, URIRef) else "shacl")
+
+    # -- unknown kg: terms ----------------------------------------------------------------------------
+    def unknown_terms(self) -> None:
+        known = self.known_kg
+        for name, part in self.parts[self.n_bundled:]:
+            reported: set[tuple[Any, Any]] = set()
+            for s, p, o in part:
+                if isinstance(s, URIRef) and str(s).startswith(str(KG)) and (s, None) not in reported:
+                    reported.add((s, None))
+                    if kgraph.local_name(s) in known:
+                        msg = f"redefines {short(s)}, which belongs to the kgcop vocabulary"
+                    else:
+                        msg = f"defines {short(s)} in the kgcop namespace, which is reserved"
+                    self.add(s, msg, "name your own entities without the kg: prefix (relative names are fine)",
+                             file=name)
+                if (isinstance(p, URIRef) and str(p).startswith(str(KG)) and kgraph.local_name(p) not in known
+                        and (s, p) not in reported):
+                    reported.add((s, p))
+                    self.add(s, f"unknown key {kgraph.local_name(p)!r} (not in the kgcop vocabulary"
+                                f"{_did_you_mean(p, known)})",
+                             "correct the spelling; keys are the paper's (execute_EB, intention_type, ...)",
+                             file=name)
+                if (isinstance(o, URIRef) and str(o).startswith(str(KG)) and kgraph.local_name(o) not in known
+                        and (o, p) not in reported):
+                    if p == RDF.type:
+                        reported.add((o, p))
+                        self.add(s, f"unknown class {kgraph.local_name(o)!r}{_did_you_mean(o, known)}",
+                                 "use a kgcop class (Lane, Wall, Pillar, Goal, ...) or your own class declared "
+                                 "rdfs:subClassOf one", file=name)
+                    elif p not in _SHAPE_CHECKED:
+                        reported.add((o, p))
+                        self.add(s, f"unknown name {short(o)} as value of {short(p)}{_did_you_mean(o, known)}",
+                                 "use a name defined by the kgcop ontology", file=name)
+
+    # -- parameter values ------------------------------------------------------------------------------
+    def _check_values(self, holder: Any, prop: Any, types: list[Any], values_head: Any | None,
+                      owner_label: str) -> None:
+        g = self.g
+        labels = [str(g.value(t, RDFS.label) or kgraph.local_name(t)) for t in types]
+        example = "[" + ", ".join(_EXAMPLES.get(str(g.value(t, KG.quantity_kind)), "?") for t in types) + "]"
+        key = kgraph.local_name(prop)
+        if values_head is None:
+            if types:
+                self.add(holder, f"{key} is missing: {owner_label} expects {len(types)} value(s) "
+                                 f"({', '.join(labels)})", f"add {key}: {example}")
+            return
+        try:
+            values = read_list(g, values_head)
+        except _NotAList:
+            self.add(holder, f"{key} is not a list", f"write {key} as a list, e.g. {example}")
+            return
+        if len(values) != len(types):
+            expected = f"{len(types)} value(s) ({', '.join(labels)})" if types else "no values"
+            self.add(holder, f"{key} has {len(values)} value(s) but {owner_label} expects {expected}",
+                     f"write {key}: {example if types else '[]'}")
+            return
+        for i, (ptype, value) in enumerate(zip(types, values), 1):
+            err = self._check_value(ptype, value)
+            if err:
+                message, fix, severity = err
+                self.add(holder, f"{key} position {i} ({labels[i - 1]}): {message}", fix, severity=severity)
+
+    def _check_value(self, ptype: Any, value: Any) -> tuple[str, str, str] | None:
+        g = self.g
+        kind = str(g.value(ptype, KG.quantity_kind) or "")
+        tokens = {str(t) for t in g.objects(ptype, KG.accepted_token)}
+        if kind == "vector2":
+            if isinstance(value, Literal) and str(value) in tokens:
+                return None
+            hint = "write two numbers, e.g. [1, 0]" + (f", or one of: {', '.join(sorted(tokens))}" if tokens else "")
+            if isinstance(value, Literal):
+                return f"{short(value)} is not a direction", hint, "error"
+            try:
+                items = read_list(g, value)
+            except _NotAList:
+                return "not a list of two numbers", hint, "error"
+            nums = [i.toPython() for i in items if isinstance(i, Literal)]
+            if len(items) != 2 or len(nums) != 2 or not all(
+                    isinstance(n, (int, float, Decimal)) and not isinstance(n, bool) for n in nums):
+                return f"{len(items)} item(s) instead of two numbers", hint, "error"
+            if not all(math.isfinite(float(n)) for n in nums):
+                return "NaN or infinite component", hint, "error"
+            if nums[0] == 0 and nums[1] == 0:
+                return "the zero vector has no direction", hint, "error"
+            return None
+        if kind not in units.KINDS:
+            return None  # unknown kind: the shapes report the parameter type itself
+        if not isinstance(value, Literal):
+            hint = (f"write a number in {units.si_unit(kind)} or \"<number> <unit>\" "
+                    f"({', '.join(units.KINDS[kind])})")
+            return "not a number", hint, "error"
+        try:
+            si = units.to_si(value, kind)
+        except InvalidInput as exc:
+            return exc.problem.message, exc.problem.fix, "error"
+        lo_inc = g.value(ptype, KG.minimum_inclusive)
+        lo_exc = g.value(ptype, KG.minimum_exclusive)
+        unit = units.si_unit(kind)
+        if lo_inc is not None and si < float(lo_inc):
+            return (f"{short(value)} is below the minimum {float(lo_inc):g} {unit}",
+                    f"use a value >= {float(lo_inc):g} {unit}", "error")
+        if lo_exc is not None and si <= float(lo_exc):
+            return (f"{short(value)} must be greater than {float(lo_exc):g} {unit}",
+                    f"use a value > {float(lo_exc):g} {unit}", "error")
+        if kind == "angular_speed" and not isinstance(value.toPython(), str) and si > 2 * math.pi:
+            message = (f"{short(value)} is read as {si:g} rad/s (plain numbers are SI), more than a full turn per "
+                       "second")
+            return message, f"if you meant degrees per second write \"{value} deg/s\"", "warning"
+        return None
+
+    def eb_parameters(self) -> None:
+        g = self.g
+        for sb in sorted(set(g.subjects(RDF.type, KG.SemanticBehavior)), key=str):
+            eb = _one(g, sb, KG.execute_EB)
+            if eb is None or g.value(eb, KG.EB_type) is None:
+                continue
+            types_head = _one(g, eb, KG.EB_parameter_type)
+            if types_head is None:
+                continue
+            try:
+                types = read_list(g, types_head)
+            except _NotAList:
+                continue
+            heads = list(g.objects(sb, KG.EB_parameter_value))
+            if len(heads) > 1:
+                continue  # reported by the shapes
+            self._check_values(sb, KG.EB_parameter_value, types, heads[0] if heads else None,
+                               f"{short(eb)} ({g.value(eb, KG.EB_type)!s})")
+
+    def tsq_parameters(self) -> None:
+        g = self.g
+        done: set[Any] = set()
+        for sb in sorted(set(g.subjects(RDF.type, KG.SemanticBehavior)), key=str):
+            ae = _one(g, sb, KG.description_geometry_BA)
+            if ae is None:
+                continue
+            sb_vals = list(g.objects(sb, KG.transformation_parameter_value))
+            ae_vals = list(g.objects(ae, KG.transformation_parameter_value))
+            if sb_vals and ae_vals:
+                self.add(sb, "transformation_parameter_value is given both on the semantic behavior and on its "
+                             f"area of execution {short(ae)}", "keep it in one place (preferably on the area of "
+                             "execution)")
+                continue
+            if sb_vals:
+                self._check_tsq(ae, sb, sb_vals)
+            elif ae not in done:
+                done.add(ae)
+                self._check_tsq(ae, ae, ae_vals)
+        for ae in sorted(set(g.subjects(RDF.type, KG.AreaOfExecution)) - done, key=str):
+            if not any(g.subjects(KG.description_geometry_BA, ae)):
+                self._check_tsq(ae, ae, list(g.objects(ae, KG.transformation_parameter_value)))
+
+    def _check_tsq(self, ae: Any, holder: Any, heads: list[Any]) -> None:
+        g = self.g
+        tsq = _one(g, ae, KG.transformation_query)
+        if tsq is None or g.value(tsq, KG.transformation_type) is None or len(heads) > 1:
+            return
+        types_head = _one(g, tsq, KG.transformation_parameter_type)
+        if types_head is None:
+            return
+        try:
+            types = read_list(g, types_head)
+        except _NotAList:
+            return
+        self._check_values(holder, KG.transformation_parameter_value, types, heads[0] if heads else None,
+                           f"{short(tsq)}")
+
+    # -- filtered SA cycles ----------------------------------------------------------------------------
+    def cycles(self) -> None:
+        g = self.g
+        nodes = set(g.subjects(RDF.type, KG.FilteredSA))
+        edges = {n: [o for p in (KG.first_argument, KG.second_argument) for o in g.objects(n, p) if o in nodes]
+                 for n in nodes}
+        color: dict[Any, int] = {}
+        reported: set[frozenset[Any]] = set()
+        for start in sorted(nodes, key=str):
+            if color.get(start):
+                continue
+            stack: list[tuple[Any, Iterator[Any]]] = [(start, iter(edges[start]))]
+            path = [start]
+            color[start] = 1
+            while stack:
+                node, it = stack[-1]
+                nxt = next(it, None)
+                if nxt is None:
+                    color[node] = 2
+                    stack.pop()
+                    path.pop()
+                    continue
+                if color.get(nxt) == 1:
+                    cycle = path[path.index(nxt):]
+                    key = frozenset(cycle)
+                    if key not in reported:
+                        reported.add(key)
+                        loop = " -> ".join(short(c) for c in cycle + [nxt])
+                        self.add(nxt, f"filtered-SA chain is cyclic ({loop}), so it never reaches a semantic "
+                                      "annotation", "make the innermost first_argument/second_argument an SA entity "
+                                      "(with SA_type) or a map SA")
+                elif not color.get(nxt):
+                    color[nxt] = 1
+                    path.append(nxt)
+                    stack.append((nxt, iter(edges[nxt])))
+
+    # -- geometry ----------------------------------------------------------------------------------------
+    def geometry(self) -> None:
+        g = self.g
+        for sa in sorted(set(g.subjects(GEO.hasGeometry, None)), key=str):
+            if (sa, RDF.type, KG.SemanticAnnotation) not in g:
+                unknown = [t for t in g.objects(sa, RDF.type) if str(t).startswith(str(KG))]
+                if not unknown:
+                    self.add(sa, "has a geometry but no semantic annotation class, so no behavior will use it",
+                             "type it with an SA class, e.g. `a kg:Lane` (Turtle) or \"SA_type\": \"Lane\" (GeoJSON)")
+            for geom in g.objects(sa, GEO.hasGeometry):
+                for wkt in g.objects(geom, GEO.asWKT):
+                    err = check_wkt(str(wkt))
+                    if err:
+                        self.add(sa, err[0], err[1], source="geometry")
+                for gj in g.objects(geom, GEO.asGeoJSON):
+                    try:
+                        wkt_text = io.geojson_to_wkt(json.loads(str(gj)))
+                    except (TypeError, ValueError, RecursionError) as exc:
+                        self.add(sa, f"geometry is not valid GeoJSON: {exc}",
+                                 'write a GeoJSON geometry such as {"type": "Polygon", "coordinates": '
+                                 "[[[0, 0], [4, 0], [4, 2], [0, 2], [0, 0]]]}", source="geometry")
+                        continue
+                    err = check_wkt(wkt_text)
+                    if err:
+                        self.add(sa, err[0], err[1], source="geometry")
+                    else:
+                        self.add(sa, "geometry is given as geo:asGeoJSON; kgcop reads geo:asWKT",
+                                 f'write geo:asWKT "{wkt_text}"^^geo:wktLiteral (or put the map in a .geojson file)',
+                                 source="geometry")
+
+    # -- lane direction -----------------------------------------------------------------------------------
+    def directions(self) -> None:
+        g = self.g
+        for s, head in g.subject_objects(KG.direction):
+            err = self._check_value(KG.Direction, head)
+            if err:
+                self.add(s, f"direction: {err[0]}", err[1])
+
+    # -- priority between intentions ----------------------------------------------------------------------
+    def priority(self) -> None:
+        g = self.g
+        user, default = kgraph.priority_nodes(g)
+        for extra in user[1:]:
+            self.add(extra, f"a second priority between intentions (besides {short(user[0])}); kgcop needs "
+                            "exactly one", "keep one kg:PriorityBetweenIntentions and delete the others")
+        chosen = user[0] if user else (default[0] if default else None)
+        if chosen is not None:
+            head = _one(g, chosen, KG.priority_order)
+            if head is None:
+                return  # reported by the shapes
+            try:
+                items = read_list(g, head)
+            except _NotAList:
+                self.add(chosen, "priority_order is not a list", "write priority_order ( kg:NoDamage kg:Safety ... )")
+                return
+            names = [short(i) for i in items]
+        else:
+            items = [KG[n] for n in kgraph.FALLBACK_PRIORITY]
+            names = list(kgraph.FALLBACK_PRIORITY)
+        seen: set[Any] = set()
+        for item in items:
+            if item in seen and chosen is not None:
+                self.add(chosen, f"priority_order names {short(item)} twice", "list every intention exactly once")
+            seen.add(item)
+        users: dict[Any, list[Any]] = defaultdict(list)
+        for sb in g.subjects(RDF.type, KG.SemanticBehavior):
+            for i in g.objects(sb, KG.intention_type):
+                if (i, RDF.type, KG.Intention) in g:
+                    users[i].append(sb)
+        for intention in sorted(set(users) - set(items), key=str):
+            sbs = ", ".join(short(s) for s in sorted(users[intention], key=str))
+            if user:
+                self.add(chosen, f"priority_order omits {short(intention)}, the intention of {sbs}",
+                         f"add {short(intention)} to priority_order at the place of its importance")
+            else:
+                which = f"the default priority {short(chosen)}" if chosen is not None else "the default priority"
+                self.add(min(users[intention], key=str),
+                         f"intention {short(intention)} (used by {sbs}) is not in {which} ({', '.join(names)})",
+                         "add a kg:PriorityBetweenIntentions whose priority_order lists every intention you use")
+
+    # -- displaceable values that contradict the class default (warning) ----------------------------------
+    def displaceable_defaults(self) -> None:
+        g = self.g
+        for name, part in self.parts[self.n_bundled:]:
+            for ent, d in part.subject_objects(KG.displaceable):
+                cls = _one(part, ent, KG.SA_type)
+                if cls is None or not isinstance(d, Literal):
+                    continue
+                defaults = {v.toPython() for sup in g.objects(cls, RDFS.subClassOf)
+                            for v in g.objects(sup, OWL.hasValue) if (sup, OWL.onProperty, KG.displaceable) in g}
+                if len(defaults) == 1 and d.toPython() not in defaults:
+                    default = defaults.pop()
+                    self.add(ent, f"displaceable is {str(d).lower()}, but map SAs of class {short(cls)} are "
+                                  f"{'displaceable' if default else 'not displaceable'}; Algorithm 1 will treat "
+                                  f"behaviors on this entity as {'continuous' if d.toPython() else 'non-continuous'}",
+                             f"write displaceable: {str(default).lower()} unless you mean it",
+                             severity="warning", file=name)
+
+
+def check_wkt(text: str) -> tuple[str, str] | None:
+    """Why a WKT string is not a usable SA geometry, as ``(message, fix)``; None when it is fine.
+
+    Checks: parseable, no CRS prefix (one metric map frame), no NaN/inf, not empty; polygons need at least 3
+    distinct vertices per ring, no self-intersection (GEOS validity) and a non-zero area.
+    """
+    fix_poly = 'write e.g. "POLYGON ((0 0, 4 0, 4 2, 0 2, 0 0))" (metres, map frame, first vertex repeated last)'
+    stripped = text.strip()
+    if stripped.startswith("<"):
+        return ("WKT starts with a coordinate reference system IRI; kgcop maps use one metric map frame",
+                "remove the <...> prefix and write coordinates in metres")
+    if re.search(r"(?i)\b(nan|inf|infinity)\b", stripped):
+        return "geometry has NaN or infinite coordinates", "replace them with finite numbers (metres)"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            geom = shapely.wkt.loads(stripped)
+        except (shapely.errors.ShapelyError, ValueError, TypeError) as exc:
+            return f"geometry is not valid WKT: {str(exc).split(': ', 1)[-1]}", fix_poly
+    if geom.is_empty:
+        return "geometry is empty", fix_poly
+    coords = shapely.get_coordinates(geom)
+    if not all(math.isfinite(v) for v in coords.ravel()):
+        return "geometry has NaN or infinite coordinates", "replace them with finite numbers (metres)"
+    if geom.geom_type in ("Polygon", "MultiPolygon"):
+        polys = list(geom.geoms) if geom.geom_type == "MultiPolygon" else [geom]
+        for poly in polys:
+            for ring in [poly.exterior, *poly.interiors]:
+                if len({tuple(c) for c in ring.coords}) < 3:
+                    return "area has fewer than 3 distinct vertices", fix_poly
+        if not geom.is_valid:
+            reason = shapely.is_valid_reason(geom)
+            m = re.match(r"(.*?)\[([-\d.e+]+) ([-\d.e+]+)\]", reason)
+            if m and "elf-intersection" in m.group(1):
+                return (f"polygon is self-intersecting at ({m.group(2)}, {m.group(3)})",
+                        "reorder the vertices so that the boundary does not cross itself")
+            return f"polygon is invalid: {reason}", fix_poly
+        if geom.area <= 0:
+            return "area is zero (its vertices are collinear)", fix_poly
+    elif geom.geom_type == "GeometryCollection":
+        return "geometry collections are not supported", "use a POLYGON, MULTIPOLYGON, LINESTRING or POINT"
+    elif geom.geom_type in ("LineString", "MultiLineString"):
+        lines = list(geom.geoms) if geom.geom_type == "MultiLineString" else [geom]
+        if any(len({tuple(c) for c in ln.coords}) < 2 for ln in lines):
+            return "line has fewer than 2 distinct vertices", "give the line at least two different points"
+    return None
+
+
+# ------------------------------------------------------------------------------------------------------
+# Entry point
+# ------------------------------------------------------------------------------------------------------
+
+def _sort_key(files: list[str]) -> Any:
+    order = {f: i for i, f in enumerate(files)}
+
+    def key(p: Problem) -> tuple[int, int, str, str]:
+        return (order.get(p.file or "", len(order)), p.line or 0, p.node or "", p.message)
+    return key
+
+
+def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
+    """Validate application files together (maps, behaviors, priorities) and return a :class:`Report`.
+
+    Raises :class:`kgcop.errors.UnreadableInput` / :class:`kgcop.errors.UnsafeInput` when a file cannot be
+    read, cannot be parsed (with line and column) or is refused by the safe loader.
+    """
+    files: list[str] = []
+    seen: set[str] = set()
+    for p in paths:  # the same file named twice is validated once
+        key = os.path.realpath(p)
+        if key not in seen:
+            seen.add(key)
+            files.append(str(p))
+    if not files:
+        raise UnreadableInput("no files to validate", fix="name at least one .ttl, .jsonld, .json or .geojson file")
+    bundled = kgraph.bundled_parts()
+    parts = bundled + [(f, io.load_file(f)) for f in files]
+    g = kgraph.merge(parts)
+    kgraph.expand(g)
+    checker = _Checker(parts, len(bundled), g)
+    checker.unknown_terms()
+    checker.shacl()
+    checker.eb_parameters()
+    checker.tsq_parameters()
+    checker.cycles()
+    checker.geometry()
+    checker.directions()
+    checker.priority()
+    checker.displaceable_defaults()
+    unique: dict[tuple[Any, ...], Problem] = {}
+    for p in checker.problems:
+        unique.setdefault((p.file, p.node, p.message, p.severity), p)
+    problems = sorted(unique.values(), key=_sort_key(files + checker.where.bundled_files))
+    app_subjects: set[Any] = set()
+    for _, part in parts[len(bundled):]:
+        app_subjects.update(part.subjects(unique=True))
+    n_sb = sum(1 for s in set(g.subjects(RDF.type, KG.SemanticBehavior)) if s in app_subjects)
+    n_sa = sum(1 for s in set(g.subjects(RDF.type, KG.SemanticAnnotation)) if s in app_subjects)
+    return Report(files=files, problems=problems, semantic_behaviors=n_sb, semantic_annotations=n_sa)
+
+
+__all__ = ["Report", "check_wkt", "read_list", "short", "validate"]

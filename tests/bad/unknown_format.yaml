@@ -1,0 +1,2 @@
+SB_1:
+  execute_EB: EB_stop
