@@ -175,6 +175,17 @@ class BehaviorMap:
 
     Raises :class:`kgcop.errors.InvalidInput` (naming the node and how to fix it) for an SB that cannot be
     compiled, and for a map SA with an unreadable or invalid geometry.
+
+    Decisions where the paper is silent:
+
+    * Algorithm 1 is applied literally: an SB is continuous iff the end of its ``first_argument`` chain is
+      displaceable. A non-continuous SB whose *second* argument is displaceable (Table 1 SB2, "lane that
+      contains goal and robot") is evaluated with the robot pose of the last full regeneration; the first
+      placement of the robot (:meth:`set_robot_pose`) counts as initialisation and regenerates.
+    * Injected BAs (§5.2.2) are not SB output, so a full regeneration keeps them; they go when removed,
+      when their lifetime ends, or at the next tick if ``remove_at_every_loop`` is true.
+    * A static sub-expression of a continuous SB's filter (one that depends on no displaceable SA) is
+      evaluated once per full regeneration and reused, with its STRtree, on every tick.
     """
 
     def __init__(self, graph: Graph, *, robot_radius: float = DEFAULT_ROBOT_RADIUS):
@@ -313,63 +324,76 @@ class BehaviorMap:
                            fix=f"use one of {known}, or declare it rdfs:subClassOf one of them")
 
     def _read_map_sas(self) -> list[spatial.SA]:
-        by_sa: dict[Any, dict[str, Any]] = {}
+        """The map SAs of the graph (nodes with a WKT geometry and an SA class), sorted by id."""
+        wkts: dict[Any, set[str]] = {}
         for r in self._query("map_sas"):
-            entry = by_sa.setdefault(r.sa, {"wkt": set(), "types": set(), "own": set()})
-            entry["wkt"].add(str(r.wkt))
-            entry["types"].add(str(r.cls))
-            if r.own is not None:
-                entry["own"].add(bool(r.own.toPython()))
-        annotations = self._read_annotations()
+            wkts.setdefault(r.sa, set()).add(str(r.wkt))
+        types: dict[Any, set[str]] = {}
+        for r in self._query("map_sa_types"):
+            types.setdefault(r.sa, set()).add(str(r.cls))
+        own: dict[Any, set[bool]] = {}
+        for r in self._query("map_sa_displaceable"):
+            own.setdefault(r.sa, set()).add(bool(r.own.toPython()))
+        annotations = self._read_annotations(set(wkts))
         out: list[spatial.SA] = []
-        for term, entry in by_sa.items():
+        for term, geoms in wkts.items():
             sa_id = short_id(term)
-            sa_classes = [t for t in entry["types"] if t in self._class_supers]
+            all_types = types.get(term, set())
+            sa_classes = [t for t in all_types if t in self._class_supers]
             if not sa_classes:
-                if _KG + "BehaviorArea" not in entry["types"]:
+                if _KG + "BehaviorArea" not in all_types:
                     warnings.warn(f"map node {sa_id} has a geometry but no semantic annotation class; ignored "
                                   "(type it with kg:Wall, kg:Lane, ... or a subclass of one)",
                                   BehaviorMapWarning, stacklevel=3)
                 continue
             classes = frozenset().union(*(self._closure(c) for c in sa_classes))
-            if len(entry["wkt"]) != 1:
-                raise InvalidInput(f"map SA {sa_id} has {len(entry['wkt'])} geometries", node=sa_id,
+            if len(geoms) != 1:
+                raise InvalidInput(f"map SA {sa_id} has {len(geoms)} geometries", node=sa_id,
                                    fix="give each SA exactly one geo:hasGeometry/geo:asWKT")
-            geometry = _parse_wkt(next(iter(entry["wkt"])), sa_id)
-            if len(entry["own"]) > 1:
+            geometry = _parse_wkt(next(iter(geoms)), sa_id)
+            stated = own.get(term, set())
+            if len(stated) > 1:
                 raise InvalidInput(f"map SA {sa_id} is both displaceable and not", node=sa_id,
                                    fix="give kg:displaceable one value (or none: the class decides)")
-            if entry["own"]:
-                displaceable = next(iter(entry["own"]))
+            if stated:
+                displaceable = next(iter(stated))
             else:
                 displaceable = any(self._class_displaceable.get(c, False) for c in classes)
             out.append(spatial.SA(sa_id, classes, geometry, displaceable, annotations.get(term, {})))
         out.sort(key=lambda s: s.id)
         return out
 
-    def _read_annotations(self) -> dict[Any, dict[str, Any]]:
-        lists: dict[tuple[Any, str], list[tuple[int, Any]]] = {}
-        scalars: dict[tuple[Any, str], Any] = {}
-        for r in self._query("map_sa_annotations"):
-            key = (r.sa, short_id(r.p))
-            if r.item is not None:
-                lists.setdefault(key, []).append((int(r.pos), _plain(r.item)))
-            elif r.o == RDF.nil:
-                lists.setdefault(key, [])
-            elif not (isinstance(r.o, BNode)):
-                scalars[key] = _plain(r.o)
+    def _read_annotations(self, sa_terms: set[Any]) -> dict[Any, dict[str, Any]]:
+        """Annotations of the map SAs ``sa_terms`` by local property name (rdfs:label as ``"label"``);
+        list values such as kg:direction as tuples (a direction normalised to a unit vector)."""
         out: dict[Any, dict[str, Any]] = {}
-        for (sa, p), v in scalars.items():
-            out.setdefault(sa, {})[p] = v
-        for (sa, p), items in lists.items():
-            value = tuple(v for _, v in sorted(items, key=lambda t: t[0]))
-            if p == "direction":
-                try:
-                    value = spatial.unit_vector(value)
-                except (ValueError, TypeError):
-                    raise InvalidInput(f"map SA {short_id(sa)}: direction {list(value)!r} is not a 2-vector",
-                                       node=short_id(sa), fix="write \"direction\": [1, 0]") from None
-            out.setdefault(sa, {})[p] = value
+        for prow in self._query("annotation_properties"):
+            prop = prow.p
+            key = short_id(prop) if str(prop).startswith(_KG) else "label"
+            has_lists = False
+            for r in self._query("map_sa_annotations", p=prop):
+                if r.sa not in sa_terms:
+                    continue
+                if r.is_list is not None and r.is_list.toPython():
+                    has_lists = True
+                    out.setdefault(r.sa, {})[key] = ()
+                else:
+                    out.setdefault(r.sa, {})[key] = _plain(r.o)
+            if not has_lists:
+                continue
+            lists: dict[Any, list[tuple[int, Any]]] = {}
+            for r in self._query("map_sa_list_annotations", p=prop):
+                if r.sa in sa_terms:
+                    lists.setdefault(r.sa, []).append((int(r.pos), _plain(r.item)))
+            for sa, items in lists.items():
+                value: Any = tuple(v for _, v in sorted(items, key=lambda t: t[0]))
+                if key == "direction":
+                    try:
+                        value = spatial.unit_vector(value)
+                    except (ValueError, TypeError):
+                        raise InvalidInput(f"map SA {short_id(sa)}: direction {list(value)!r} is not a 2-vector",
+                                           node=short_id(sa), fix="write \"direction\": [1, 0]") from None
+                out[sa][key] = value
         return out
 
     def _sb_list(self) -> list[Any]:
@@ -818,7 +842,7 @@ class BehaviorMap:
         elif not isinstance(ba_id, str) or ba_id in self._injected:
             raise InvalidInput(f"{where}: id {ba_id!r} is not a new string id", node=str(ba_id))
         now = time.monotonic() if now is None else float(now)
-        area = BehaviorArea.from_polygon(
+        area = _new_ba(
             ba_id, polygon, EB_type=eb_type, EB_parameter_type=tuple(labels),
             EB_parameter_value=tuple(converted), intention_type=intention, remove_at_every_loop=remove,
             semantic_behavior=None, source_sas=(), expires_at=None if lifetime is None else now + lifetime)
@@ -977,7 +1001,7 @@ class BehaviorMap:
                 tparams, ebvalues = resolved
             polys = spatial.apply_tsq(plan.tsq, sa.geometry, tparams, toward)
             for k, poly in enumerate(polys):
-                out.append(BehaviorArea.from_polygon(
+                out.append(_new_ba(
                     f"{plan.sb}/{sa.id}/{k}", poly, EB_type=plan.eb_type,
                     EB_parameter_type=plan.eb_parameter_type, EB_parameter_value=ebvalues,
                     intention_type=plan.intention, remove_at_every_loop=plan.continuous,
@@ -1031,7 +1055,7 @@ class BehaviorMap:
                 s = -1.0
             else:
                 s = 1.0
-        return (u[0], u[1]) if s > 0 else (-u[0], -u[1])
+        return (u[0] + 0.0, u[1] + 0.0) if s > 0 else (0.0 - u[0], 0.0 - u[1])
 
     # -- output ---------------------------------------------------------------------------------------
     def to_geojson(self) -> dict[str, Any]:
@@ -1151,6 +1175,15 @@ def _ring(xs: Any, ys: Any, where: str) -> Polygon:
         raise InvalidInput(f"{where}: the ring is not a simple polygon ({shapely.is_valid_reason(poly)})",
                            node=where, fix="list the vertices in order around the area, without crossings")
     return poly
+
+
+def _new_ba(ba_id: str, polygon: Polygon, **fields: Any) -> BehaviorArea:
+    """:meth:`BehaviorArea.from_polygon`, reading the ring with numpy (shapely's ``coords.xy`` loops in Python)."""
+    xy = shapely.get_coordinates(polygon.exterior)[:-1]
+    ba = BehaviorArea(id=ba_id, coordinates_x=tuple(xy[:, 0].tolist()), coordinates_y=tuple(xy[:, 1].tolist()),
+                      **fields)
+    ba._polygon = polygon
+    return ba
 
 
 def bas_to_geojson(bas: Iterable[BehaviorArea]) -> dict[str, Any]:

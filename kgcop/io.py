@@ -6,7 +6,9 @@ other than the one named (plus kgcop's own bundled files, such as the JSON-LD co
 * Only ``.ttl`` (Turtle), ``.jsonld`` / ``.json`` (JSON-LD, or GeoJSON when the JSON is a
   FeatureCollection) and ``.geojson`` are read. RDF/XML (``.rdf``, ``.owl``, ``.xml``) and any content that
   looks like XML are refused: XML parsers can be made to expand entities or fetch external DTDs.
-* Files larger than :data:`MAX_FILE_BYTES` are refused before being read.
+* Files larger than :data:`MAX_FILE_BYTES` are refused before being read, and parsing stops as soon as a
+  file yields more than :data:`MAX_STATEMENTS` statements: the byte limit alone does not bound the work
+  (3 MB of JSON-LD can hold a list of a million numbers, two million statements). Empty files are refused.
 * JSON-LD is parsed with :func:`json.loads` first; every ``@context`` at any depth (including scoped
   contexts inside term definitions) must be the bundled context IRI :data:`kgcop.resources.CONTEXT_IRI`,
   ``null`` or an inline object without ``@import``. The bundled IRI is replaced by the bundled context
@@ -28,6 +30,7 @@ import logging
 import math
 import os
 import re
+import sys
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -39,6 +42,7 @@ import rdflib
 import rdflib.plugins.sparql as _sparql
 from rdflib import Graph
 from rdflib.plugins.parsers.notation3 import BadSyntax
+from rdflib.plugins.stores.memory import Memory
 
 from kgcop import resources
 from kgcop.errors import UnreadableInput, UnsafeInput
@@ -46,6 +50,11 @@ from kgcop.vocab import APP, GEO, KG, OWL, SH
 
 #: Largest application file kgcop reads, in bytes (32 MiB). Larger files are refused unread.
 MAX_FILE_BYTES: int = 32 * 1024 * 1024
+
+#: Most statements (RDF triples; a list item counts as two) kgcop reads from one application file. A file
+#: that holds more is refused while it is parsed, after at most this many statements' work. About 24,000
+#: semantic annotations of a GeoJSON map (4 statements each) fit; validating that many takes ~30 s.
+MAX_STATEMENTS: int = 100_000
 
 #: file extension -> format handled by :func:`load_file`
 FORMATS: dict[str, str] = {".ttl": "turtle", ".jsonld": "json-ld", ".json": "json-ld", ".geojson": "geojson"}
@@ -110,6 +119,59 @@ def _line_col(text: str, index: int) -> tuple[int, int]:
     return line, column
 
 
+class _TooManyStatements(Exception):
+    """Raised by :class:`_BoundedMemory` from inside a parser; turned into UnreadableInput by the caller."""
+
+
+class _BoundedMemory(Memory):
+    """rdflib's default in-memory store that refuses more than ``limit`` additions while a file is parsed.
+
+    Set ``limit`` to None after parsing: the graph is then an ordinary graph.
+    """
+
+    def __init__(self, limit: int | None) -> None:
+        super().__init__()
+        self.limit = limit
+        self.added = 0
+
+    def add(self, triple: Any, context: Any, quoted: bool = False) -> None:
+        if self.limit is not None:
+            self.added += 1
+            if self.added > self.limit:
+                raise _TooManyStatements
+        super().add(triple, context, quoted)
+
+
+def _bounded_graph() -> Graph:
+    return Graph(store=_BoundedMemory(MAX_STATEMENTS))
+
+
+def _unbound(graph: Graph) -> Graph:
+    """Lift the statement limit of a graph made by :func:`_bounded_graph` once its file is parsed."""
+    store = graph.store
+    if isinstance(store, _BoundedMemory):
+        store.limit = None
+    return graph
+
+
+def _too_many_statements(name: str) -> UnreadableInput:
+    return UnreadableInput(
+        f"the file holds more than {MAX_STATEMENTS} statements (RDF triples; a list item counts as two), more "
+        "than kgcop reads from one file", file=name,
+        fix="split the map or behaviors into several smaller files; lists (parameter values, directions) "
+            "have a few items")
+
+
+def _syntax_position(exc: BadSyntax) -> tuple[int, int, str]:
+    """Line, column and a note for a Turtle syntax error; rdflib reports errors at the end of input as -1."""
+    src = exc._str.decode("utf-8", errors="replace") if isinstance(exc._str, bytes) else str(exc._str)
+    if exc._i < 0:
+        line, col = _line_col(src, len(src.rstrip()))
+        return line, col, " (at the end of the file)"
+    line, col = _line_col(src, exc._i)
+    return line, col, ""
+
+
 def _read_text(path: Path) -> str:
     """Read ``path`` as UTF-8 text after the size check; raise UnreadableInput/UnsafeInput."""
     name = str(path)
@@ -142,6 +204,9 @@ def _read_text(path: Path) -> str:
         line, col = _line_col(prefix, len(prefix))
         raise UnreadableInput(f"not valid UTF-8 text (byte 0x{data[exc.start]:02x})", file=name, line=line,
                               column=col, fix="save the file as UTF-8") from None
+    if not text.strip():
+        raise UnreadableInput("the file is empty", file=name,
+                              fix="check that you named the right file and that it was saved")
     head = text.lstrip()[:512].lower()
     if head.startswith(("<?xml", "<!doctype", "<rdf:rdf", "<rdf ")) or "<!entity" in head:
         raise UnsafeInput(
@@ -193,8 +258,9 @@ def _check_graph(graph: Graph, name: str) -> None:
                    key=lambda t: (isinstance(t[0], rdflib.BNode), str(t)))
     if shacl:
         s, p, o = shacl[0]
+        shown = "[ ... ]" if isinstance(o, rdflib.BNode) else _short(o)
         raise UnsafeInput(
-            f"SHACL statement ({_short(p)} {_short(o)}) in an application file is refused: kgcop validates "
+            f"SHACL statement ({_short(p)} {shown}) in an application file is refused: kgcop validates "
             "with its bundled shapes only, and user shapes could run arbitrary SPARQL (sh:sparql)",
             file=name, node=_node_name(graph, s), fix="remove the SHACL shapes from this file",
         )
@@ -255,6 +321,9 @@ def _json_loads(text: str, name: str) -> Any:
     except json.JSONDecodeError as exc:
         raise UnreadableInput(f"JSON syntax error: {exc.msg}", file=name, line=exc.lineno, column=exc.colno,
                               fix="fix the JSON syntax at that position") from None
+    except ValueError:  # Python refuses to convert integers of more than sys.get_int_max_str_digits() digits
+        raise UnreadableInput(f"a number has more than {sys.get_int_max_str_digits()} digits", file=name,
+                              fix="write numbers with a few digits (plain numbers are SI: m, m/s, rad/s, rad)") from None
     except RecursionError:
         raise UnreadableInput("JSON nesting is too deep", file=name, fix="flatten the document") from None
 
@@ -286,7 +355,12 @@ def _resolve_context(ctx: Any, name: str) -> Any:
 
 
 def _check_id(value: Any, name: str) -> None:
-    if isinstance(value, str) and _BAD_IRI_CHARS.search(value):
+    if not isinstance(value, str) or not value:
+        raise UnreadableInput(
+            f"@id {json.dumps(value)} is not a name: an @id is a non-empty string, so JSON-LD would silently drop "
+            "it or name the document itself", file=name,
+            fix='write the name as a string, e.g. "@id": "SB_stop_at_goal"')
+    if _BAD_IRI_CHARS.search(value):
         raise UnreadableInput(
             f"@id {value!r} is not a valid IRI (it contains spaces or one of <>\"{{}}|\\^`), so JSON-LD would "
             "silently drop the entity", file=name, node=value,
@@ -306,6 +380,12 @@ def _make_self_contained(doc: Any, name: str) -> Any:
             elif key == "@id":
                 _check_id(value, name)
                 out[key] = value
+            elif key == "@type" and not (isinstance(value, str) or (
+                    isinstance(value, list) and all(isinstance(v, str) for v in value))):
+                raise UnreadableInput(
+                    f"@type {json.dumps(value)[:80]} is not a class name; JSON-LD would silently drop it",
+                    file=name, node=doc.get("@id") if isinstance(doc.get("@id"), str) else None,
+                    fix='write a class name or a list of them, e.g. "@type": "Lane"')
             else:
                 if (isinstance(value, list) and key not in _list_keys() and not key.startswith("@")
                         and any(isinstance(v, list) for v in value)):
@@ -337,15 +417,19 @@ def _parse_jsonld(doc: Any, name: str, base: str) -> Graph:
         text = json.dumps(doc)
     except RecursionError:
         raise UnreadableInput("JSON nesting is too deep", file=name, fix="flatten the document") from None
-    graph = Graph()
+    graph = _bounded_graph()
     try:
         with warnings.catch_warnings(), _quiet_rdflib():  # rdflib warns about its own use of ConjunctiveGraph
             warnings.simplefilter("ignore", DeprecationWarning)
             graph.parse(data=text, format="json-ld", base=base)
+    except _TooManyStatements:
+        raise _too_many_statements(name) from None
+    except RecursionError:
+        raise UnreadableInput("JSON nesting is too deep", file=name, fix="flatten the document") from None
     except Exception as exc:  # noqa: BLE001 - untrusted input; rdflib's JSON-LD parser raises assorted types
         raise UnreadableInput(f"invalid JSON-LD: {exc}", file=name,
                               fix="check the document against the JSON-LD 1.1 syntax") from None
-    return graph
+    return _unbound(graph)
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -381,6 +465,8 @@ def geojson_to_wkt(geometry: Any) -> str:
     literals: ``POLYGON ((0 0, 10 0, 10 6, 0 6, 0 0))``. Raises ``TypeError``/``ValueError`` on a malformed
     geometry; validity (self-intersection, NaN, too few vertices) is checked by :mod:`kgcop.validate`.
     """
+    if geometry is None:
+        raise TypeError("the feature has no geometry (it is missing or null)")
     if not isinstance(geometry, dict):
         raise TypeError("geometry is not a JSON object")
     gtype = geometry.get("type")
@@ -509,18 +595,23 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
         )
     text = _read_text(p)
     if fmt == "turtle":
-        graph = Graph()
+        graph = _bounded_graph()
         try:
             with _quiet_rdflib():
                 graph.parse(data=text, format="turtle", publicID=base)
         except BadSyntax as exc:
-            src = exc._str.decode("utf-8", errors="replace") if isinstance(exc._str, bytes) else str(exc._str)
-            line, col = _line_col(src, exc._i)
-            raise UnreadableInput(f"Turtle syntax error: {exc._why}", file=name, line=line, column=col,
+            line, col, note = _syntax_position(exc)
+            raise UnreadableInput(f"Turtle syntax error{note}: {exc._why}", file=name, line=line, column=col,
                                   fix="fix the Turtle syntax at that position") from None
+        except _TooManyStatements:
+            raise _too_many_statements(name) from None
+        except RecursionError:
+            raise UnreadableInput("Turtle nesting ([ ... ] or ( ... ) inside one another) is too deep", file=name,
+                                  fix="give nested nodes names and refer to them") from None
         except Exception as exc:  # noqa: BLE001 - untrusted input; other rdflib parser errors (bad IRIs, ...)
             raise UnreadableInput(f"Turtle could not be parsed: {exc}", file=name,
                                   fix="fix the Turtle syntax") from None
+        _unbound(graph)
     else:
         doc = _json_loads(text, name)
         if fmt == "geojson" or (isinstance(doc, dict) and doc.get("type") == "FeatureCollection"
@@ -552,11 +643,10 @@ def load_bundled(path: str | os.PathLike[str]) -> Graph:
     try:
         graph.parse(data=text, format="turtle", publicID=str(APP))
     except BadSyntax as exc:
-        src = exc._str.decode("utf-8", errors="replace") if isinstance(exc._str, bytes) else str(exc._str)
-        line, col = _line_col(src, exc._i)
+        line, col, _ = _syntax_position(exc)
         raise UnreadableInput(f"bundled file has a Turtle syntax error: {exc._why}", file=str(p), line=line,
                               column=col, fix="reinstall kgcop; this is a bug in the package") from None
     return graph
 
 
-__all__ = ["FORMATS", "MAX_FILE_BYTES", "geojson_to_wkt", "harden_sparql", "load_bundled", "load_file"]
+__all__ = ["FORMATS", "MAX_FILE_BYTES", "MAX_STATEMENTS", "geojson_to_wkt", "harden_sparql", "load_bundled", "load_file"]

@@ -113,6 +113,13 @@ class ControlLoop:
         self._last_state_stamp: float | None = None
         self._noenter_cache_key: Any = None
         self._noenter_static: Any = None
+        self.warm_up()
+
+    def warm_up(self) -> float:
+        """Build the MPC problem before the first tick (so the first tick meets its deadline); returns
+        the build time (s). COPs that fit the controller's structure floor reuse this problem."""
+        from kgcop.control.mpc import cop_from_terms
+        return self.controller.mpc.prebuild(cop_from_terms([]))
 
     # --- mission-level calls (between ticks) ---------------------------------------------------------
     def set_priority(self, priority: Sequence[str]) -> None:

@@ -15,7 +15,7 @@ import math
 import random
 from typing import Any
 
-__all__ = ["BAY_LENGTH", "BAY_WIDTH", "WAREHOUSE_BEHAVIORS_TTL", "make_warehouse", "first_goal_and_start"]
+__all__ = ["BAY_LENGTH", "BAY_WIDTH", "WAREHOUSE_BEHAVIORS_TTL", "first_goal_and_start", "make_warehouse"]
 
 #: bay size along x and y (m)
 BAY_LENGTH = 10.0
@@ -23,7 +23,9 @@ BAY_WIDTH = 5.0
 
 
 def _rect(x0: float, y0: float, x1: float, y1: float) -> dict[str, Any]:
-    r = lambda v: round(v, 4)  # noqa: E731 - short local helper
+    def r(v: float) -> float:
+        return round(v, 4)
+
     return {"type": "Polygon",
             "coordinates": [[[r(x0), r(y0)], [r(x1), r(y0)], [r(x1), r(y1)], [r(x0), r(y1)], [r(x0), r(y0)]]]}
 
@@ -55,15 +57,15 @@ def make_warehouse(n_static_sas: int, seed: int = 0) -> dict[str, Any]:
         direction = [1, 0] if row % 2 == 0 else [-1, 0]
         lane_y0, lane_y1 = y0 + 1.25, y0 + 3.75
         jitter = rng.uniform(0.0, 0.4)
-        items = [
-            _feature(f"L_{tag}", "Lane", _rect(x0, lane_y0, x0 + BAY_LENGTH, lane_y1), direction=direction),
+        items = [_feature(f"L_{tag}", "Lane", _rect(x0, lane_y0, x0 + BAY_LENGTH, lane_y1), direction=direction)]
+        if k % 5 == 0:
+            items.append(_feature(f"G_{tag}", "Goal", _rect(x0 + 4.0, y0 + 2.0, x0 + 5.0, y0 + 3.0)))
+        items += [
             _feature(f"R_{tag}_s", "Wall", _rect(x0 + 0.5 + jitter, y0 + 0.1, x0 + 9.5 - jitter, y0 + 0.9)),
             _feature(f"R_{tag}_n", "Wall", _rect(x0 + 0.5 + jitter, y0 + 4.1, x0 + 9.5 - jitter, y0 + 4.9)),
         ]
         px = x0 + rng.uniform(1.0, 8.4)
         items.append(_feature(f"P_{tag}", "Pillar", _rect(px, lane_y0 - 0.25, px + 0.6, lane_y0 + 0.35)))
-        if k % 5 == 0:
-            items.append(_feature(f"G_{tag}", "Goal", _rect(x0 + 4.0, y0 + 2.0, x0 + 5.0, y0 + 3.0)))
         if k % 10 == 3:
             items.append(_feature(f"FA_{tag}", "FunctionalArea",
                                   _rect(x0 + 6.0, lane_y1 - 0.3, x0 + 8.0, lane_y1 + 0.3), label="packing table"))
@@ -84,7 +86,7 @@ def first_goal_and_start(warehouse: dict[str, Any]) -> tuple[str, tuple[float, f
     """The first goal of a warehouse and a robot start pose (x, y, theta) in the same lane, 2 m from its start."""
     for f in warehouse["features"]:
         if f["properties"]["SA_type"] == "Goal":
-            (x0, y0), _, (x1, y1) = f["geometry"]["coordinates"][0][:3]
+            (x0, y0), _, (_, y1) = f["geometry"]["coordinates"][0][:3]
             return f["properties"]["id"], (x0 - 2.5, (y0 + y1) / 2, 0.0)
     raise ValueError("the warehouse has no goal")
 

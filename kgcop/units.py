@@ -68,6 +68,8 @@ def to_si(value: Any, kind: str) -> float:
     accepted = ", ".join(units)
     if hasattr(value, "toPython"):
         value = value.toPython()
+        if hasattr(value, "toPython"):  # a literal rdflib has no Python type for (rdf:JSON, rdf:HTML, ...)
+            value = str(value)
     if isinstance(value, bool) or not isinstance(value, (int, float, Decimal, Fraction, str)):
         raise InvalidInput(
             f"{value!r} is not {KIND_NAMES[kind]}",
@@ -97,10 +99,20 @@ def to_si(value: Any, kind: str) -> float:
                 )
             number *= units[unit]
     else:
-        number = float(value)
+        try:
+            number = float(value)
+        except OverflowError:  # an integer beyond the float range
+            number = math.inf if value > 0 else -math.inf
     if not math.isfinite(number):
-        raise InvalidInput(f"{value!r} is not a finite number", fix=f"write a finite number in {si_unit(kind)}")
+        shown = repr(value) if isinstance(value, str) else _short_number(value)
+        raise InvalidInput(f"{shown} is not a finite number", fix=f"write a finite number in {si_unit(kind)}")
     return number
+
+
+def _short_number(value: Any) -> str:
+    """A number as written in messages; very long integers and decimals are abbreviated."""
+    text = str(value)
+    return text if len(text) <= 24 else f"{text[:10]}...({len(text)} characters)"
 
 
 __all__ = ["KINDS", "KIND_NAMES", "si_unit", "to_si"]

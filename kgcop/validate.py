@@ -44,6 +44,23 @@ from kgcop.vocab import APP, GEO, KG, OWL, SH
 
 _LIST_LIMIT = 10_000
 
+#: Largest coordinate magnitude (m) of a map geometry; the behavior map refuses larger ones
+#: (``kgcop.behavior_map._check_geometry``), and squares of larger values lose all precision.
+MAX_COORDINATE = 1e12
+
+#: Deepest parenthesis nesting of a usable WKT geometry (MULTIPOLYGON has 3). GEOS parses nested
+#: GEOMETRYCOLLECTIONs recursively and crashes the process on deep ones, so they are refused unparsed.
+_MAX_WKT_DEPTH = 3
+
+#: how a node is found in a file's text, most specific first (see :meth:`_Where.line`)
+_LINE_PATTERNS = (
+    re.compile(r'"@id"\s*:\s*"(?:app:|kg:)?([^"]*)"'),   # JSON-LD: "@id": "SB_1"
+    re.compile(r'"id"\s*:\s*"([^"]*)"'),                  # GeoJSON: "id": "L1"
+    re.compile(r"^\s*(?:app|kg)?:([\w\-.]*)"),              # Turtle subject :SB_1 at the start of a line
+    re.compile(r"^\s*<([^>]*)>"),                          # Turtle subject <...> at the start of a line
+)
+_WORD = re.compile(r"[\w\-]+")
+
 #: example values per quantity kind, for "how to fix" hints
 _EXAMPLES = {"speed": '"1.5 m/s"', "angular_speed": '"30 deg/s"', "length": "0.5", "angle": '"60 deg"',
              "vector2": "[1, 0]"}
@@ -145,6 +162,7 @@ class _Where:
         for _, g in parts[:n_bundled]:
             self.bundled_subjects.update(g.subjects(unique=True))
         self._texts: dict[str, list[str]] = {}
+        self._indexes: dict[str, tuple[list[dict[str, int]], dict[str, int]]] = {}
 
     def owner(self, node: Any) -> tuple[Any, list[Any]]:
         """The nearest IRI that leads to ``node`` through blank nodes, and the predicates on the way."""
@@ -196,7 +214,6 @@ class _Where:
                 return None
         if not isinstance(node, URIRef):
             return None
-        text = self._lines(file)
         text_node = str(node)
         local = text_node
         for ns in (str(APP), str(KG)):
@@ -205,26 +222,38 @@ class _Where:
                 break
         if not local:
             return None
-        esc = re.escape(local)
-        patterns = [
-            rf'"@id"\s*:\s*"(?:app:|kg:)?{esc}"', rf'"id"\s*:\s*"{esc}"',
-            rf"^\s*(?:app|kg)?:{esc}(?![\w\-.])", rf"^\s*<{re.escape(text_node)}>", rf"^\s*<{esc}>",
-        ]
-        for pat in patterns:
-            rx = re.compile(pat)
-            for i, line in enumerate(text, 1):
-                if rx.search(line):
-                    return i
-        rx = re.compile(rf"(?<![\w\-]){esc}(?![\w\-])")
-        for i, line in enumerate(text, 1):
+        by_pattern, words = self._index(file)
+        ids, geo_ids, subjects, iris = by_pattern
+        for hit in (ids.get(local), geo_ids.get(local), subjects.get(local), iris.get(text_node), iris.get(local)):
+            if hit is not None:
+                return hit
+        if _WORD.fullmatch(local):
+            return words.get(local)
+        rx = re.compile(rf"(?<![\w\-]){re.escape(local)}(?![\w\-])")  # a name with '.' or other characters
+        for i, line in enumerate(self._lines(file), 1):
             if rx.search(line):
                 return i
         return None
 
+    def _index(self, file: str) -> tuple[list[dict[str, int]], dict[str, int]]:
+        """First line of every name per :data:`_LINE_PATTERNS`, and of every word: built once per file, so
+        that a report with thousands of problems costs one pass over the file, not one per problem."""
+        if file not in self._indexes:
+            by_pattern: list[dict[str, int]] = [{} for _ in _LINE_PATTERNS]
+            words: dict[str, int] = {}
+            for i, line in enumerate(self._lines(file), 1):
+                for rx, found in zip(_LINE_PATTERNS, by_pattern):
+                    for m in rx.finditer(line):
+                        found.setdefault(m.group(1), i)
+                for w in _WORD.findall(line):
+                    words.setdefault(w, i)
+            self._indexes[file] = (by_pattern, words)
+        return self._indexes[file]
+
     def _lines(self, file: str) -> list[str]:
         if file not in self._texts:
             try:
-                self._texts[file] = Path(file).read_text(encoding="utf-8-sig").splitlines()
+                self._texts[file] = Path(file).read_text(encoding="utf-8-sig").split("\n")  # lines as io counts them
             except (OSError, UnicodeDecodeError):
                 self._texts[file] = []
         return self._texts[file]
@@ -255,13 +284,19 @@ class _NotAList(Exception):
     pass
 
 
+class _TooLong(_NotAList):
+    """A list with more than :data:`_LIST_LIMIT` items."""
+
+
 def read_list(g: Graph, head: Any) -> list[Any]:
     """Items of the RDF list at ``head``; raises _NotAList for a non-list, a broken or a cyclic list."""
     items: list[Any] = []
     seen: set[Any] = set()
     node = head
     while node != RDF.nil:
-        if isinstance(node, Literal) or node in seen or len(items) > _LIST_LIMIT:
+        if len(items) > _LIST_LIMIT:
+            raise _TooLong(node)
+        if isinstance(node, Literal) or node in seen:
             raise _NotAList(node)
         seen.add(node)
         first = list(g.objects(node, RDF.first))
@@ -338,6 +373,18 @@ class _Checker:
             self.add(focus, message, fix, severity=severity,
                      source=short(shape) if isinstance(shape, URIRef) else "shacl")
 
+    # -- files that give kgcop nothing ----------------------------------------------------------------------
+    def empty_files(self) -> None:
+        for name, part in self.parts[self.n_bundled:]:
+            if not len(part):
+                self.add(None, "the file holds no statements (only prefixes, comments, or an empty @graph or "
+                               "features list)", "check that you named the right file", file=name)
+            elif not any(isinstance(t, URIRef) and str(t).startswith(str(KG)) for triple in part for t in triple):
+                self.add(None, f"none of the {len(part)} statement(s) of the file uses the kgcop vocabulary "
+                               f"<{KG}>, so kgcop would ignore all of them",
+                         f"check the namespace: @prefix kg: <{KG}> (https, ending in #) in Turtle, or "
+                         f'"@context": "{resources.CONTEXT_IRI}" in JSON-LD', file=name)
+
     # -- unknown kg: terms ----------------------------------------------------------------------------
     def unknown_terms(self) -> None:
         known = self.known_kg
@@ -385,6 +432,10 @@ class _Checker:
             return
         try:
             values = read_list(g, values_head)
+        except _TooLong:
+            self.add(holder, f"{key} has more than {_LIST_LIMIT} items, but {owner_label} expects "
+                             f"{len(types) or 'no'} value(s)", f"write {key}: {example if types else '[]'}")
+            return
         except _NotAList:
             self.add(holder, f"{key} is not a list", f"write {key} as a list, e.g. {example}")
             return
@@ -417,7 +468,7 @@ class _Checker:
             if len(items) != 2 or len(nums) != 2 or not all(
                     isinstance(n, (int, float, Decimal)) and not isinstance(n, bool) for n in nums):
                 return f"{len(items)} item(s) instead of two numbers", hint, "error"
-            if not all(math.isfinite(float(n)) for n in nums):
+            if not all(_finite(n) for n in nums):
                 return "NaN or infinite component", hint, "error"
             if nums[0] == 0 and nums[1] == 0:
                 return "the zero vector has no direction", hint, "error"
@@ -639,11 +690,31 @@ class _Checker:
                              severity="warning", file=name)
 
 
+def _finite(n: Any) -> bool:
+    """Whether a number is finite as a float (an integer beyond the float range is not)."""
+    try:
+        return math.isfinite(float(n))
+    except OverflowError:
+        return False
+
+
+def _paren_depth(text: str) -> int:
+    depth = deepest = 0
+    for ch in text:
+        if ch == "(":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch == ")":
+            depth -= 1
+    return deepest
+
+
 def check_wkt(text: str) -> tuple[str, str] | None:
     """Why a WKT string is not a usable SA geometry, as ``(message, fix)``; None when it is fine.
 
-    Checks: parseable, no CRS prefix (one metric map frame), no NaN/inf, not empty; polygons need at least 3
-    distinct vertices per ring, no self-intersection (GEOS validity) and a non-zero area.
+    Checks: parseable, no CRS prefix (one metric map frame), not nested deeper than a MULTIPOLYGON, no
+    NaN/inf, coordinates within :data:`MAX_COORDINATE`, not empty; polygons need at least 3 distinct vertices
+    per ring, no self-intersection (GEOS validity) and a non-zero area.
     """
     fix_poly = 'write e.g. "POLYGON ((0 0, 4 0, 4 2, 0 2, 0 0))" (metres, map frame, first vertex repeated last)'
     stripped = text.strip()
@@ -652,6 +723,9 @@ def check_wkt(text: str) -> tuple[str, str] | None:
                 "remove the <...> prefix and write coordinates in metres")
     if re.search(r"(?i)\b(nan|inf|infinity)\b", stripped):
         return "geometry has NaN or infinite coordinates", "replace them with finite numbers (metres)"
+    if _paren_depth(stripped) > _MAX_WKT_DEPTH:
+        return ("geometry is nested too deeply for a map geometry (e.g. GEOMETRYCOLLECTIONs inside one another)",
+                "use a POLYGON, MULTIPOLYGON, LINESTRING or POINT")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         try:
@@ -663,12 +737,17 @@ def check_wkt(text: str) -> tuple[str, str] | None:
     coords = shapely.get_coordinates(geom)
     if not all(math.isfinite(v) for v in coords.ravel()):
         return "geometry has NaN or infinite coordinates", "replace them with finite numbers (metres)"
+    if (abs(coords) >= MAX_COORDINATE).any():
+        return (f"geometry has coordinates of {MAX_COORDINATE:.0e} m or more",
+                "write coordinates in metres in the map frame")
     if geom.geom_type in ("Polygon", "MultiPolygon"):
         polys = list(geom.geoms) if geom.geom_type == "MultiPolygon" else [geom]
         for poly in polys:
             for ring in [poly.exterior, *poly.interiors]:
                 if len({tuple(c) for c in ring.coords}) < 3:
                     return "area has fewer than 3 distinct vertices", fix_poly
+                if shapely.Polygon(ring).convex_hull.area <= 0:  # GEOS calls this a self-intersection
+                    return "area is zero (its vertices are collinear)", fix_poly
         if not geom.is_valid:
             reason = shapely.is_valid_reason(geom)
             m = re.match(r"(.*?)\[([-\d.e+]+) ([-\d.e+]+)\]", reason)
@@ -676,8 +755,6 @@ def check_wkt(text: str) -> tuple[str, str] | None:
                 return (f"polygon is self-intersecting at ({m.group(2)}, {m.group(3)})",
                         "reorder the vertices so that the boundary does not cross itself")
             return f"polygon is invalid: {reason}", fix_poly
-        if geom.area <= 0:
-            return "area is zero (its vertices are collinear)", fix_poly
     elif geom.geom_type == "GeometryCollection":
         return "geometry collections are not supported", "use a POLYGON, MULTIPOLYGON, LINESTRING or POINT"
     elif geom.geom_type in ("LineString", "MultiLineString"):
@@ -719,6 +796,7 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     g = kgraph.merge(parts)
     kgraph.expand(g)
     checker = _Checker(parts, len(bundled), g)
+    checker.empty_files()
     checker.unknown_terms()
     checker.shacl()
     checker.eb_parameters()
@@ -740,4 +818,4 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     return Report(files=files, problems=problems, semantic_behaviors=n_sb, semantic_annotations=n_sa)
 
 
-__all__ = ["Report", "check_wkt", "read_list", "short", "validate"]
+__all__ = ["MAX_COORDINATE", "Report", "check_wkt", "read_list", "short", "validate"]

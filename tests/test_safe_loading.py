@@ -7,8 +7,6 @@ than the named ones and kgcop's bundled files.
 """
 from __future__ import annotations
 
-import os
-import sys
 from pathlib import Path
 
 import pytest
@@ -21,7 +19,6 @@ from kgcop.errors import UnreadableInput, UnsafeInput
 from kgcop.validate import validate
 
 BAD = Path(__file__).parent / "bad"
-PKG = Path(resources.ontology_path()).resolve().parent.parent   # the kgcop package directory
 
 # file -> (exception class, words of the message)
 REFUSED: dict[str, tuple[type, list[str]]] = {
@@ -99,43 +96,7 @@ def test_sparql_service_load_and_from_do_not_fetch():
 # Audit hook: no socket, no unexpected open
 # ------------------------------------------------------------------------------------------------------
 
-_AUDIT: dict = {"active": False, "allowed": set(), "violations": []}
-
-
-def _hook(event: str, args: tuple) -> None:
-    if not _AUDIT["active"]:
-        return
-    if event.startswith("socket.") or event in ("urllib.Request", "subprocess.Popen", "os.system"):
-        _AUDIT["violations"].append((event, repr(args)[:200]))
-    elif event == "open" and args and isinstance(args[0], (str, bytes, os.PathLike)):
-        path = Path(os.fsdecode(args[0])).resolve()
-        if path not in _AUDIT["allowed"] and PKG not in path.parents:
-            _AUDIT["violations"].append((event, str(path)))
-
-
-_HOOK_INSTALLED = False
-
-
-@pytest.fixture
-def audit():
-    """Record every socket use and every open of a file that is neither allowed nor bundled with kgcop."""
-    global _HOOK_INSTALLED
-    if not _HOOK_INSTALLED:   # audit hooks cannot be removed; this one is inert unless a test activates it
-        sys.addaudithook(_hook)
-        _HOOK_INSTALLED = True
-
-    class Audit:
-        def run(self, fn, *, allowed):
-            _AUDIT.update(active=True, allowed={Path(p).resolve() for p in allowed}, violations=[])
-            try:
-                return fn()
-            finally:
-                _AUDIT["active"] = False
-
-        @property
-        def violations(self):
-            return list(_AUDIT["violations"])
-    return Audit()
+# the `audit` fixture (tests/conftest.py, tests/_guards.py) records socket use and unexpected opens
 
 
 GOOD = [resources.data_dir() / "behaviors" / "paper_table1.jsonld",

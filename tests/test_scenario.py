@@ -293,6 +293,8 @@ def test_duplicate_intentions(tree: Path) -> None:
     ("coordinates_y: [0, 0, 2, 2]", "coordinates_y: [0, 2, 0, 1]", "events[2].add_behavior_area.coordinates_x",
      "not simple"),
     ("coordinates_y: [0, 0, 2, 2]", "coordinates_y: [0, 2, 0, 2]", "events[2].add_behavior_area.coordinates_x",
+     "not simple"),  # a symmetric bow tie: its signed area is 0, but it is not degenerate
+    ("coordinates_y: [0, 0, 2, 2]", "coordinates_y: [1, 1, 1, 1]", "events[2].add_behavior_area.coordinates_x",
      "no area"),
     ("coordinates_x: [2, 3, 3, 2]", "coordinates_x: [2, 3, x, 2]", "events[2].add_behavior_area.coordinates_x[2]",
      "expected a number"),

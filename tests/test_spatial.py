@@ -24,7 +24,6 @@ from kgcop.spatial import (
     check_tsq_parameters,
     contained_in,
     contains,
-    equal_area,
     human_in_direction,
     intersects,
     simple_polygons,

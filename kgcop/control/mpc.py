@@ -152,6 +152,13 @@ class MPCSettings:
     #: weight of the translational effort, per step, on (v / v_max)²: without a MaximizeTranslationalSpeed
     #: objective (no relevant drive area) the robot slows down to a stop instead of coasting
     w_v: float = 0.05
+    #: smallest slot count per function_id, so that one problem structure serves most COPs: a COP
+    #: that needs no more slots reuses the same built problem (inactive slots are filled as inactive),
+    #: and no rebuild (10-30 ms) happens in the middle of a run. Empty tuple: build exactly what each
+    #: COP needs. Applied by :meth:`MPC.structure_slots`.
+    structure_floor: tuple[tuple[str, int], ...] = (
+        ("MaximizeTranslationalSpeed", 1), ("AlignDirection", 1), ("MaxAngleDiff", 1),
+        ("NoEnterArea", 6), ("AvoidArea", 8))
     #: number of problem structures kept in the cache
     cache_size: int = 16
 
@@ -597,6 +604,8 @@ class NoEnterAreaBuilder(TermBuilder):
 
     def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
         N, r = tick.settings.horizon, tick.settings.radius
+        if not terms:  # inactive slots: 0·p >= -1 always holds
+            return {"NoEnterArea.n": np.zeros((2, N * slots)), "NoEnterArea.c": np.full((1, N * slots), -1.0)}
         pe = polygon_edges(_areas(terms))
         P = tick.X_pred[1:, :2]
         n, c = _nearest_halfplanes(pe, P, tick.x0[:2], r, slots)      # (N, m, 2), (N, m)
@@ -632,6 +641,8 @@ class AvoidAreaBuilder(TermBuilder):
         N = tick.settings.horizon
         G = np.zeros((2, N, slots))
         H = np.full((N, slots), 1e3)
+        if not terms:  # inactive slots: far outside, the hinge is ~0
+            return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots)}
         areas = _areas(terms)
         if len(areas) > slots:  # keep the areas nearest to the robot
             pe_all = polygon_edges(areas)
@@ -781,8 +792,17 @@ class MPC:
 
     def structure(self, cop: COP) -> tuple[Any, ...]:
         """Cache key of the problem a COP needs."""
-        by = self._terms_by_function(cop)
-        return self._key({fid: builder(fid).slots(terms, self.settings) for fid, terms in by.items()})
+        return self._key(self.structure_slots(self._terms_by_function(cop)))
+
+    def structure_slots(self, by: dict[str, list[Term]]) -> dict[str, int]:
+        """Slots per function_id for terms grouped by function_id: what the builders need, raised to
+        ``settings.structure_floor`` for the registered function_ids named there."""
+        slots = {fid: builder(fid).slots(terms, self.settings) for fid, terms in by.items()}
+        for fid, floor in self.settings.structure_floor:
+            if fid in _REGISTRY:
+                need = slots.get(fid, 0)
+                slots[fid] = max(need, floor if fid != "NoEnterArea" else self.settings.no_enter_slots)
+        return slots
 
     def _key(self, slots: dict[str, int]) -> tuple[Any, ...]:
         s = self.settings
@@ -886,8 +906,7 @@ class MPC:
 
     def prebuild(self, cop: COP) -> float:
         """Build (and cache) the problem structure ``cop`` needs ahead of time; returns the build time (s)."""
-        by = self._terms_by_function(cop)
-        slots = {fid: builder(fid).slots(terms, self.settings) for fid, terms in by.items()}
+        slots = self.structure_slots(self._terms_by_function(cop))
         return self._problem(self._key(slots), slots)[1]
 
     # -- per tick
@@ -936,7 +955,7 @@ class MPC:
         x0 = np.asarray(state, dtype=float)[:3]
         by = self._terms_by_function(cop)
         limits = self._limits(by, robot)
-        slots = {fid: builder(fid).slots(terms, s) for fid, terms in by.items()}
+        slots = self.structure_slots(by)
         key = self._key(slots)
         prob, build_time = self._problem(key, slots)
         t_prep += build_time

@@ -53,6 +53,7 @@ class TickRecord:
     solver_status: str
     fallback: str | None
     tick_ms: float
+    unclassified_points: int = 0
 
 
 @dataclass
@@ -77,7 +78,7 @@ class RunResult:
 def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
     """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator."""
     out = []
-    for sa in bm.store.static():
+    for sa in bm.store.static:
         kind = next((k for c, k in PHYSICAL_CLASSES.items() if c in sa.classes), None)
         if kind is not None and sa.geometry.area > 0:
             out.append(Obstacle(id=sa.id, kind=kind, polygon=sa.geometry))
@@ -173,7 +174,7 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
             on_tick(diag)
         bas = bm.bas
         world.step(command, dt)
-        binding = _binding_bas(bas, diag)
+        binding = _binding_bas(bas, loop.controller.last_cop if diag.function_ids else None)
         metrics.record_tick(world, behavior_areas=binding, command=_command_tuple(command, scn.robot.kinematics),
                             tick_time=diag.timings.get("tick", 0.0) / 1e3,
                             stage_times={k: v / 1e3 for k, v in diag.timings.items() if k != "tick"},
@@ -184,7 +185,8 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
                                   v=command.v, omega=command.omega, vy=command.vy,
                                   destination=bm.destination, relevant_bas=diag.relevant_bas,
                                   function_ids=diag.function_ids, solver_status=diag.solver_status,
-                                  fallback=diag.fallback, tick_ms=diag.timings.get("tick", 0.0)))
+                                  fallback=diag.fallback, tick_ms=diag.timings.get("tick", 0.0),
+                                  unclassified_points=diag.unclassified_points))
         if frame_every and i % frame_every == 0:
             frames.append({"t": world.t, "pose": (world.state.x, world.state.y, world.state.theta),
                            "bas": list(bas), "humans": [(h.x, h.y, h.radius) for h in world.human_states()],
@@ -228,22 +230,22 @@ def _command_tuple(cmd: Command, kinematics: str) -> tuple[float, ...]:
     return (cmd.v, cmd.vy, cmd.omega) if kinematics == "holonomic" else (cmd.v, cmd.omega)
 
 
-def _binding_bas(bas: list[BehaviorArea], diag: TickDiagnostics) -> list[BehaviorArea]:
+def _binding_bas(bas: list[BehaviorArea], cop: Any) -> list[BehaviorArea]:
     """The BAs whose limits bind this tick: every no-enter BA (entries are measured against all of them)
-    and the avoid/drive BAs whose speed-limit constraints survived Algorithm 3."""
-    sources = {c.get("source_ba") for c in diag.controller.get("constraints", [])
-               if c.get("function_id") in ("SpeedLimitTrans", "SpeedLimitRot")}
+    and the avoid/drive BAs whose speed-limit constraints survived Algorithm 3 in this tick's COP."""
+    sources = set() if cop is None else {c.source_ba for c in cop.constraints
+                                         if c.function_id in ("SpeedLimitTrans", "SpeedLimitRot")}
     return [b for b in bas if b.EB_type == "no_enter" or (b.EB_type in ("avoid", "drive") and b.id in sources)]
 
 
 # ------------------------------------------------------------------------------------------------ output
 CSV_FIELDS = ["t", "x", "y", "theta", "v", "omega", "vy", "destination", "active_bas", "function_ids",
-              "solver_status", "fallback", "tick_ms"]
+              "solver_status", "fallback", "tick_ms", "unclassified_points"]
 
 
 def write_outputs(result: RunResult, out_dir: Path, *, animate: bool = False) -> list[Path]:
     """Write ``trajectory.csv``, ``summary.json``, ``trajectory.png`` (and ``animation.gif``) to ``out_dir``."""
-    from kgcop import plot
+    from kgcop.sim import figures
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
@@ -254,17 +256,18 @@ def write_outputs(result: RunResult, out_dir: Path, *, animate: bool = False) ->
         for r in result.records:
             w.writerow([f"{r.t:.3f}", f"{r.x:.4f}", f"{r.y:.4f}", f"{r.theta:.4f}", f"{r.v:.4f}",
                         f"{r.omega:.4f}", f"{r.vy:.4f}", r.destination or "", ";".join(r.relevant_bas),
-                        ";".join(r.function_ids), r.solver_status, r.fallback or "", f"{r.tick_ms:.3f}"])
+                        ";".join(r.function_ids), r.solver_status, r.fallback or "", f"{r.tick_ms:.3f}",
+                        r.unclassified_points])
     written.append(p)
     p = out_dir / "summary.json"
     p.write_text(json.dumps(result.summary, indent=2, default=_json_default) + "\n")
     written.append(p)
     p = out_dir / "trajectory.png"
-    plot.save_trajectory_png(p, result)
+    figures.save_trajectory_png(p, result)
     written.append(p)
     if animate:
         p = out_dir / "animation.gif"
-        plot.save_animation_gif(p, result)
+        figures.save_animation_gif(p, result)
         written.append(p)
     return written
 

@@ -49,6 +49,13 @@ from kgcop.units import to_si
 
 #: Largest scenario file read (bytes).
 MAX_SCENARIO_BYTES = 1 << 20
+#: Largest magnitude (m) of a position in the map frame; the same bound as for map geometry
+#: (:data:`kgcop.validate.MAX_COORDINATE`).
+MAX_COORDINATE = 1e12
+#: Longest integer accepted, in characters: Python cannot convert or print integers of more than 4300
+#: digits, and 100 characters keep every integer within the float range.
+_MAX_INT_CHARS = 100
+_INT_TAG = "tag:yaml.org,2002:int"
 INTENTIONS = ("Progress", "Safety", "NoDamage", "CompleteTask")
 MAP_SUFFIXES = (".ttl", ".jsonld", ".json", ".geojson")
 BEHAVIOR_SUFFIXES = (".ttl", ".jsonld", ".json")
@@ -324,10 +331,14 @@ _STR_TAG = "tag:yaml.org,2002:str"
 
 
 def _walk_marks(node: yaml.Node, path: tuple[Any, ...], marks: Marks, key_marks: Marks,
-                dups: list[tuple[tuple[Any, ...], Any]], bad_keys: list[tuple[tuple[Any, ...], Any]]) -> None:
-    """Record the line/column (1-based) of every value and key by YAML path; collect duplicate keys and
-    keys that are not text (``on:`` is a boolean in YAML, ``1:`` a number, ``? [a]`` a list)."""
+                dups: list[tuple[tuple[Any, ...], Any]], bad_keys: list[tuple[tuple[Any, ...], Any]],
+                long_ints: list[tuple[tuple[Any, ...], Any]]) -> None:
+    """Record the line/column (1-based) of every value and key by YAML path; collect duplicate keys,
+    keys that are not text (``on:`` is a boolean in YAML, ``1:`` a number, ``? [a]`` a list) and integers
+    too long to convert or print (Python refuses more than 4300 digits)."""
     marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
+    if isinstance(node, yaml.ScalarNode) and node.tag == _INT_TAG and len(node.value) > _MAX_INT_CHARS:
+        long_ints.append((path, node))
     if isinstance(node, yaml.MappingNode):
         seen: set[Any] = set()
         for k, v in node.value:
@@ -338,10 +349,10 @@ def _walk_marks(node: yaml.Node, path: tuple[Any, ...], marks: Marks, key_marks:
                 dups.append((path + (key,), k.start_mark))
             seen.add(key)
             key_marks[path + (key,)] = (k.start_mark.line + 1, k.start_mark.column + 1)
-            _walk_marks(v, path + (key,), marks, key_marks, dups, bad_keys)
+            _walk_marks(v, path + (key,), marks, key_marks, dups, bad_keys, long_ints)
     elif isinstance(node, yaml.SequenceNode):
         for i, v in enumerate(node.value):
-            _walk_marks(v, path + (i,), marks, key_marks, dups, bad_keys)
+            _walk_marks(v, path + (i,), marks, key_marks, dups, bad_keys, long_ints)
 
 
 def yaml_path(path: Sequence[Any]) -> str:
@@ -371,6 +382,8 @@ def _read_yaml(path: Path) -> tuple[Any, Marks, Marks]:
             raw = fh.read(MAX_SCENARIO_BYTES + 1)
     except FileNotFoundError:
         raise UnreadableInput("scenario file not found", file=f, fix="check the path") from None
+    except ValueError:  # a NUL character in the path
+        raise UnreadableInput("the path contains a NUL character", file=repr(f), fix="check the path") from None
     except OSError as exc:
         raise UnreadableInput(f"cannot read the scenario file: {exc.strerror or exc}", file=f,
                               fix="check that the file exists and is readable") from None
@@ -382,8 +395,9 @@ def _read_yaml(path: Path) -> tuple[Any, Marks, Marks]:
         line = raw[:exc.start].count(b"\n") + 1
         raise UnreadableInput(f"not UTF-8 text (byte {exc.start})", file=f, line=line,
                               fix="save the scenario as UTF-8") from None
-    loader = _Loader(text)
+    loader = None
     try:
+        loader = _Loader(text)  # the reader refuses control characters already here
         node = loader.get_single_node()
         if node is None:
             raise InvalidInput("the scenario file is empty", file=f,
@@ -392,7 +406,13 @@ def _read_yaml(path: Path) -> tuple[Any, Marks, Marks]:
         key_marks: Marks = {}
         dups: list[tuple[tuple[Any, ...], Any]] = []
         bad_keys: list[tuple[tuple[Any, ...], Any]] = []
-        _walk_marks(node, (), marks, key_marks, dups, bad_keys)
+        long_ints: list[tuple[tuple[Any, ...], Any]] = []
+        _walk_marks(node, (), marks, key_marks, dups, bad_keys, long_ints)
+        if long_ints:
+            p, n = long_ints[0]
+            raise InvalidInput(f"a number of {len(n.value)} characters", file=f, node=yaml_path(p),
+                               line=n.start_mark.line + 1, column=n.start_mark.column + 1,
+                               fix="write a plain number of a few digits; numbers are SI (m, s, m/s, rad, rad/s)")
         if bad_keys:
             p, k = bad_keys[0]
             where: dict[str, Any] = {"file": f, "line": k.start_mark.line + 1, "column": k.start_mark.column + 1}
@@ -424,10 +444,20 @@ def _read_yaml(path: Path) -> tuple[Any, Marks, Marks]:
         raise UnreadableInput(f"YAML syntax error: {what}", file=f,
                               line=mark.line + 1 if mark else None, column=mark.column + 1 if mark else None,
                               fix="check indentation, colons and brackets around that position") from None
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, exc.position) + 1
+        column = exc.position - (text.rfind("\n", 0, exc.position) + 1) + 1
+        what = f"character #x{exc.character:04x}" if isinstance(exc.character, int) else "a character"
+        raise UnreadableInput(f"{what} is not allowed in YAML text", file=f, line=line, column=column,
+                              fix="remove control characters; save the scenario as plain UTF-8 text") from None
     except yaml.YAMLError as exc:
         raise UnreadableInput(f"YAML error: {exc}", file=f) from None
+    except RecursionError:
+        raise UnreadableInput("YAML nesting is too deep", file=f,
+                              fix="scenario files are a few levels deep; remove the nested brackets") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     return data, marks, key_marks
 
 
@@ -558,8 +588,8 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
         if "number" in want or "integer" in want:
             fix = "write a plain number; numbers are SI (m, s, m/s, rad, rad/s)"
             if _is_number_text(inst):
-                fix = (f"YAML read {inst!r} as text: remove the quotes, and write exponents with a dot "
-                       f"(1.0e3, not 1e3)")
+                fix = (f"YAML read {inst!r} as text: remove the quotes, and write exponents with a dot and a "
+                       f"sign (1.0e+3, not 1e3 or 1.0e3)")
         out.add(path, f"expected {words}, got {_describe(inst)}", fix)
         return
     if v in ("enum", "const"):
@@ -592,7 +622,8 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
             need = f"at most {hi}"
         hint = {"start": "[x, y, theta] in m, m, rad", "limits": "[v_max, omega_max] in m/s, rad/s",
                 "polygon": "three or more [x, y] vertices", "path": "[[x, y], ...]"}.get(str(last), "")
-        out.add(path, f"expected {need} item{'s' if need != 'exactly 1' else ''}, got {n}",
+        count = lo if lo == hi or v == "minItems" else hi
+        out.add(path, f"expected {need} item{'s' if count != 1 else ''}, got {n}",
                 f"write {hint}" if hint else "")
         return
     if v == "uniqueItems":
@@ -644,9 +675,23 @@ def _walk_floats(data: Any, path: tuple[Any, ...], out: _Collector) -> None:
             _walk_floats(v, path + (i,), out)
 
 
+def _in_range(values: Iterable[tuple[tuple[Any, ...], Any]], out: _Collector) -> bool:
+    """Report positions (m, map frame) beyond :data:`MAX_COORDINATE`; True when all are finite (NaN and
+    infinity are reported by :func:`_walk_floats`) and within it."""
+    ok = True
+    for path, v in values:
+        if isinstance(v, float) and not math.isfinite(v):
+            ok = False
+        elif isinstance(v, (int, float)) and abs(v) >= MAX_COORDINATE:
+            out.add(path, f"{v:g} m is too far from the map origin (the bound is {MAX_COORDINATE:g} m)",
+                    "write positions in metres in the map frame")
+            ok = False
+    return ok
+
+
 def _check_ring(xs: Sequence[float], ys: Sequence[float], path: tuple[Any, ...], out: _Collector) -> bool:
     poly = Polygon(list(zip(xs, ys)))
-    if poly.area <= 0.0:
+    if poly.convex_hull.area <= 0.0:  # not poly.area: the lobes of a bow tie cancel to 0
         out.add(path, "the polygon has no area (its vertices are collinear or repeated)",
                 "give three or more vertices that enclose an area")
         return False
@@ -660,6 +705,12 @@ def _check_ring(xs: Sequence[float], ys: Sequence[float], path: tuple[Any, ...],
 def _check_content(d: dict[str, Any], out: _Collector) -> None:
     """Checks a JSON Schema cannot express, on schema-valid data."""
     _walk_floats(d, (), out)
+    _in_range([(("robot", "start", j), d["robot"]["start"][j]) for j in (0, 1)], out)
+    for i, h in enumerate(d.get("humans", [])):
+        _in_range([(("humans", i, "path", k, j), q[j]) for k, q in enumerate(h["path"]) for j in (0, 1)], out)
+        if "waits" in h and len(h["waits"]) != len(h["path"]):
+            out.add(("humans", i, "waits"), f"{len(h['waits'])} wait time(s) for {len(h['path'])} path vertices",
+                    "give one dwell time (s) per vertex of 'path', 0 where the person does not stop")
     duration = d["duration"]
     if d["dt"] > duration:
         out.add(("dt",), f"dt {d['dt']} s is longer than the duration {duration} s", "use a smaller dt")
@@ -693,7 +744,8 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
             if len(xs) != len(ys):
                 out.add(bp + ("coordinates_y",), f"coordinates_x has {len(xs)} values but coordinates_y has "
                         f"{len(ys)}", "give one x and one y per vertex")
-            else:
+            elif _in_range([(bp + (k, j), v) for k in ("coordinates_x", "coordinates_y")
+                            for j, v in enumerate(ba[k])], out):
                 _check_ring(xs, ys, bp + ("coordinates_x",), out)
             types, values = ba["EB_parameter_type"], ba["EB_parameter_value"]
             allowed = EB_PARAMETERS[ba["EB_type"]]
@@ -745,7 +797,9 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
             body_ids.add(bid)
             if section == "obstacles":
                 ring = item["polygon"]
-                _check_ring([q[0] for q in ring], [q[1] for q in ring], (section, i, "polygon"), out)
+                if _in_range([((section, i, "polygon", k, j), q[j]) for k, q in enumerate(ring) for j in (0, 1)],
+                             out):
+                    _check_ring([q[0] for q in ring], [q[1] for q in ring], (section, i, "polygon"), out)
 
     exp = d.get("expect", {})
     for key in ("goals_reached", "goals_not_reached"):
@@ -773,6 +827,9 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
         out.add(path, f"'{raw}' is a URL; scenario files only name local files",
                 "download the file next to the scenario and name it relatively", kind=UnsafeInput)
         return None
+    if "\x00" in raw:
+        out.add(path, f"{raw!r} contains a NUL character", "write the file name without control characters")
+        return None
     p = Path(raw)
     if p.is_absolute() or raw.startswith("~"):
         out.add(path, f"'{raw}' is an absolute path; paths must be relative to the scenario file",
@@ -791,11 +848,16 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
         out.add(path, f"'{raw}' resolves to {resolved}, outside {root}",
                 f"keep the scenario's files inside {root} (the scenario folder's parent)", kind=UnsafeInput)
         return None
-    if not resolved.exists():
+    try:
+        exists, is_file = resolved.exists(), resolved.is_file()
+    except OSError as exc:  # e.g. a name longer than the file system allows
+        out.add(path, f"cannot access '{raw}': {exc.strerror or exc}", "check the name", kind=UnreadableInput)
+        return None
+    if not exists:
         out.add(path, f"file not found: {resolved}", f"check the name; paths are relative to {base}",
                 kind=UnreadableInput)
         return None
-    if not resolved.is_file():
+    if not is_file:
         out.add(path, f"{resolved} is not a regular file", "name a file, not a folder", kind=UnreadableInput)
         return None
     return resolved
@@ -844,7 +906,8 @@ def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path])
     humans = tuple(ScriptedHuman(id=h.get("id", f"human{i + 1}"), path=tuple(tuple(q) for q in h["path"]),
                                  speed=float(h.get("speed", 1.0)), start=float(h.get("start", 0.0)),
                                  radius=float(h.get("radius", 0.25)),
-                                 present_before_start=bool(h.get("present_before_start", True)))
+                                 present_before_start=bool(h.get("present_before_start", True)),
+                                 waits=tuple(float(w) for w in h.get("waits", ())))
                    for i, h in enumerate(d.get("humans", [])))
     obstacles = tuple(Obstacle(id=o.get("id", f"obstacle{i + 1}"), kind=o.get("kind", KIND_UNKNOWN),
                                polygon=Polygon([tuple(q) for q in o["polygon"]]))
@@ -876,7 +939,7 @@ def load_scenario(path: str | Path) -> Scenario:
     file = Path(path)
     try:
         file = file.resolve()
-    except (OSError, RuntimeError):
+    except (OSError, RuntimeError, ValueError):
         pass
     data, marks, key_marks = _read_yaml(file)
     out = _Collector(str(file), marks, key_marks)

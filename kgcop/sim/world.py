@@ -163,6 +163,7 @@ class ScriptedHuman:
     ``path``: vertices (m, map frame); ``speed``: m/s along the path; ``start``: time (s) at which walking
     begins. Before ``start`` the human stands at ``path[0]``, visible and collidable if
     ``present_before_start`` (the default), absent otherwise. A one-point path is a standing human.
+    ``waits``: optional dwell time (s) at each vertex, one per vertex (e.g. a person who stops to talk).
     """
 
     id: str
@@ -171,6 +172,7 @@ class ScriptedHuman:
     start: float = 0.0
     radius: float = HUMAN_RADIUS
     present_before_start: bool = True
+    waits: tuple[float, ...] = ()
     _cum: tuple[float, ...] = field(default=(), init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -185,6 +187,10 @@ class ScriptedHuman:
             raise ValueError(f"human {self.id}: radius must be a positive number of m")
         if not math.isfinite(self.start):
             raise ValueError(f"human {self.id}: start must be a finite time in s")
+        waits = tuple(float(w) for w in self.waits)
+        if waits and (len(waits) != len(path) or not all(math.isfinite(w) and w >= 0 for w in waits)):
+            raise ValueError(f"human {self.id}: waits needs one finite time >= 0 (s) per path vertex")
+        object.__setattr__(self, "waits", waits)
         cum = [0.0]
         for (x0, y0), (x1, y1) in itertools.pairwise(path):
             cum.append(cum[-1] + math.hypot(x1 - x0, y1 - y0))
@@ -198,8 +204,8 @@ class ScriptedHuman:
 
     @property
     def end_time(self) -> float:
-        """Time (s) at which the human reaches the end of its path."""
-        return self.start + self.length / self.speed
+        """Time (s) at which the human reaches the end of its path (dwell times included)."""
+        return self.start + self.length / self.speed + sum(self.waits[:-1])
 
     def present(self, t: float) -> bool:
         """Whether the human exists in the world at time ``t`` (s)."""
@@ -207,10 +213,31 @@ class ScriptedHuman:
 
     def walking(self, t: float) -> bool:
         """Whether the human is moving at time ``t`` (s)."""
-        return self.start <= t < self.end_time
+        return self._progress(t)[1]
+
+    def _progress(self, t: float) -> tuple[float, bool]:
+        """Arc length walked (m) at time ``t`` (s) and whether the human is moving then."""
+        tau = t - self.start
+        if tau <= 0.0:
+            return 0.0, False
+        if not self.waits:
+            s = self.speed * tau
+            return min(s, self.length), s < self.length
+        clock = 0.0
+        for i, w in enumerate(self.waits):
+            if tau < clock + w:
+                return self._cum[i], False
+            clock += w
+            if i == len(self.path) - 1:
+                break
+            seg_t = (self._cum[i + 1] - self._cum[i]) / self.speed
+            if tau < clock + seg_t:
+                return self._cum[i] + (tau - clock) * self.speed, True
+            clock += seg_t
+        return self.length, False
 
     def _locate(self, t: float) -> tuple[float, float, float, float]:
-        s = min(max(self.speed * (t - self.start), 0.0), self.length)
+        s, moving = self._progress(t)
         i = int(np.searchsorted(self._cum, s, side="right")) - 1
         i = min(max(i, 0), len(self.path) - 2) if len(self.path) > 1 else 0
         if len(self.path) == 1:
@@ -221,7 +248,6 @@ class ScriptedHuman:
             return (x0, y0, 0.0, 0.0)
         f = (s - self._cum[i]) / seg
         ux, uy = (x1 - x0) / seg, (y1 - y0) / seg
-        moving = self.walking(t)
         return (x0 + f * (x1 - x0), y0 + f * (y1 - y0),
                 ux * self.speed if moving else 0.0, uy * self.speed if moving else 0.0)
 

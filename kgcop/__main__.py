@@ -1,0 +1,6 @@
+"""``python -m kgcop`` is the ``kgcop`` command."""
+import sys
+
+from kgcop.cli import main
+
+sys.exit(main())

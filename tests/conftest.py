@@ -1,0 +1,12 @@
+"""Shared fixtures. ``audit``: see :mod:`_guards` (no socket, no file other than the named ones)."""
+from __future__ import annotations
+
+import pytest
+from _guards import Audit
+
+
+@pytest.fixture
+def audit() -> Audit:
+    """Run a callable with an audit hook recording socket use, process starts and opens of files that are
+    neither allowed nor bundled with kgcop: ``audit.run(fn, allowed=[...])``, then ``audit.violations``."""
+    return Audit()

@@ -1,0 +1,11 @@
+# an event with two actions
+name: corpus base
+map: ../support/lab.geojson
+behaviors: [../support/behaviors.ttl]
+priority: [NoDamage, CompleteTask, Safety, Progress]
+robot: {start: [1.0, 1.25, 0.0], radius: 0.3, limits: [1.0, 1.5]}
+goals: [G1]
+duration: 30.0
+dt: 0.1
+events:
+  - {at: 1.0, set_goal: G1, laser_dropout: {duration: 1.0}}

@@ -1,0 +1,207 @@
+"""Issue 7 item 3: the bad-input corpus (tests/corpus, listed in tests/corpus/MANIFEST.yaml).
+
+Every case ends with exit code 1 or 2 and a message that names the place (file, line, node or YAML path):
+never a traceback, a hang or a network access. Validate cases run ``kgcop validate`` through
+:func:`kgcop.cli.main`; scenario cases run :func:`kgcop.sim.scenario.load_scenario` (``kgcop simulate`` is
+not wired yet) and check the raised :class:`~kgcop.errors.KgcopError`. Each case runs under a watchdog
+(a hang fails the test) and an audit hook that blocks and reports any socket use, process start or open of
+a file other than the ones named (the Python installation and kgcop's package excepted).
+
+Cases too big to commit (oversize files, a million-item list, deep nesting) and special files (a named
+pipe, a folder) are made at test time in ``tmp_path`` by the generators below (``generate:`` in the
+manifest).
+"""
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+import yaml
+from _guards import guarded
+
+from kgcop import io
+from kgcop.cli import main
+from kgcop.errors import EXIT_INVALID, EXIT_UNREADABLE, KgcopError
+from kgcop.sim.scenario import MAX_SCENARIO_BYTES, load_scenario
+
+CORPUS = Path(__file__).parent / "corpus"
+MANIFEST = yaml.safe_load((CORPUS / "MANIFEST.yaml").read_text(encoding="utf-8"))
+CASES: list[dict] = MANIFEST["cases"]
+SUPPORT = CORPUS / "support"
+
+#: the issue's list (issue 7, item 3) and the careless-user additions; every entry needs a case
+REQUIRED = {
+    "malformed-turtle", "malformed-jsonld", "context-remote", "context-relative", "context-cyclic", "owl-imports",
+    "sparql-service", "rdfxml-entities", "huge-file", "cyclic-filtered-sa", "parameter-count", "parameter-unit",
+    "unknown-eb", "unknown-intention", "geometry-nan", "geometry-infinite", "geometry-self-intersecting",
+    "geometry-empty", "geometry-degenerate", "scenario-unknown-key", "scenario-wrong-type",
+    "scenario-missing-file",
+    "bom", "crlf", "empty-file", "binary-garbage", "deep-nesting", "long-list", "geojson-feature-incomplete",
+}
+
+CTX = "https://w3id.org/kgcop/context.jsonld"
+TTL_HEAD = "@prefix : <https://w3id.org/kgcop/app/> .\n@prefix kg: <https://w3id.org/kgcop#> .\n" \
+           "@prefix geo: <http://www.opengis.net/ont/geosparql#> .\n"
+
+
+# ------------------------------------------------------------------------------------------------------
+# Generated cases
+# ------------------------------------------------------------------------------------------------------
+
+def _sparse(path: Path, size: int) -> None:
+    with open(path, "wb") as fh:  # a hole: costs no disk space
+        fh.truncate(size)
+
+
+def _jsonld_list(n: int) -> str:
+    return json.dumps({"@context": CTX, "@graph": [
+        {"@id": "SB_big", "properties": {"EB_parameter_value": [0.5] * n, "intention_type": "Safety"},
+         "relations": {"execute_EB": "EB_avoid", "description_geometry_BA": "AE"}},
+        {"@id": "AE", "relations": {"transformation_query": "SQ_EqualArea", "execute_transformation_on": "S"}},
+        {"@id": "S", "properties": {"SA_type": "Wall"}}]})
+
+
+def _deep_nodes(depth: int) -> str:
+    node: dict = {"@id": "leaf"}
+    for i in range(depth):
+        node = {"@id": f"n{i}", "relations": {"first_argument": node}}
+    return json.dumps({"@context": CTX, "@graph": [node]})
+
+
+def _scenario_base() -> str:
+    return (SUPPORT / "scenario.yaml").read_text(encoding="utf-8")
+
+
+GENERATORS: dict[str, Callable[[Path], None]] = {
+    "turtle_deep_nesting": lambda p: p.write_text(
+        TTL_HEAD + ":SB_x kg:label " + "[ kg:label " * 20_000 + '"leaf"' + " ]" * 20_000 + " .\n"),
+    "jsonld_deep_arrays": lambda p: p.write_text(
+        f'{{"@context": "{CTX}", "@id": "SB_x", "label": {"[" * 100_000 + "]" * 100_000}}}'),
+    "jsonld_deep_nodes": lambda p: p.write_text(_deep_nodes(400)),
+    "jsonld_list_1e6": lambda p: p.write_text(_jsonld_list(1_000_000)),
+    "oversize": lambda p: _sparse(p, io.MAX_FILE_BYTES + 1),
+    "too_many_statements": lambda p: p.write_text(
+        TTL_HEAD + "".join(f":n{i} kg:label {i} .\n" for i in range(io.MAX_STATEMENTS + 1))),
+    "fifo": lambda p: os.mkfifo(p),
+    "directory": lambda p: p.mkdir(),
+    "missing": lambda p: None,
+    "wkt_deep_collection": lambda p: p.write_text(
+        TTL_HEAD + ':W1 a kg:Wall ; geo:hasGeometry [ geo:asWKT "' + "GEOMETRYCOLLECTION (" * 100_000
+        + "POINT (1 1)" + ")" * 100_000 + '"^^geo:wktLiteral ] .\n'),
+    "geojson_deep_coordinates": lambda p: p.write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"id": "W1", "SA_type": "Wall"}, "geometry": {"type": "Polygon",
+                                                                                        "coordinates": []}}]})
+        .replace('"coordinates": []', '"coordinates": ' + "[" * 100_000 + "]" * 100_000)),
+    "eb_values_20000": lambda p: p.write_text(
+        TTL_HEAD + ":SB_x kg:execute_EB kg:EB_avoid ; kg:intention_type kg:Safety ; kg:description_geometry_BA :AE ;\n"
+        "    kg:EB_parameter_value ( " + " ".join(["0.5"] * 20_000) + " ) .\n"
+        ":AE kg:transformation_query kg:SQ_EqualArea ; kg:execute_transformation_on :S .\n:S kg:SA_type kg:Wall .\n"),
+    "yaml_deep_nesting": lambda p: p.write_text(
+        _scenario_base() + "description: " + "[" * 100_000 + "]" * 100_000 + "\n"),
+    "oversize_scenario": lambda p: _sparse(p, MAX_SCENARIO_BYTES + 1),
+}
+
+
+def _case_path(case: dict, tmp_path: Path) -> Path:
+    if "generate" not in case:
+        return CORPUS / case["file"]
+    path = tmp_path / case["file"]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    GENERATORS[case["generate"]](path)
+    return path
+
+
+# ------------------------------------------------------------------------------------------------------
+# The manifest itself
+# ------------------------------------------------------------------------------------------------------
+
+def test_manifest_matches_the_corpus_folder():
+    listed = [c["file"] for c in CASES]
+    assert len(listed) == len(set(listed)), "a file is listed twice"
+    committed = {str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*") if p.is_file()} - {"MANIFEST.yaml"}
+    committed = {f for f in committed if not f.startswith("support/")}
+    generated = {c["file"] for c in CASES if "generate" in c}
+    assert committed == set(listed) - generated, "every corpus file is a case in the manifest, and vice versa"
+    assert not generated & committed, "generated cases are made at test time, not committed"
+    assert {c["generate"] for c in CASES if "generate" in c} == set(GENERATORS)
+
+
+def test_manifest_entries_are_complete_and_cover_the_issue_list():
+    for c in CASES:
+        assert c["run"] in ("validate", "scenario") and c["exit"] in (EXIT_INVALID, EXIT_UNREADABLE), c
+        assert c["words"] and all(isinstance(w, str) and w for w in c["words"]), c
+        assert c["what"] and set(c["covers"]) <= REQUIRED | {"careless", "missing-file"}, c
+        assert c["file"].split("/")[0] in ("rdf", "geometry", "behaviors", "scenarios"), c
+        assert (c["run"] == "scenario") == c["file"].startswith("scenarios/"), c
+    covered = {tag for c in CASES for tag in c["covers"]}
+    assert REQUIRED <= covered, f"not covered: {sorted(REQUIRED - covered)}"
+
+
+def test_support_files_are_valid(capsys):
+    """The scenario cases and the `with:` files rely on valid support files: each case has one defect."""
+    files = sorted(str(p) for p in SUPPORT.iterdir() if p.suffix != ".yaml")
+    assert main(["validate", *files]) == 0, capsys.readouterr().out
+    scenario = load_scenario(SUPPORT / "scenario.yaml")
+    assert scenario.map == (SUPPORT / "lab.geojson").resolve() and scenario.goals == ("G1",)
+
+
+# ------------------------------------------------------------------------------------------------------
+# Every case
+# ------------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("case", CASES, ids=[c["file"] for c in CASES])
+def test_case(case, tmp_path, capsys):
+    path = _case_path(case, tmp_path)
+    if case["run"] == "validate":
+        _run_validate(case, path, capsys)
+    else:
+        _run_scenario(case, path)
+
+
+def _run_validate(case: dict, path: Path, capsys) -> None:
+    files = [str(path)] + [str(CORPUS / f) for f in case.get("with", [])]
+    with guarded(files, what=f"kgcop validate {case['file']}") as violations:
+        rc = main(["validate", *files])
+    out, err = capsys.readouterr()
+    text = out + err
+    assert violations == [], f"network or foreign file access: {violations}"
+    assert "Traceback" not in text
+    assert rc == case["exit"], f"exit {rc}, expected {case['exit']}:\n{text}"
+    if rc == EXIT_UNREADABLE:
+        assert err.startswith(f"kgcop validate: {path}"), err  # the message starts with the file
+        assert "fix:" in err
+    else:
+        assert out.strip().splitlines()[-1].startswith("NOT OK"), out
+        assert f"{path}" in out and "<input>" not in out  # every problem names its file
+    for w in case["words"]:
+        assert w in text, f"{w!r} not in:\n{text}"
+    if "generate" in case:
+        return  # the big generated cases take the same path; their second run would only cost time
+    # the JSON report says the same, and every problem in it names a file
+    with guarded(files, what=f"kgcop validate --format json {case['file']}") as violations:
+        rc_json = main(["validate", *files, "--format", "json"])
+    data = json.loads(capsys.readouterr().out)
+    assert violations == [] and rc_json == rc and data["conforms"] is False
+    assert data["problems"] and all(p.get("file") in files for p in data["problems"] if p["severity"] == "error")
+
+
+def _run_scenario(case: dict, path: Path) -> None:
+    with guarded([path], what=f"load_scenario {case['file']}") as violations:
+        try:
+            scenario = load_scenario(path)
+        except KgcopError as exc:
+            error: KgcopError | None = exc
+        else:
+            error = None
+    assert violations == [], f"network or foreign file access: {violations}"
+    assert error is not None, f"{case['file']} loaded without error: {scenario}"
+    text = str(error)
+    assert "Traceback" not in text
+    assert error.exit_code == case["exit"], f"exit {error.exit_code}, expected {case['exit']}: {text}"
+    assert error.problem.file is not None and Path(error.problem.file).name == path.name, text
+    assert text.startswith(error.problem.file), text  # the message starts with the scenario file
+    for w in case["words"]:
+        assert w in text, f"{w!r} not in: {text}"
