@@ -24,10 +24,11 @@ from typing import Any, Sequence
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPoint, Point
+from shapely.geometry import Point
 
 from kgcop.behavior_map import BehaviorMap
 from kgcop.control.safety import Command, Controller
+from kgcop.perception import scan_surfaces
 
 #: Id of the displaceable SA that holds the unclassified laser points.
 LASER_SA_ID = "unclassified_laserpoints"
@@ -200,7 +201,7 @@ class ControlLoop:
         unclassified = self._unclassified(pts, state)
         diag.unclassified_points = len(unclassified)
         if len(unclassified):
-            geom = MultiPoint(unclassified)
+            geom = scan_surfaces(unclassified)  # the faces the laser saw, in beam order
             if self._laser_sa_present:
                 bm.update_displaceable(LASER_SA_ID, geom)
             else:
@@ -240,5 +241,5 @@ class ControlLoop:
         n = self.settings.max_unclassified_points
         if len(rest) > n:
             d2 = (rest[:, 0] - state.x) ** 2 + (rest[:, 1] - state.y) ** 2
-            rest = rest[np.argsort(d2)[:n]]
+            rest = rest[np.sort(np.argsort(d2)[:n])]  # the nearest n, still in beam order
         return rest

@@ -960,9 +960,56 @@ class MPC:
         prob, build_time = self._problem(key, slots)
         t_prep += build_time
         lo, hi = self.input_bounds(limits)
-        U0 = self._warm_inputs(lo, hi)
-        X_pred = self.rollout(x0, U0)
         up = np.zeros(nu) if u_prev is None else np.asarray(u_prev, dtype=float)[:nu]
+        U0 = self._warm_inputs(lo, hi)
+        best, extra = self._attempt(prob, key, x0, U0, lo, hi, up, by, limits, robot, t_prep)
+        # A robot that is (about to be) standing still may sit in a local minimum of this non-convex
+        # problem (e.g. turned toward a wall, with the better way out needing a turn the other way): try a
+        # second start that turns toward the drive direction and keep the better accepted solution.
+        escape = self._escape_inputs(x0, by, lo, hi) if np.abs(up).max() < 1e-2 else None
+        if escape is not None:
+            alt, alt_extra = self._attempt(prob, key, x0, escape, lo, hi, up, by, limits, robot,
+                                           time.perf_counter())
+            if alt.accepted and (not best.accepted or alt.cost < best.cost - 1e-6):
+                alt.solve_time += best.solve_time
+                best, extra = alt, alt_extra
+            else:
+                best.solve_time += alt.solve_time
+        best.build_time = build_time
+        if best.accepted:
+            self._prev = {"key": key, "U": best.U.copy(), **extra}
+        else:
+            self._prev = None
+        return best
+
+    def _escape_inputs(self, x0: np.ndarray, by: dict[str, list[Term]], lo: np.ndarray,
+                       hi: np.ndarray) -> np.ndarray | None:
+        """A start that turns toward the first AlignDirection / MaxAngleDiff direction at the allowed
+        rate, then drives at half the allowed speed; None without such a direction or when stopped."""
+        terms = by.get("AlignDirection", []) + by.get("MaxAngleDiff", [])
+        if not terms or hi[0] <= 0 or hi[-1] <= 0:
+            return None
+        d = terms[0].parameter("direction vector")
+        if d is None:
+            return None
+        err = math.remainder(math.atan2(float(d[1]), float(d[0])) - float(x0[2]), math.tau)
+        N, nu, dt = self.settings.horizon, self.settings.nu, self.settings.dt
+        U = np.zeros((N, nu))
+        rate = hi[-1]
+        for k in range(N):
+            turn = float(np.clip(err / dt, -rate, rate))
+            U[k, -1] = turn
+            err -= turn * dt
+            if abs(err) < 0.3:
+                U[k, 0] = 0.5 * hi[0]
+        return U.clip(lo, hi)
+
+    def _attempt(self, prob: _Problem, key: tuple[Any, ...], x0: np.ndarray, U0: np.ndarray, lo: np.ndarray,
+                 hi: np.ndarray, up: np.ndarray, by: dict[str, list[Term]], limits: ActiveLimits,
+                 robot: RobotLimits, t_prep: float) -> tuple[MPCResult, dict[str, np.ndarray]]:
+        """One solve from the start ``U0`` (the linearisations of the area terms are taken along it)."""
+        s = self.settings
+        X_pred = self.rollout(x0, U0)
         tick = TickContext(settings=s, x0=x0, X_pred=X_pred, limits=limits, robot=robot)
         values: dict[str, np.ndarray] = {
             "x0": x0, "u_prev": np.nan_to_num(up), "v_limit": np.array([limits.v]),
@@ -998,15 +1045,11 @@ class MPC:
         accepted, reason = _accept(status, bool(stats.get("success", False)), residual, s.constraint_tol,
                                    U, X)
         U = np.clip(U, lo, hi)  # remove bound violations within the accepted residual
-        if accepted:
-            self._prev = {"key": key, "U": U.copy(), "lam_x": np.asarray(sol["lam_x"]).ravel(),
-                          "lam_g": np.asarray(sol["lam_g"]).ravel()}
-        else:
-            self._prev = None
+        extra = {"lam_x": np.asarray(sol["lam_x"]).ravel(), "lam_g": np.asarray(sol["lam_g"]).ravel()}
         return MPCResult(command=U[0].copy(), U=U, X=X, status=status, accepted=accepted, reason=reason,
                          iterations=int(stats.get("iter_count", -1)), residual=residual,
                          cost=float(np.asarray(sol["f"]).ravel()[0]), solve_time=solve_time,
-                         build_time=build_time, structure=key, limits=limits, prepare_time=prepare_time)
+                         build_time=0.0, structure=key, limits=limits, prepare_time=prepare_time), extra
 
     # -- the straightforward baseline (benchmarks)
     def solve_rebuilding(self, state: Sequence[float], cop: COP, robot: RobotLimits,

@@ -12,7 +12,7 @@ robot: {start: [19.0, 2.25, 3.14159265], radius: 0.3, limits: [1.0, 1.5], kinema
 goals: [G6]
 humans:
   - id: walker
-    path: [[8.0, 2.7], [12.6, 2.7], [12.6, 5.4]]
+    path: [[8.0, 2.7], [12.6, 2.7], [12.6, 9.0]]
     waits: [0.0, 14.0, 0.0]
     speed: 0.8
     start: 0.0
