@@ -111,8 +111,8 @@ def test_rdf_lists_are_read_in_order(lab):
     assert drive.EB_parameter_value[:2] == pytest.approx((2.0, math.radians(40)))
     assert drive.EB_parameter_value[2] == (1.0, 0.0)
     (front,) = [b for b in lab.bas_of("SB_6") if b.source_sas == ("P_B",)]
-    # AreaInDirection((-1, 0), 1.5, 1.0) on the pillar at B (x 8.7-9.3, y 9.9-10.5)
-    assert front.polygon.bounds == pytest.approx((7.2, 9.7, 8.7, 10.7))
+    # AreaInDirection((-1, 0), 1.5, 1.0) on the pillar at B (x 8.7-9.3, y 10.15-10.75)
+    assert front.polygon.bounds == pytest.approx((7.2, 9.95, 8.7, 10.95))
 
 
 # --- Table 1 on paper_lab -------------------------------------------------------------------------------
@@ -231,10 +231,10 @@ def test_per_tick_path_runs_no_sparql(lab, monkeypatch):
 def test_update_sa_of_a_static_sa_regenerates_by_itself(lab):
     assert lab.bas
     regen = lab.stats["regenerations"]
-    lab.update_sa("P_B", box(8.7, 10.0, 9.3, 10.6))  # the pillar moves up by 0.1 m (a map edit)
+    lab.update_sa("P_B", box(8.7, 10.25, 9.3, 10.85))  # the pillar moves up by 0.1 m (a map edit)
     (front,) = [b for b in lab.bas_of("SB_6") if b.source_sas == ("P_B",)]
     assert lab.stats["regenerations"] == regen + 1
-    assert front.polygon.bounds[1] == pytest.approx(9.8)
+    assert front.polygon.bounds[1] == pytest.approx(10.05)
     lab.update_sa("L1", annotations={"direction": (1.0, 0.0)})
     assert lab.bas
     assert lab.stats["regenerations"] == regen + 2
@@ -265,7 +265,7 @@ def test_adding_and_removing_behaviors_regenerates(lab):
     assert lab.stats["regenerations"] == regen + 1
     assert sorted(b.source_sas[0] for b in goals) == ["G1", "G2", "G3", "G4", "G5", "G6"]
     assert goals[0].EB_parameter_value == pytest.approx((1 / 3.6, 0.2))
-    assert goals[0].polygon.bounds == pytest.approx((19.8, 10.55, 21.2, 11.95))
+    assert goals[0].polygon.bounds == pytest.approx((19.8, 9.85, 21.2, 12.65))
     lab.remove_behavior("SB_goals")
     assert not any(b.semantic_behavior == "SB_goals" for b in lab.bas)
     assert lab.stats["regenerations"] == regen + 2
@@ -424,7 +424,7 @@ def test_paper_lab_is_a_valid_map_for_the_experiments(lab):
         assert lanes[lane].contains(sas[goal].geometry), goal
     assert lanes["L2"].contains(sas["G1"].geometry) and lanes["L7"].contains(sas["G2"].geometry)  # the route
     assert lanes["L2"].intersects(sas["W_bottom"].geometry)   # L2 reaches the bottom wall (§5.2.3)
-    assert lanes["L1"].intersection(sas["P_B"].geometry).bounds[3] - 10.0 == pytest.approx(0.5)  # B
+    assert lanes["L1"].intersection(sas["P_B"].geometry).bounds[3] - 10.0 == pytest.approx(0.75)  # B
     assert lanes["L1"].contains(Point(S[0], S[1]).buffer(0.3))
 
 

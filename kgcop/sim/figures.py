@@ -52,7 +52,7 @@ def _outcome_text(result: RunResult) -> str:
 
 def save_trajectory_png(path: str | Path, result: RunResult, *, dpi: int = 130) -> Path:
     """The final behavior map with the driven path coloured by speed, the start, obstacles and humans."""
-    fig, ax = plt.subplots(figsize=(11, 7))
+    fig, ax = plt.subplots(figsize=(11, 7.5))
     plot.draw_behavior_map(ax, result.behavior_map, legend=True)
     _draw_world_extras(ax, result)
     xyv = _path(result)
@@ -61,7 +61,8 @@ def save_trajectory_png(path: str | Path, result: RunResult, *, dpi: int = 130) 
     lc = LineCollection(segs, cmap="viridis", norm=plt.Normalize(0.0, vmax), linewidths=2.5, zorder=8)
     lc.set_array(xyv[1:, 2])
     ax.add_collection(lc)
-    fig.colorbar(lc, ax=ax, fraction=0.025, pad=0.01, label="commanded speed [m/s]")
+    fig.colorbar(lc, ax=ax, orientation="horizontal", fraction=0.035, pad=0.09, aspect=50,
+                 label="commanded speed along the driven path [m/s]")
     sx, sy, _ = result.scenario.robot.start
     ax.plot(sx, sy, marker="o", markersize=7, markerfacecolor="white", markeredgecolor="black", zorder=9)
     ax.annotate("S", (sx, sy), textcoords="offset points", xytext=(6, 6), zorder=9)
