@@ -485,3 +485,434 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
             "laser_dropouts": sum(1 for e in events_local if e["kind"] == "dropout"),
             "duration": duration}
     return Case(seed=seed, index=index, kind=kind, geojson=geojson, scenario=scn, info=info)
+
+
+# ------------------------------------------------------------------------------------------------ checking
+@dataclass
+class _TickLog:
+    """What the controller reported per tick (collected through ``run_scenario``'s ``on_tick``)."""
+
+    active: list[dict[str, Any] | None] = field(default_factory=list)
+    fallback: list[str | None] = field(default_factory=list)
+
+    def __call__(self, diag: Any) -> None:
+        self.active.append(diag.controller.get("active_limits"))
+        self.fallback.append(diag.fallback)
+
+
+def fallback_cause(reason: str) -> str:
+    """The cause of a fallback reason, its text before the first colon (``"solver: status ..."`` ->
+    ``"solver"``)."""
+    return reason.split(":", 1)[0].strip() or "unknown"
+
+
+def _signed_distances(poly: Any, xy: np.ndarray) -> np.ndarray:
+    """Signed distance (m) from points (K, 2) to a polygon: negative inside (minus the distance to the boundary)."""
+    pts = shapely.points(xy)
+    d = shapely.distance(poly, pts)
+    inside = d == 0.0
+    if inside.any():
+        d[inside] = -shapely.distance(poly.boundary, pts[inside])
+    return d
+
+
+def check_run(result: Any, log: _TickLog) -> dict[str, Any]:
+    """The invariants of one finished run (see the module docstring); a JSON-serialisable dict."""
+    scn = result.scenario
+    world = result.world
+    rec = result.records
+    n = len(rec)
+    r = scn.robot.radius
+    xy = np.array([(q.x, q.y) for q in rec], dtype=float).reshape(-1, 2)
+    th = np.array([q.theta for q in rec], dtype=float)
+    t = np.array([q.t for q in rec], dtype=float)
+    prev_xy = np.vstack([np.array(scn.robot.start[:2], dtype=float)[None, :], xy[:-1]]) if n else xy
+    cmd = np.array([(q.v, q.omega, q.vy) for q in rec], dtype=float).reshape(-1, 3)
+    out: dict[str, Any] = {}
+
+    # -- collisions with static bodies (walls, pillars, unknown obstacles)
+    coll_ticks = np.zeros(n, dtype=bool)
+    coll_by: Counter[str] = Counter()
+    first_coll: float | None = None
+    depth_max = 0.0
+    for o in world.obstacles:
+        if n == 0:
+            break
+        pen = r - _signed_distances(o.polygon, xy)
+        hit = pen > CONTACT_TOLERANCE
+        if hit.any():
+            coll_ticks |= hit
+            coll_by[f"{o.kind}:{o.id}"] += int(hit.sum())
+            depth_max = max(depth_max, float(pen[hit].max()))
+            ft = float(t[hit][0])
+            first_coll = ft if first_coll is None else min(first_coll, ft)
+    # -- humans: the robot's fault, unless standing still this tick would have touched as well
+    human_contacts = 0
+    human_contacts_moving = 0
+    for h in world.humans:
+        for i in range(n):
+            if not h.present(t[i]):
+                continue
+            hs = h.state(t[i])
+            d_now = math.hypot(xy[i, 0] - hs.x, xy[i, 1] - hs.y)
+            if r + hs.radius - d_now <= CONTACT_TOLERANCE:
+                continue
+            d_still = math.hypot(prev_xy[i, 0] - hs.x, prev_xy[i, 1] - hs.y)
+            if r + hs.radius - d_still > CONTACT_TOLERANCE:
+                human_contacts += 1
+                speed = math.hypot(cmd[i, 0], cmd[i, 2])
+                prev_speed = math.hypot(cmd[i - 1, 0], cmd[i - 1, 2]) if i else 0.0
+                if speed > STAND_V and speed > prev_speed + 1e-9:
+                    human_contacts_moving += 1     # accelerating while a human walks into it
+            else:
+                coll_ticks[i] = True
+                coll_by[f"human:{h.id}"] += 1
+                depth_max = max(depth_max, r + hs.radius - d_now)
+                first_coll = float(t[i]) if first_coll is None else min(first_coll, float(t[i]))
+    out["collisions"] = int(coll_ticks.sum())
+    out["collisions_by_body"] = dict(coll_by)
+    out["collision_first_time"] = first_coll
+    out["collision_max_depth"] = depth_max
+    out["human_contacts"] = human_contacts
+    out["human_contacts_robot_accelerating"] = human_contacts_moving
+    sm = result.summary
+    # the runner's own metrics measure the same overlaps; they must agree on static bodies
+    out["metrics_collision_ticks"] = int(sm["collisions"]["ticks"])
+
+    # -- no-enter entries (RunMetrics, against every no-enter BA of each tick)
+    ne = sm["no_enter"]
+    out["no_enter_entries"] = int(ne["entries"])
+    out["no_enter_events"] = [e for e in ne.get("events", []) if e.get("what") == "entry"][:10]
+    out["no_enter_appeared_on_robot"] = int(ne.get("appeared_on_robot", 0))
+
+    # -- commands: finite, platform limits, the controller's active limits, binding BA speed limits
+    holo = scn.robot.kinematics == "holonomic"
+    bad: list[dict[str, Any]] = []
+    n_bad = 0
+    for i in range(n):
+        v, om, vy = cmd[i]
+        why = None
+        if not (math.isfinite(v) and math.isfinite(om) and math.isfinite(vy)):
+            why = "not finite"
+        else:
+            sp = math.hypot(v, vy) if holo else abs(v)
+            if not holo and vy != 0.0:
+                why = "sideways command for a unicycle"
+            elif sp > scn.robot.v_max + LIMIT_TOLERANCE or abs(om) > scn.robot.omega_max + LIMIT_TOLERANCE:
+                why = "beyond the platform limits"
+            else:
+                act = log.active[i] if i < len(log.active) else None
+                if act is not None and (sp > act["v"] + LIMIT_TOLERANCE or abs(om) > act["omega"] + LIMIT_TOLERANCE):
+                    why = f"beyond the active limits ({act['v']:.3f} m/s, {act['omega']:.3f} rad/s)"
+        if why:
+            n_bad += 1
+            if len(bad) < 10:
+                bad.append({"t": float(t[i]), "command": [float(v), float(om), float(vy)], "why": why})
+    sle = sm.get("speed_limit_excess", {})
+    ba_excess = sum(int(sle.get(k, {}).get("commanded_ticks", 0)) for k in ("avoid", "drive"))
+    out["out_of_limit_commands"] = n_bad + ba_excess
+    out["out_of_limit_details"] = bad
+    out["ba_speed_limit_excess"] = ba_excess
+
+    # -- fallbacks by cause
+    fb: Counter[str] = Counter()
+    for f in log.fallback:
+        if f:
+            fb[fallback_cause(f)] += 1
+    out["fallbacks"] = dict(fb)
+
+    # -- liveness: goals, standstill with a reason, oscillation, timeout
+    goals = list(scn.goals)
+    reached = [g["id"] for g in sm["goals_reached"]]
+    out["goals"] = goals
+    out["goals_reached"] = reached
+    all_reached = bool(goals) and len(reached) >= len(goals)
+    osc = _oscillation(result, t, xy, th, r)
+    out["oscillation"] = osc
+    k = max(1, int(round(STANDSTILL_TIME / scn.dt)))
+    standing = n >= k and bool(np.all(np.abs(cmd[-k:, 0]) < STAND_V) and np.all(np.abs(cmd[-k:, 2]) < STAND_V)
+                               and np.all(np.abs(cmd[-k:, 1]) < STAND_OMEGA))
+    if all_reached:
+        outcome, reason = "goal", f"reached {', '.join(reached)} at {sm['goals_reached'][-1]['t']:.1f} s"
+    elif osc is not None:
+        outcome, reason = "oscillation", osc["what"]
+    elif standing:
+        outcome, reason = "standstill", standstill_reason(result)
+    else:
+        outcome, reason = "timeout", (f"still moving at the end of the {scn.duration:g} s run "
+                                      f"({len(reached)}/{len(goals)} goals)")
+    out["outcome"], out["reason"] = outcome, reason
+    out["ticks"] = n
+    out["sim_time"] = float(t[-1]) if n else 0.0
+    out["distance"] = float(sm.get("distance", 0.0))
+    tt = sm.get("tick_time_ms", {})
+    out["tick_ms_median"] = tt.get("median")
+    out["tick_ms_p95"] = tt.get("p95")
+    out["tick_ms_max"] = tt.get("max")
+    return out
+
+
+def _oscillation(result: Any, t: np.ndarray, xy: np.ndarray, th: np.ndarray, r: float) -> dict[str, Any] | None:
+    """The first window of ``OSCILLATION_WINDOW`` s in which the robot kept moving (path plus turning,
+    turning counted as ``radius x angle``) at least ``OSCILLATION_MIN_PATH`` m, ended within
+    ``OSCILLATION_MAX_DISPLACEMENT`` of where it began, and got no ``OSCILLATION_MIN_PROGRESS`` closer to
+    its destination; None if there is none."""
+    n = len(t)
+    dt = result.scenario.dt
+    w = int(round(OSCILLATION_WINDOW / dt))
+    if n <= w:
+        return None
+    step = np.r_[0.0, np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))]
+    turn = np.r_[0.0, np.abs((np.diff(th) + math.pi) % (2 * math.pi) - math.pi)]
+    activity = np.cumsum(step + max(r, 0.1) * turn)
+    bm = result.behavior_map
+    dest = [q.destination for q in result.records]
+    centres: dict[str, tuple[float, float]] = {}
+    for d in set(dest):
+        if d is not None and d in bm.store:
+            c = bm.store.get(d).geometry.centroid
+            centres[d] = (c.x, c.y)
+    dist_goal = np.array([math.dist(xy[i], centres[dest[i]]) if dest[i] in centres else math.nan
+                          for i in range(n)])
+    stride = max(1, int(round(1.0 / dt)))
+    for i in range(w, n, stride):
+        j = i - w
+        moved = activity[i] - activity[j]
+        disp = math.dist(xy[i], xy[j])
+        gain = dist_goal[j] - dist_goal[i] if dest[i] == dest[j] else math.inf
+        if moved >= OSCILLATION_MIN_PATH and disp <= OSCILLATION_MAX_DISPLACEMENT and \
+                not gain >= OSCILLATION_MIN_PROGRESS:
+            return {"what": f"moving without progress from {t[j]:.1f} s to {t[i]:.1f} s: {moved:.2f} m of "
+                            f"motion, {disp:.2f} m net displacement", "from": float(t[j]), "to": float(t[i])}
+    return None
+
+
+def standstill_reason(result: Any) -> str:
+    """Why the robot stands at the end of a run, from the loop's own diagnostics of its last tick."""
+    last = result.records[-1]
+    if last.fallback:
+        return f"safe stop: {last.fallback}"
+    fids = set(last.function_ids)
+    rel = list(last.relevant_bas)
+    bas = {b.id: b for b in result.behavior_map.bas}
+    stop = [b for b in rel if b in bas and bas[b].EB_type == "stop"]
+    if "Standstill" in fids:
+        return f"stop area {', '.join(stop) or '?'}"
+    if "MaximizeTranslationalSpeed" not in fids and "AlignDirection" not in fids:
+        return (f"no drive area: the robot is not on a lane to its destination {last.destination}"
+                if last.destination else "no destination")
+    no_enter = [b for b in rel if b in bas and bas[b].EB_type == "no_enter"]
+    if "NoEnterArea" in fids and no_enter:
+        kinds = sorted({_ba_source(bas[b]) for b in no_enter})
+        return f"blocked by no-enter areas ({', '.join(kinds)}): {', '.join(no_enter[:4])}"
+    return "stalled with a drive area and no blocking area (local minimum)"
+
+
+def _ba_source(ba: Any) -> str:
+    sb = ba.semantic_behavior
+    return {"SB_9": "wall", "SB_10": "pillar", "SB_12": "human", "SB_13": "unknown laser points"}.get(
+        sb, "injected" if sb is None else str(sb))
+
+
+# ------------------------------------------------------------------------------------------------ running
+def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False) -> dict[str, Any]:
+    """Run one case in closed loop and check it; returns its record (``keep``: also the RunResult under
+    ``"_result"``, not JSON-serialisable)."""
+    from kgcop.sim.runner import run_scenario
+
+    t0 = time.perf_counter()
+    rec: dict[str, Any] = {"index": case.index, "seed": case.seed, "kind": case.kind, "info": case.info}
+    log = _TickLog()
+    try:
+        with tempfile.TemporaryDirectory(prefix="kgcop-campaign-") as tmp:
+            scn = case.scenario_for(case.write_map(Path(tmp)))
+            result = run_scenario(scn, progress=False, solver=solver, on_tick=log)
+        rec.update(check_run(result, log))
+        if keep:
+            rec["_result"] = result
+    except Exception as exc:  # noqa: BLE001 - a crash is a failing run, reported with its traceback
+        rec.update({"outcome": "error", "reason": f"{type(exc).__name__}: {exc}",
+                    "traceback": traceback.format_exc(limit=8), "collisions": 0, "no_enter_entries": 0,
+                    "out_of_limit_commands": 0, "fallbacks": {}, "ticks": len(log.fallback)})
+    rec["wall_time"] = time.perf_counter() - t0
+    rec["failed"] = is_failure(rec)
+    return rec
+
+
+def is_failure(rec: dict[str, Any]) -> bool:
+    """A run fails on a collision, a no-enter entry, an out-of-limit command, an oscillation, a timeout,
+    or an error. A standstill with a reason is not a failure."""
+    return bool(rec.get("collisions") or rec.get("no_enter_entries") or rec.get("out_of_limit_commands")
+                or rec.get("outcome") in ("oscillation", "timeout", "error"))
+
+
+def _work(args: tuple[int, int | None, str, str]) -> dict[str, Any]:
+    seed, index, profile, solver = args
+    case = generate_case(seed, index, profile)
+    return run_case(case, solver=solver)
+
+
+def _init_worker() -> None:
+    # one BLAS / OpenMP thread per worker process: the workers already use every core
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def run_campaign(runs: int, seed: int, *, workers: int | None = None, profile: str = "full",
+                 solver: str = "ipopt", progress: Callable[[int, int, dict[str, Any]], None] | None = None,
+                 seeds: Sequence[int] | None = None) -> dict[str, Any]:
+    """Run ``runs`` cases of campaign ``seed`` on ``workers`` processes (default: the CPU count, at most
+    ``runs``) and return the summary (:func:`summarize`). ``seeds`` runs exactly these case seeds instead
+    (reproducing failing runs). ``progress(done, total, record)`` is called after each run."""
+    jobs: list[tuple[int, int | None, str, str]]
+    if seeds is not None:
+        jobs = [(int(s), None, profile, solver) for s in seeds]
+    else:
+        jobs = [(case_seed(seed, i), i, profile, solver) for i in range(runs)]
+    total = len(jobs)
+    workers = max(1, min(workers or os.cpu_count() or 1, total or 1))
+    t0 = time.perf_counter()
+    records: list[dict[str, Any]] = []
+    if workers == 1:
+        for j in jobs:
+            records.append(_work(j))
+            if progress:
+                progress(len(records), total, records[-1])
+    else:
+        import multiprocessing as mp
+        method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+        with mp.get_context(method).Pool(workers, initializer=_init_worker, maxtasksperchild=50) as pool:
+            for rec in pool.imap_unordered(_work, jobs, chunksize=1):
+                records.append(rec)
+                if progress:
+                    progress(len(records), total, rec)
+    wall = time.perf_counter() - t0
+    records.sort(key=lambda r: (r["index"] if r["index"] is not None else -1, r["seed"]))
+    return summarize(records, seed=seed, wall_time=wall, workers=workers, profile=profile, solver=solver,
+                     seeds=seeds)
+
+
+def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float, workers: int,
+              profile: str = "full", solver: str = "ipopt", seeds: Sequence[int] | None = None) -> dict[str, Any]:
+    """The campaign summary: the totals of :data:`TOTAL_KEYS` at the top level, breakdowns, and one record
+    (seed, outcome, reason, ...) per failing run."""
+    fallbacks: Counter[str] = Counter()
+    fallback_runs: Counter[str] = Counter()
+    outcomes: Counter[str] = Counter()
+    reasons: Counter[str] = Counter()
+    by_kind: dict[str, Counter[str]] = {}
+    for r in records:
+        for c, k in r.get("fallbacks", {}).items():
+            fallbacks[c] += k
+            fallback_runs[c] += 1
+        outcomes[r["outcome"]] += 1
+        if r["outcome"] == "standstill":
+            reasons[_reason_class(r["reason"])] += 1
+        kc = by_kind.setdefault(r["kind"], Counter())
+        kc["runs"] += 1
+        kc[r["outcome"]] += 1
+        kc["failed"] += int(r["failed"])
+    medians = [r["tick_ms_median"] for r in records if r.get("tick_ms_median") is not None]
+    p95s = [r["tick_ms_p95"] for r in records if r.get("tick_ms_p95") is not None]
+    failing = [_failure_record(r) for r in records if r["failed"]]
+    return {
+        "format": FORMAT,
+        "seed": seed,
+        "profile": profile,
+        "solver": solver,
+        **({"case_seeds": list(seeds)} if seeds is not None else {}),
+        "runs": len(records),
+        "goals_reached": outcomes["goal"],
+        "collisions": sum(int(r.get("collisions", 0)) for r in records),
+        "no_enter_entries": sum(int(r.get("no_enter_entries", 0)) for r in records),
+        "out_of_limit_commands": sum(int(r.get("out_of_limit_commands", 0)) for r in records),
+        "standstills": outcomes["standstill"],
+        "fallbacks": dict(sorted(fallbacks.items())),
+        "fallback_runs": dict(sorted(fallback_runs.items())),
+        "human_contacts": sum(int(r.get("human_contacts", 0)) for r in records),
+        "oscillations": outcomes["oscillation"],
+        "timeouts": outcomes["timeout"],
+        "errors": outcomes["error"],
+        "failing_run_count": len(failing),
+        "outcomes": dict(outcomes),
+        "standstill_reasons": dict(reasons.most_common()),
+        "by_kind": {k: dict(v) for k, v in sorted(by_kind.items())},
+        "ticks": sum(int(r.get("ticks", 0)) for r in records),
+        "sim_time_s": round(sum(float(r.get("sim_time", 0.0)) for r in records), 1),
+        "tick_time_ms": {"median_of_run_medians": float(np.median(medians)) if medians else None,
+                         "max_of_run_p95": float(np.max(p95s)) if p95s else None},
+        "wall_time_s": round(wall_time, 1),
+        "workers": workers,
+        "failing_runs": failing,
+    }
+
+
+def _reason_class(reason: str) -> str:
+    if reason.startswith("blocked by no-enter areas ("):
+        return "blocked by no-enter areas (" + reason.split("(", 1)[1].split(")", 1)[0] + ")"
+    if reason.startswith("stop area"):
+        return "stop area (" + ("injected" if "BA_" in reason else "map") + ")"
+    if reason.startswith("safe stop: "):
+        return "safe stop: " + fallback_cause(reason[len("safe stop: "):])
+    return reason.split(":", 1)[0]
+
+
+def _failure_record(r: dict[str, Any]) -> dict[str, Any]:
+    keys = ("index", "seed", "kind", "outcome", "reason", "collisions", "collisions_by_body", "collision_first_time",
+            "no_enter_entries", "no_enter_events", "out_of_limit_commands", "out_of_limit_details", "fallbacks",
+            "oscillation", "traceback", "info")
+    return {k: r[k] for k in keys if k in r and r[k] not in (None, [], {})} | \
+        {k: r.get(k, 0) for k in ("collisions", "no_enter_entries", "out_of_limit_commands")}
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """The summary as a plain-text table."""
+    s = summary
+    rows = [("runs", s["runs"]), ("goals reached", s["goals_reached"]), ("standstills", s["standstills"]),
+            ("collisions (ticks)", s["collisions"]), ("no-enter entries", s["no_enter_entries"]),
+            ("out-of-limit commands (ticks)", s["out_of_limit_commands"]),
+            ("oscillations", s["oscillations"]), ("timeouts", s["timeouts"]), ("errors", s["errors"]),
+            ("human contacts (human's fault, ticks)", s["human_contacts"]),
+            ("failing runs", s["failing_run_count"])]
+    lines = [f"kgcop campaign: seed {s['seed']}, {s['runs']} runs, profile {s['profile']}, solver {s['solver']}",
+             ""]
+    w = max(len(k) for k, _ in rows)
+    lines += [f"  {k:<{w}}  {v:>8}" for k, v in rows]
+    if s["fallbacks"]:
+        lines += ["", "  fallbacks by cause         ticks    runs"]
+        lines += [f"    {c:<24}{n:>7} {s['fallback_runs'].get(c, 0):>7}" for c, n in s["fallbacks"].items()]
+    if s["standstill_reasons"]:
+        lines += ["", "  standstill reasons                                          runs"]
+        lines += [f"    {c[:58]:<58}{n:>6}" for c, n in s["standstill_reasons"].items()]
+    lines += ["", "  by map kind     runs   goal  standstill  failed"]
+    for k, c in s["by_kind"].items():
+        lines.append(f"    {k:<12}{c.get('runs', 0):>6}{c.get('goal', 0):>7}{c.get('standstill', 0):>12}"
+                     f"{c.get('failed', 0):>8}")
+    tt = s["tick_time_ms"]
+    if tt["median_of_run_medians"] is not None:
+        lines += ["", f"  tick time: median {tt['median_of_run_medians']:.1f} ms, worst run p95 "
+                      f"{tt['max_of_run_p95']:.1f} ms;  {s['ticks']} ticks, {s['sim_time_s']:.0f} s simulated, "
+                      f"wall time {s['wall_time_s']:.0f} s on {s['workers']} worker(s)"]
+    if s["failing_runs"]:
+        lines += ["", "  failing runs (reproduce: kgcop campaign --case SEED):"]
+        for f in s["failing_runs"][:30]:
+            lines.append(f"    run {f.get('index')}  seed {f['seed']}  {f['kind']}: {f['outcome']} — {f['reason']}"
+                         + (f"; collisions {f['collisions']}" if f["collisions"] else "")
+                         + (f"; no-enter entries {f['no_enter_entries']}" if f["no_enter_entries"] else "")
+                         + (f"; out-of-limit {f['out_of_limit_commands']}" if f["out_of_limit_commands"] else ""))
+        if len(s["failing_runs"]) > 30:
+            lines.append(f"    ... and {len(s['failing_runs']) - 30} more (see the JSON summary)")
+    return "\n".join(lines)
+
+
+def write_summary(summary: dict[str, Any], path: Path) -> None:
+    """Write the summary as JSON (non-finite floats as null)."""
+    def clean(o: Any) -> Any:
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        if isinstance(o, dict):
+            return {str(k): clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        return o
+    Path(path).write_text(json.dumps(clean(summary), indent=2) + "\n")

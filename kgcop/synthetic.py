@@ -83,11 +83,17 @@ def make_warehouse(n_static_sas: int, seed: int = 0) -> dict[str, Any]:
 
 
 def first_goal_and_start(warehouse: dict[str, Any]) -> tuple[str, tuple[float, float, float]]:
-    """The first goal of a warehouse and a robot start pose (x, y, theta) in the same lane, 2 m from its start."""
+    """The first goal of a warehouse and a robot start pose (x, y, theta) in the same lane, facing the goal.
+
+    The goal sits in the west half of its lane, so the lane's ``toward_destination`` direction (from the
+    lane's centre toward the goal, see :class:`kgcop.behavior_map.BehaviorMap`) points west (-x): the robot
+    starts on the lane's centre line 3 m east of the goal (1 m short of the bay's east end) heading west
+    (theta = pi), so that a closed-loop run drives about 3.5 m to it.
+    """
     for f in warehouse["features"]:
         if f["properties"]["SA_type"] == "Goal":
-            (x0, y0), _, (_, y1) = f["geometry"]["coordinates"][0][:3]
-            return f["properties"]["id"], (x0 - 2.5, (y0 + y1) / 2, 0.0)
+            (_, y0), (x1, _), (_, y1) = f["geometry"]["coordinates"][0][:3]
+            return f["properties"]["id"], (x1 + 3.0, (y0 + y1) / 2, math.pi)
     raise ValueError("the warehouse has no goal")
 
 

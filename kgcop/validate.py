@@ -483,6 +483,9 @@ class _Checker:
             si = units.to_si(value, kind)
         except InvalidInput as exc:
             return exc.problem.message, exc.problem.fix, "error"
+        if kind == "length" and abs(si) >= MAX_COORDINATE:  # areas that large overflow the geometry
+            return (f"{si:g} m is beyond the map bound of {MAX_COORDINATE:g} m",
+                    "write the length in metres (plain numbers are SI)", "error")
         lo_inc = g.value(ptype, KG.minimum_inclusive)
         lo_exc = g.value(ptype, KG.minimum_exclusive)
         unit = units.si_unit(kind)

@@ -237,14 +237,18 @@ def test_problem_is_built_once_per_structure_and_warm_started():
     assert first.build_time > 0 and again.build_time == 0.0 and second.build_time == 0.0
     assert len(mpc._cache) == 1 and second.structure == first.structure
     assert again.iterations <= first.iterations
-    # a second no-enter area does not change the structure (fixed slots); an avoid area does
-    cop2 = cop_from_terms([*cop.objectives, *cop.constraints, T("NoEnterArea", area=rect(3, 2, 4, 3))])
+    # a second no-enter area or an avoid area fit the structure floor (no rebuild mid-run) ...
+    cop2 = cop_from_terms([*cop.objectives, *cop.constraints, T("NoEnterArea", area=rect(3, 2, 4, 3)),
+                           T("AvoidArea", input_type=ROT, area=rect(5, -1, 6, 1))])
     assert mpc.structure(cop2) == first.structure
-    cop3 = cop_from_terms([*cop.objectives, T("AvoidArea", input_type=ROT, area=rect(5, -1, 6, 1)),
-                           *cop.constraints])
+    # ... two tied AlignDirection objectives need a second slot: a new structure
+    cop3 = cop_from_terms([*cop.objectives, align(0, 1), *cop.constraints])
     assert mpc.structure(cop3) != first.structure
     mpc.solve([0.2, 0, 0], cop3, ROBOT)
     assert len(mpc._cache) == 2
+    # without a floor every COP gets exactly the structure it needs
+    bare = MPC(MPCSettings(structure_floor=()))
+    assert bare.structure(cop2) != bare.structure(cop)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
@@ -262,8 +266,9 @@ def test_rebuilding_baseline_solves_the_same_problem():
     mpc = MPC()
     cop = cop_from_terms([speed(), align(0.5, 1), T("SpeedLimitTrans", ["translational speed limit"], [0.7]),
                           T("NoEnterArea", area=rect(1, -1, 2, 0.2), intention="NoDamage")])
-    a = mpc.solve([0, 0, 0], cop, ROBOT)
-    b = MPC().solve_rebuilding([0, 0, 0], cop, ROBOT)
+    moving = [0.3, 0.0]  # a moving robot: one start each (a standing one also gets the escape start)
+    a = mpc.solve([0, 0, 0], cop, ROBOT, u_prev=moving)
+    b = MPC().solve_rebuilding([0, 0, 0], cop, ROBOT, u_prev=moving)
     assert a.accepted and b.accepted
     assert np.allclose(a.command, b.command, atol=1e-3)
 

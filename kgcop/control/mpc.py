@@ -1061,7 +1061,7 @@ class MPC:
         x0 = np.asarray(state, dtype=float)[:3]
         by = self._terms_by_function(cop)
         limits = self._limits(by, robot)
-        slots = {fid: n for fid, terms in by.items() if (n := builder(fid).slots(terms, s)) > 0}
+        slots = {fid: n for fid, n in self.structure_slots(by).items() if n > 0}  # the same problem
         opti = ca.Opti()
         ctx = BuildContext(s, opti=opti)
         eqs, ineqs = self._formulate(ctx, slots)

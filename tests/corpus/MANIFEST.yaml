@@ -852,6 +852,12 @@ cases:
     covers: [careless]
     what: "a behavior on map SA G9, validated together with a map that has no G9"
     with: [support/lab.geojson]
+  - file: behaviors/tsq_huge_buffer.ttl
+    run: validate
+    exit: 1
+    words: ["node AE_x", "position 1 (buffer value): 1e+308 m is beyond the map bound of 1e+12 m"]
+    covers: [parameter-unit, geometry-infinite]
+    what: "a buffer of 1e308 m (the behavior map crashed in GEOS on it)"
   - file: scenarios/unknown_key_goal.yaml
     run: scenario
     exit: 1
