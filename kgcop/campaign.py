@@ -348,6 +348,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
 
     # --- humans -----------------------------------------------------------------------------------------
     humans_local: list[dict[str, Any]] = []
+    leg_y = (0.0, free.bounds[3] if kind == "room" else W)   # free space across the first leg
     length = first_lane.bounds[2] - first_lane.bounds[0]
     for i in range(rng.choice([0, 1, 1, 2, 3])):
         hid = f"human{i + 1}"
@@ -362,13 +363,13 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
             waits = [0.0, 0.0]
         elif mode == "crossing":
             x = g.u(x_lo - 1.0, max(x_lo, x_hi) + 1.0)
-            lo, hi = free.bounds[1] + hr + 0.1, free.bounds[3] - hr - 0.1
+            lo, hi = leg_y[0] + hr + 0.1, leg_y[1] - hr - 0.1
             a, b = (lo, hi) if g.chance(0.5) else (hi, lo)
             path = [(x, a), (x, mid + g.u(-0.5, 0.5)), (x, b)]
             waits = [0.0, g.u(0.0, 8.0) if g.chance(0.4) else 0.0, 0.0]
         else:
             x = g.u(x_lo, max(x_lo, x_hi) + 1.0)
-            side = free.bounds[1] + hr + 0.1 if g.chance(0.5) else free.bounds[3] - hr - 0.1
+            side = leg_y[0] + hr + 0.1 if g.chance(0.5) else leg_y[1] - hr - 0.1
             path = [(x, mid + g.u(-0.6, 0.6)), (x + g.u(-0.5, 0.5), side)]
             waits = [g.u(2.0, 20.0), 0.0]
         humans_local.append({"id": hid, "mode": mode, "path": path, "waits": waits, "radius": hr,
