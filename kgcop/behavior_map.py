@@ -225,6 +225,10 @@ class BehaviorMap:
         self._static_leaf_ids: set[str] = set()
         self._direction_cache: dict[str, tuple[float, float] | None] = {}
         self._bas_cache: list[BehaviorArea] | None = None
+        #: per continuous SB, the change counters of its inputs when its BAs were last made
+        self._continuous_inputs: dict[str, tuple[Any, ...]] = {}
+        #: STRtree over the BAs of non-continuous SBs, for bas_near(): (the dict it indexes, tree, entries)
+        self._static_index: tuple[Any, Any, list[tuple[tuple[int, int, int], BehaviorArea]]] | None = None
 
     @classmethod
     def from_files(cls, paths: Sequence[str], *, infer: bool = True, **kwargs: Any) -> BehaviorMap:
@@ -689,7 +693,7 @@ class BehaviorMap:
             if geom is not None:
                 self.store.update(sa_id, geom)
             else:
-                self.store.dynamic_version += 1
+                self.store.touch(sa_id)
         else:
             self.store.replace(sa_id, geometry=geom, annotations=dict(annotations or {}))
         self._bas_cache = None
@@ -895,6 +899,31 @@ class BehaviorMap:
             self._bas_cache = out
         return list(self._bas_cache)
 
+    def bas_near(self, geometry: BaseGeometry) -> list[BehaviorArea]:
+        """The current BAs whose polygon intersects ``geometry`` (m, map frame), in :attr:`bas` order.
+
+        For the per-tick path (monitors look only at BAs the robot can reach within its horizon; laser
+        points are classified against the no-enter areas around them): the BAs of non-continuous SBs are
+        found through an STRtree built once per full regeneration, continuous and injected BAs (few) are
+        tested one by one, so the cost does not grow with the size of the map.
+        """
+        self._ensure_current()
+        ranks = {sid: r for r, sid in enumerate(sorted(self._plans))}
+        if self._static_index is None or self._static_index[0] is not self._static_bas:
+            entries = [((ranks[sid], 0, i), ba) for sid in sorted(self._static_bas)
+                       for i, ba in enumerate(self._static_bas[sid])]
+            tree = shapely.STRtree([ba.polygon for _, ba in entries])
+            self._static_index = (self._static_bas, tree, entries)
+        _, tree, entries = self._static_index
+        found = [entries[j] for j in tree.query(geometry, predicate="intersects")]
+        shapely.prepare(geometry)
+        for sid, bas in self._continuous_bas.items():
+            found += [((ranks[sid], 1, i), ba) for i, ba in enumerate(bas) if geometry.intersects(ba.polygon)]
+        found += [((len(ranks), 2, i), ba) for i, ba in enumerate(self._injected.values())
+                  if geometry.intersects(ba.polygon)]
+        found.sort(key=lambda e: e[0])
+        return [ba for _, ba in found]
+
     def bas_of(self, sb_id: str) -> list[BehaviorArea]:
         """The current BAs of SB ``sb_id``."""
         plan = self._plan(sb_id)
@@ -920,11 +949,15 @@ class BehaviorMap:
             self.robot_id = next((sa.id for sa in self.store.by_class(_KG + "Robot")), None)
         static: dict[str, list[BehaviorArea]] = {}
         continuous: dict[str, list[BehaviorArea]] = {}
+        self._continuous_inputs = {}
         for sid in sorted(self._plans):
             plan = self._plans[sid]
             self._mark_static(plan.tree)
+            if plan.continuous:
+                self._continuous_inputs[sid] = self._inputs_version(plan)
             (continuous if plan.continuous else static)[sid] = self._evaluate(plan)
         self._static_bas, self._continuous_bas = static, continuous
+        self._static_index = None
         self._generated = True
         self._full_dirty = False
         self._seen_static = self.store.static_version
@@ -933,16 +966,40 @@ class BehaviorMap:
         self.stats["regenerations"] += 1
 
     def _reevaluate_continuous(self) -> None:
-        """Algorithm 2 lines 7-11 and 13-38 for continuous SBs only."""
+        """Algorithm 2 lines 7-11 and 13-38 for continuous SBs only.
+
+        A continuous SB whose inputs (the displaceable SAs of its leaves' classes, and the robot when its
+        TSQ points toward it) did not change since its BAs were made keeps them: they would come out the
+        same. So the SBs on humans are not redone when only the laser points moved, and vice versa.
+        """
         n = 0
         for sid, plan in self._plans.items():
             if plan.continuous:
+                inputs = self._inputs_version(plan)
+                if self._continuous_inputs.get(sid) == inputs and sid in self._continuous_bas:
+                    continue
                 self._continuous_bas[sid] = self._evaluate(plan)
+                self._continuous_inputs[sid] = inputs
                 n += 1
         self._seen_dynamic = self.store.dynamic_version
         self._bas_cache = None
         self.stats["continuous_evaluations"] += n
         self.stats["last_tick_reevaluated_sbs"] = n
+
+    def _inputs_version(self, plan: _Plan) -> tuple[Any, ...]:
+        """Change counters of everything displaceable that ``plan``'s result depends on."""
+        store = self.store
+        out: list[Any] = []
+        for leaf in _leaves(plan.tree):
+            if isinstance(leaf, _ClassLeaf):
+                out.append(store.class_version(leaf.cls))
+            elif leaf.sa_id in store:
+                out.append(tuple(store.class_version(c) for c in sorted(store.get(leaf.sa_id).classes)))
+            else:
+                out.append(None)
+        if spatial.TSQS[plan.tsq].needs_robot:
+            out += [self.robot_id, store.class_version(_KG + "Robot")]
+        return tuple(out)
 
     # geometry evaluation -----------------------------------------------------------------------------------
     def _mark_static(self, node: _Node) -> bool:

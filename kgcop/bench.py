@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import gc
+import itertools
 import json
 import math
 import os
@@ -45,6 +46,7 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from decimal import Decimal
+from functools import partial
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -91,6 +93,8 @@ class BenchConfig:
     max_ticks: int | None = None
     sections: tuple[str, ...] = SECTIONS
     seed: int = 1
+    #: MPC solvers the paper scenarios run with (the first is the default, which the target applies to)
+    tick_solvers: tuple[str, ...] = ("ipopt", "sqpmethod")
     #: ticks at the start of every closed-loop run that are not counted (first map generation, first solves)
     warmup_ticks: int = 10
     #: timed repetitions of load, validation and BehaviorMap construction per size
@@ -116,9 +120,9 @@ class BenchConfig:
         200 ticks per scenario); explicit arguments override either."""
         base: dict[str, Any] = {}
         if quick:
-            base = dict(quick=True, sizes=(100, 1000), max_ticks=200, warmup_ticks=5, heavy_repeats=2,
-                        regen_repeats=3, update_ticks=60, drive_ticks=60, mpc_fraction=0.3, mpc_every=6,
-                        sparql_repeats=3)
+            base = {"quick": True, "sizes": (100, 1000), "max_ticks": 200, "warmup_ticks": 5, "heavy_repeats": 2,
+                    "regen_repeats": 3, "update_ticks": 60, "drive_ticks": 60, "mpc_fraction": 0.3, "mpc_every": 6,
+                    "sparql_repeats": 3}
         if sizes is not None:
             base["sizes"] = tuple(int(n) for n in sizes)
         if scenarios is not None:
@@ -280,8 +284,9 @@ def evaluate_targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
     out: list[dict[str, Any]] = []
     ticks = sections.get("ticks")
     t = _TARGET["paper_tick_p95"]
-    if ticks and ticks["scenarios"]:
-        for s in ticks["scenarios"]:
+    default = [s for s in (ticks or {}).get("scenarios", []) if s["solver"] == "ipopt"]
+    if default:
+        for s in default:
             out.append(_verdict(t, s["stages"]["tick"]["p95"], f"{s['name']} ({s['ticks_measured']} ticks)"))
     else:
         out.append(_verdict(t, None, "paper scenarios", "section 'ticks' was not run"))
@@ -305,8 +310,8 @@ def evaluate_targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 # ============================================================================ (1) tick breakdown, paper
-def scenario_ticks(path: Path, *, max_ticks: int | None, warmup: int) -> dict[str, Any]:
-    """Run one scenario headless in closed loop and summarise its per-tick stage times (ms)."""
+def scenario_ticks(path: Path, *, max_ticks: int | None, warmup: int, solver: str = "ipopt") -> dict[str, Any]:
+    """Run one scenario headless in closed loop with MPC ``solver`` and summarise its per-tick stage times (ms)."""
     from kgcop.sim.runner import run_scenario
     from kgcop.sim.scenario import load_scenario
 
@@ -314,12 +319,12 @@ def scenario_ticks(path: Path, *, max_ticks: int | None, warmup: int) -> dict[st
     if max_ticks is not None and scn.n_ticks > max_ticks:
         scn = dataclasses.replace(scn, duration=max_ticks * scn.dt)
     timings: list[dict[str, float]] = []
-    wall, result = _time(lambda: run_scenario(scn, progress=False, on_tick=lambda d: timings.append(
+    wall, result = _time(lambda: run_scenario(scn, progress=False, solver=solver, on_tick=lambda d: timings.append(
         dict(d.timings))))
     kept = timings[warmup:] if len(timings) > warmup else timings
     s = result.summary
     return {
-        "name": scn.name, "file": path.name, "ticks_run": len(timings), "warmup_ticks": len(timings) - len(kept),
+        "name": scn.name, "file": path.name, "solver": solver, "ticks_run": len(timings), "warmup_ticks": len(timings) - len(kept),
         "ticks_measured": len(kept), "sim_time_s": s.get("sim_time"), "wall_s": wall,
         "stages": {k: summarize(t[k] for t in kept if k in t) for k, _ in STAGES},
         "ticks_over_10ms": sum(1 for t in kept if t.get("tick", 0.0) > 10.0),
@@ -359,11 +364,14 @@ def _update_vs_regen(bm: Any, start: tuple[float, float, float], rounds: int, ti
                      ) -> tuple[list[float], list[float], int]:
     """Full regenerations and per-tick updates, alternating (one regeneration, then ticks/rounds ticks).
 
-    Moves the robot, ``N_HUMANS`` humans and a set of ``N_LASER_POINTS`` unclassified laser points ahead of
-    the robot; geometries are made beforehand (what perception delivers). Returns the regeneration times,
-    the tick times (s) and the number of regenerations that happened inside ticks (should be 0).
+    Moves the robot, ``N_HUMANS`` humans and ``N_LASER_POINTS`` unclassified laser points (a face of an
+    unknown object ahead, as :func:`kgcop.perception.scan_surfaces` turns them into a geometry for the loop);
+    geometries are made beforehand (what perception delivers). Returns the regeneration times, the tick
+    times (s) and the number of regenerations that happened inside ticks (should be 0).
     """
-    from shapely.geometry import MultiPoint, Point
+    from shapely.geometry import Point
+
+    from kgcop.perception import scan_surfaces
 
     x, y, th = start
     ahead = math.copysign(1.0, math.cos(th))
@@ -372,13 +380,13 @@ def _update_vs_regen(bm: Any, start: tuple[float, float, float], rounds: int, ti
     bm.set_robot_pose(x, y, th)
     for i, (hx, hy) in enumerate(humans):
         bm.add_displaceable(f"bench_human_{i}", "Human", Point(hx, hy).buffer(0.25))
-    bm.add_displaceable("bench_laser", "UnclassifiedLaserpoint", MultiPoint(laser))
+    bm.add_displaceable("bench_laser", "UnclassifiedLaserpoint", scan_surfaces(np.asarray(laser)))
     bm.generate()  # warm-up
     steps = []
     for k in range(50):
         d = 0.01 * k * ahead
         steps.append((d, [Point(hx + d, hy).buffer(0.25) for hx, hy in humans],
-                      MultiPoint([(px + d, py) for px, py in laser])))
+                      scan_surfaces(np.asarray([(px + d, py) for px, py in laser]))))
     per_round = max(1, math.ceil(ticks / rounds))
     regen, tick_times, inside = [], [], 0
     k = 0
@@ -406,18 +414,20 @@ def _update_vs_regen(bm: Any, start: tuple[float, float, float], rounds: int, ti
 
 
 def _drive(wh: dict[str, Any], paths: list[Path], folder: Path, ticks: int, warmup: int) -> dict[str, Any]:
-    """A closed-loop run of ``ticks`` ticks on the warehouse: the robot drives to the first goal while a
-    person walks toward it on the lane; the loop's stage times (ms) after ``warmup`` ticks."""
+    """A closed-loop run of ``ticks`` ticks on the warehouse: the robot drives to the first goal (about 3.5 m,
+    past a pillar; 11 s) while a person walks toward it on the neighbouring lane, behind the rack (seen by
+    perception, so the continuous SBs work, but no obstacle to the robot); the loop's stage times (ms)
+    after ``warmup`` ticks."""
     from kgcop.graph import FALLBACK_PRIORITY
     from kgcop.sim.laser import LaserConfig
     from kgcop.sim.runner import run_scenario
     from kgcop.sim.scenario import RobotSpec, Scenario
     from kgcop.sim.world import ScriptedHuman
-    from kgcop.synthetic import first_goal_and_start
+    from kgcop.synthetic import BAY_WIDTH, first_goal_and_start
 
     goal, (x, y, th) = first_goal_and_start(wh)
     ahead = math.copysign(1.0, math.cos(th))
-    person = ScriptedHuman("walker", ((x + ahead * 5.0, y + 0.8), (x - ahead * 2.0, y + 0.8)), speed=0.8)
+    person = ScriptedHuman("walker", ((x + ahead * 6.0, y + BAY_WIDTH), (x - ahead * 3.0, y + BAY_WIDTH)), speed=0.8)
     scn = Scenario(name=f"warehouse {len(wh['features'])}", path=folder / "warehouse_scenario.yaml",
                    map=paths[0], behaviors=tuple(paths[1:]), priority=tuple(FALLBACK_PRIORITY),
                    robot=RobotSpec(start=(x, y, th), radius=0.3, v_max=1.0, omega_max=1.5), goals=(goal,),
@@ -449,22 +459,23 @@ def scaling_size(n: int, cfg: BenchConfig, folder: Path, log: Log = _quiet,
     rss0, maxrss0 = _rss_mib(), _maxrss_mib()
     wh, paths = _write_warehouse(n, cfg.seed, folder)
     reps = max(1, cfg.heavy_repeats)
-    load_t, graph = [], None
+    load_t: list[float] = []
+    graph: Any = None
     for _ in range(reps):
         graph = None
         gc.collect()
-        dt, graph = _time(lambda: load_application(paths))
+        dt, graph = _time(partial(load_application, paths))
         load_t.append(dt)
     log(f"  {n} static SAs: loaded {len(graph)} triples in {load_t[-1]:.2f} s")
     val_t, report = [], None
     for _ in range(reps):
-        dt, report = _time(lambda: validate(paths))
+        dt, report = _time(partial(validate, paths))
         val_t.append(dt)
     build_t, bm, calls = [], None, []
     for _ in range(reps):
         bm = None
         gc.collect()
-        dt, (bm, calls) = _time(lambda: _recording_behavior_map(graph))
+        dt, (bm, calls) = _time(partial(_recording_behavior_map, graph))
         build_t.append(dt)
     log(f"  {n} static SAs: validated in {val_t[-1]:.2f} s, BehaviorMap built in {build_t[-1]:.2f} s "
         f"({len(calls)} SPARQL queries)")
@@ -881,29 +892,35 @@ def _paper_graph_sparql(cfg: BenchConfig) -> dict[str, Any]:
 def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -> dict[str, Any]:
     """Run the sections of ``cfg`` and return the report (JSON-serialisable dict)."""
     started = time.time()
-    t_start = time.perf_counter()
+    t_start, c_start = time.perf_counter(), time.process_time()
     machine = machine_info()
     sections: dict[str, Any] = {}
     timing: dict[str, float] = {}
+    cpu: dict[str, float] = {}
+
+    def done(name: str, t0: float, c0: float) -> None:
+        timing[name] = time.perf_counter() - t0
+        cpu[name] = _ratio(time.process_time() - c0, timing[name]) or 0.0
     if "ticks" in cfg.sections:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         log("(1) tick breakdown on the paper scenarios")
         rows = []
         for path in (cfg.scenarios or tuple(bundled_scenarios())):
-            row = scenario_ticks(Path(path), max_ticks=cfg.max_ticks, warmup=cfg.warmup_ticks)
-            log(f"  {row['name']}: {row['ticks_run']} ticks, whole tick median "
-                f"{row['stages']['tick']['median']:.2f} ms, p95 {row['stages']['tick']['p95']:.2f} ms")
-            rows.append(row)
+            for solver in cfg.tick_solvers:
+                row = scenario_ticks(Path(path), max_ticks=cfg.max_ticks, warmup=cfg.warmup_ticks, solver=solver)
+                log(f"  {row['name']} ({solver}): {row['ticks_run']} ticks, whole tick median "
+                    f"{row['stages']['tick']['median']:.2f} ms, p95 {row['stages']['tick']['p95']:.2f} ms")
+                rows.append(row)
         sections["ticks"] = {"warmup_ticks": cfg.warmup_ticks, "max_ticks": cfg.max_ticks, "scenarios": rows}
-        timing["ticks"] = time.perf_counter() - t0
+        done("ticks", t0, c0)
     sparql_rows: list[dict[str, Any]] = []
     if "sparql" in cfg.sections:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         log("(4) SPARQL engines on the paper application graph")
         sparql_rows.append(_paper_graph_sparql(cfg))
-        timing["sparql_paper"] = time.perf_counter() - t0
+        done("sparql_paper", t0, c0)
     if "scaling" in cfg.sections or "sparql" in cfg.sections:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         log("(2) scaling on synthetic warehouses" if "scaling" in cfg.sections else
             "(4) SPARQL engines on synthetic warehouses")
         rows = []
@@ -925,23 +942,28 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
                                  "load, validation, construction, regenerations and update ticks, minus the "
                                  "resident size (/proc/self/statm) before the size started",
                 "sizes": rows, "growth": _growth(rows)}
-        timing["scaling"] = time.perf_counter() - t0
+        done("scaling", t0, c0)
     if "mpc" in cfg.sections:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         log("(3) MPC solvers on recorded COPs")
         sections["mpc"] = mpc_section(cfg, log)
-        timing["mpc"] = time.perf_counter() - t0
+        done("mpc", t0, c0)
     if "sparql" in cfg.sections:
         sections["sparql"] = {"engines": ["rdflib", "oxrdflib", "pyoxigraph"], "graphs": sparql_rows,
                               "all_equal": all(r["equal"] for r in sparql_rows)}
     machine["load_average_end"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    wall = time.perf_counter() - t_start
+    # CPU time of this process / wall time: about 1 when the benchmark had a core to itself, lower when other
+    # processes competed for the CPU (then every figure is inflated by roughly its inverse)
+    machine["cpu_share"] = _ratio(time.process_time() - c_start, wall)
+    machine["cpu_share_by_section"] = cpu
     targets = evaluate_targets(sections)
     problems = [f"SPARQL results differ: {r['graph']}, {r['mismatch_count']} queries; errors {r['errors']}"
                 for r in sections.get("sparql", {}).get("graphs", []) if not r["equal"]]
     return {
         "format": FORMAT, "command": command, "mode": "quick" if cfg.quick else "full",
         "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started)),
-        "duration_s": time.perf_counter() - t_start, "section_duration_s": timing,
+        "duration_s": wall, "section_duration_s": timing,
         "config": cfg.to_dict(), "machine": machine, "sections": sections, "targets": targets,
         "misses": [t["note"] for t in targets if t["status"] == "MISS"], "problems": problems,
         "ok": not problems,
@@ -974,7 +996,7 @@ def _sparql_only(n: int, cfg: BenchConfig, folder: Path) -> dict[str, Any]:
 def _growth(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Exponent k of t ~ n^k between consecutive sizes, for construction, regeneration, update, whole tick."""
     out = []
-    for a, b in zip(rows, rows[1:]):
+    for a, b in itertools.pairwise(rows):
         entry: dict[str, Any] = {"from": a["static_sas"], "to": b["static_sas"]}
         for key in ("build_ms", "regen_ms", "update_ms", "whole_tick_ms"):
             ta, tb = a[key]["median"], b[key]["median"]
@@ -1023,18 +1045,26 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
     sec = report["sections"]
     targets = report["targets"]
     if "ticks" in sec:
-        head = ["scenario", "ticks"] + [label for _, label in STAGES] + ["goals", "target p95 <= 10 ms"]
+        head = ["scenario", "solver", "ticks"] + [label for _, label in STAGES] + ["goals",
+                                                                                    "target p95 <= 10 ms"]
         rows = []
         for s in sec["ticks"]["scenarios"]:
-            rows.append([s["name"], str(s["ticks_measured"])] + [_mp(s["stages"][k]) for k, _ in STAGES] +
+            if s["solver"] == "ipopt":
+                verdict = _status(targets, "paper_tick_p95", s["name"])
+            else:  # the alternative solver: shown for comparison, not a verdict on the default
+                p95 = s["stages"]["tick"]["p95"]
+                verdict = "" if p95 is None else f"({'PASS' if _TARGET['paper_tick_p95'].holds(p95) else 'MISS'})"
+            rows.append([s["name"], s["solver"], str(s["ticks_measured"])] +
+                        [_mp(s["stages"][k]) for k, _ in STAGES] +
                         [("all" if s["all_goals_reached"] else ", ".join(s["goals_reached"]) or "none") +
-                         (" (cut)" if s["truncated"] else ""),
-                         _status(targets, "paper_tick_p95", s["name"])])
+                         (" (cut)" if s["truncated"] else ""), verdict])
         out.append(("(1) Tick breakdown on the paper scenarios, ms, median / p95", head, rows,
                     [f"Closed loop, headless; the first {sec['ticks']['warmup_ticks']} ticks of each run are "
-                     "warm-up and not counted. 'MPC call' includes parameter filling (and any problem build); "
-                     "'MPC solver' is the solver call alone. '(cut)': the run was limited to "
-                     f"{sec['ticks']['max_ticks']} ticks."]))
+                     "warm-up and not counted. 'MPC call' includes parameter filling, a second start when the "
+                     "robot stands still, and any problem build; 'MPC solver' is the solver calls alone. The "
+                     "target applies to the default solver (ipopt); sqpmethod rows are for comparison."
+                     + ("" if sec["ticks"]["max_ticks"] is None else
+                        f" '(cut)': the run was limited to {sec['ticks']['max_ticks']} ticks.")]))
     if "scaling" in sec:
         head = ["static SAs", "BAs", "load + validate, s", "build (SPARQL), ms", "full regeneration, ms",
                 "per-tick update, ms", "regen / update", "whole tick, ms", "peak RSS delta, MiB"]
@@ -1045,11 +1075,12 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
             tick = _mp(r["whole_tick_ms"]) + (f" {_status(targets, 'warehouse_tick_p95')}" if target else "")
             rows.append([str(r["static_sas"]), str(r["behavior_areas"]), _mp(r["load_validate_s"]),
                          _mp(r["build_ms"], 0), _mp(r["regen_ms"]), _mp(r["update_ms"]), ratio, tick,
-                         _f(r["peak_rss_delta_mib"], 0)])
-        notes = [f"Synthetic warehouses, {sec['scaling']['moving']} moving in the per-tick update "
+                         "–" if r["peak_rss_delta_mib"] is None else f"{r['peak_rss_delta_mib']:.0f}"])
+        notes = [(f"Synthetic warehouses, {sec['scaling']['moving']} moving in the per-tick update "
                  "(full regeneration and updates alternate in one process). Whole tick: ControlLoop ticks of a "
-                 "closed-loop run, robot driving to a goal with a person walking toward it. Targets at "
-                 f"{TARGET_SIZE} static SAs: whole tick p95 <= 20 ms, regen / update >= 50x.",
+                 "closed-loop run, robot driving 3.5 m past a pillar to a goal, a person walking on the next lane. "
+                 "Targets at "
+                 f"{TARGET_SIZE} static SAs: whole tick p95 <= 20 ms, regen / update >= 50x."),
                  "Peak memory: " + sec["scaling"]["memory_method"] + "."]
         for g in sec["scaling"]["growth"]:
             notes.append(f"Growth {g['from']} -> {g['to']} static SAs (t ~ n^k): build k={_f(g['build_exponent'])}, "
@@ -1073,11 +1104,11 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
         step = "; ".join(f"{k} {_mp(v['step_ms'])} ms ({v['fallbacks']} fallbacks)"
                          for k, v in m["controller_step"].items())
         out.append(("(3) MPC on the same recorded COPs, median / p95", head, rows,
-                    [f"{m['recorded_cops']} COPs recorded in closed loop ({'; '.join(m['scenes'])}); the baseline "
-                     f"rebuilds a casadi.Opti problem and calls solve() on every {m['baseline_every']}. COP, "
-                     "interleaved with the default.",
-                     f"IPOPT / sqpmethod (default call, median): {_x(m['ratio_ipopt_over_sqpmethod'])} "
-                     f"(p95 {_x(m['ratio_ipopt_over_sqpmethod_p95'])}).",
+                    [(f"{m['recorded_cops']} COPs recorded in closed loop ({'; '.join(m['scenes'])}); the baseline "
+                     f"rebuilds a casadi.Opti problem and calls solve() on one COP in {m['baseline_every']}, "
+                     "interleaved with the default."),
+                     (f"IPOPT / sqpmethod (default call, median): {_x(m['ratio_ipopt_over_sqpmethod'])} "
+                     f"(p95 {_x(m['ratio_ipopt_over_sqpmethod_p95'])})."),
                      f"Whole controller step in closed loop (monitors + Algorithm 3 + MPC + safety): {step}."]))
     if "sparql" in sec:
         head = ["graph", "triples", "queries", "rdflib (memory), ms", "oxrdflib, ms", "pyoxigraph, ms",
@@ -1089,8 +1120,8 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
                          _mp(e.get("oxrdflib")), _mp(e.get("pyoxigraph")), _x(g["ratios"].get("oxrdflib")),
                          _x(g["ratios"].get("pyoxigraph")),
                          "equal" if g["equal"] else f"MISMATCH ({g['mismatch_count']}) {g['errors'] or ''}".strip()])
-        notes = ["All queries a BehaviorMap runs at construction (Algorithms 1-2, tables, map), replayed with "
-                 "the same bindings; times are the whole set of queries per pass."]
+        notes = [("All queries a BehaviorMap runs at construction (Algorithms 1-2, tables, map), replayed with "
+                 "the same bindings; times are the whole set of queries per pass.")]
         if sec["sparql"]["graphs"]:
             big = max(sec["sparql"]["graphs"], key=lambda g: g["triples"])
             worst = sorted(big["per_query"].items(), key=lambda kv: -(kv[1].get("rdflib") or 0))[:4]
@@ -1114,8 +1145,10 @@ def _machine_line(report: dict[str, Any]) -> str:
     libs = ", ".join(f"{k} {v}" for k, v in m["libraries"].items() if v)
     la0 = m.get("load_average_start") or [float("nan")]
     la1 = m.get("load_average_end") or [float("nan")]
+    share = m.get("cpu_share")
+    share_text = "" if share is None else f", CPU share {share:.0%} (process CPU time / wall time)"
     return (f"{m['cpu_model']}, {m['usable_cores']} cores, Python {m['python']}; {libs}; "
-            f"load average {la0[0]:.2f} at start, {la1[0]:.2f} at end; run {report['started']}, "
+            f"load average {la0[0]:.2f} at start, {la1[0]:.2f} at end{share_text}; run {report['started']}, "
             f"{report['duration_s']:.0f} s ({report['mode']})")
 
 

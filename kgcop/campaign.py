@@ -303,7 +303,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
     # --- pillars ----------------------------------------------------------------------------------------
     first_lane, (fx, fy), ly0, ly1 = lane_axis[0]
     x_lo, x_hi = first_lane.bounds[0] + 2.5, first_lane.bounds[2] - 2.5
-    n_pillars = rng.randint(0, 3 if kind != "room" else 4)
+    n_pillars = rng.choice([0, 1, 1, 2, 3] if kind != "room" else [0, 1, 2, 3, 4])
     placed_pillars: list[Polygon] = []
     for _ in range(n_pillars):
         for _try in range(10):
@@ -355,22 +355,21 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
         mode = rng.choice(["oncoming", "crossing", "standing"])
         hr = round(g.u(0.2, 0.3), 3)
         mid = (ly0 + ly1) / 2
-        if mode == "oncoming":
+        out_lo, out_hi = leg_y[0] - 0.8, leg_y[1] + 0.8    # beyond the walls: doors humans use
+        if mode == "oncoming":      # walks toward the start and leaves through the end wall
             off = g.u(-0.9, 0.9)
             xa = first_lane.bounds[0] + g.u(0.6, 1.0) * length
-            xb = first_lane.bounds[0] + g.u(-0.1, 0.3) * length
-            path = [(xa, mid + off), (xb, mid + off + g.u(-0.3, 0.3))]
-            waits = [0.0, 0.0]
-        elif mode == "crossing":
+            xb = first_lane.bounds[0] + g.u(0.0, 0.3) * length
+            path = [(xa, mid + off), (xb, mid + off + g.u(-0.3, 0.3)), (-0.8, mid + off)]
+            waits = [0.0, g.u(0.0, 5.0) if g.chance(0.3) else 0.0, 0.0]
+        elif mode == "crossing":    # comes through a door in one wall and leaves through the other
             x = g.u(x_lo - 1.0, max(x_lo, x_hi) + 1.0)
-            lo, hi = leg_y[0] + hr + 0.1, leg_y[1] - hr - 0.1
-            a, b = (lo, hi) if g.chance(0.5) else (hi, lo)
-            path = [(x, a), (x, mid + g.u(-0.5, 0.5)), (x, b)]
+            a, b = (out_lo, out_hi) if g.chance(0.5) else (out_hi, out_lo)
+            path = [(x, a), (x, mid + g.u(-0.5, 0.5)), (x + g.u(-1.0, 1.0), b)]
             waits = [0.0, g.u(0.0, 8.0) if g.chance(0.4) else 0.0, 0.0]
-        else:
+        else:                       # stands in the lane for a while, then leaves through a side door
             x = g.u(x_lo, max(x_lo, x_hi) + 1.0)
-            side = leg_y[0] + hr + 0.1 if g.chance(0.5) else leg_y[1] - hr - 0.1
-            path = [(x, mid + g.u(-0.6, 0.6)), (x + g.u(-0.5, 0.5), side)]
+            path = [(x, mid + g.u(-0.6, 0.6)), (x + g.u(-0.5, 0.5), out_lo if g.chance(0.5) else out_hi)]
             waits = [g.u(2.0, 20.0), 0.0]
         humans_local.append({"id": hid, "mode": mode, "path": path, "waits": waits, "radius": hr,
                              "speed": round(g.u(0.4, 1.2), 3), "start": round(g.u(0.0, 12.0), 2),
@@ -488,17 +487,103 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
     return Case(seed=seed, index=index, kind=kind, geojson=geojson, scenario=scn, info=info)
 
 
-# ------------------------------------------------------------------------------------------------ checking
+# ------------------------------------------------------------------------------------------------ the driver
+_CACHE: dict[str, Any] = {}
+
+
+def _application_graph(case: Case) -> Any:
+    """Ontology + control knowledge + Table 1 + the case's map, closed under inference, built in memory.
+
+    The bundled parts and the behaviors file are read once per process; the map goes through the same
+    GeoJSON -> JSON-LD -> RDF translation and checks as a ``.geojson`` file given to ``kgcop simulate``.
+    """
+    from kgcop import io
+    from kgcop.graph import expand, load_parts, merge
+    from kgcop.vocab import APP
+
+    if "parts" not in _CACHE:
+        _CACHE["parts"] = load_parts([behaviors_path()])
+    name = f"campaign_{case.seed}.geojson"
+    g = io._parse_jsonld(io._geojson_to_jsonld(case.geojson, name), name, str(APP))
+    io._check_graph(g, name)
+    graph = merge([*_CACHE["parts"], (name, g)])
+    expand(graph)
+    return graph
+
+
 @dataclass
-class _TickLog:
-    """What the controller reported per tick (collected through ``run_scenario``'s ``on_tick``)."""
+class _Checks:
+    """Invariants measured tick by tick from the simulator's geometry (see the module docstring)."""
 
-    active: list[dict[str, Any] | None] = field(default_factory=list)
-    fallback: list[str | None] = field(default_factory=list)
+    collisions: int = 0
+    collisions_by_body: Counter[str] = field(default_factory=Counter)
+    collision_first_time: float | None = None
+    collision_max_depth: float = 0.0
+    human_contacts: int = 0
+    human_contacts_robot_accelerating: int = 0
+    no_enter_entries: int = 0
+    no_enter_events: list[dict[str, Any]] = field(default_factory=list)
+    out_of_limit_commands: int = 0
+    out_of_limit_details: list[dict[str, Any]] = field(default_factory=list)
+    fallbacks: Counter[str] = field(default_factory=Counter)
 
-    def __call__(self, diag: Any) -> None:
-        self.active.append(diag.controller.get("active_limits"))
-        self.fallback.append(diag.fallback)
+    def command(self, t: float, cmd: Any, active: dict[str, Any] | None, robot: RobotSpec,
+                ba_excess: Sequence[tuple[str, str]]) -> None:
+        """Check one command: finite, within the platform limits, within the active limits the controller
+        reported, and within the speed limits of the binding BAs containing the robot (``ba_excess``)."""
+        v, om, vy = cmd.v, cmd.omega, cmd.vy
+        holo = robot.kinematics == "holonomic"
+        why = None
+        if not (math.isfinite(v) and math.isfinite(om) and math.isfinite(vy)):
+            why = "not finite"
+        else:
+            sp = math.hypot(v, vy) if holo else abs(v)
+            if not holo and vy != 0.0:
+                why = "sideways command for a unicycle"
+            elif sp > robot.v_max + LIMIT_TOLERANCE or abs(om) > robot.omega_max + LIMIT_TOLERANCE:
+                why = "beyond the platform limits"
+            elif active is not None and (sp > active["v"] + LIMIT_TOLERANCE
+                                         or abs(om) > active["omega"] + LIMIT_TOLERANCE):
+                why = f"beyond the active limits ({active['v']:.3f} m/s, {active['omega']:.3f} rad/s)"
+            elif ba_excess:
+                why = "beyond the speed limit of " + ", ".join(f"{eb} area {i}" for i, eb in ba_excess)
+        if why:
+            self.out_of_limit_commands += 1
+            if len(self.out_of_limit_details) < 10:
+                self.out_of_limit_details.append({"t": t, "command": [v, om, vy], "why": why})
+
+    def bodies(self, world: Any, prev_xy: tuple[float, float], speed: float, prev_speed: float) -> None:
+        """Overlaps of the footprint with every body after a step. A human contact that standing still at
+        ``prev_xy`` would have suffered as well is the human's (counted apart, with whether the robot was
+        accelerating then)."""
+        r, t = world.radius, world.t
+        humans = {h.id: h for h in world.human_states()}
+        hit = False
+        for c in world.clearances():
+            depth = -c.clearance
+            if depth <= CONTACT_TOLERANCE:
+                continue
+            h = humans.get(c.id) if c.kind == "human" else None
+            if h is not None and r + h.radius - math.hypot(prev_xy[0] - h.x, prev_xy[1] - h.y) > CONTACT_TOLERANCE:
+                self.human_contacts += 1
+                if speed > STAND_V and speed > prev_speed + 1e-9:
+                    self.human_contacts_robot_accelerating += 1
+                continue
+            hit = True
+            self.collisions_by_body[f"{c.kind}:{c.id}"] += 1
+            self.collision_max_depth = max(self.collision_max_depth, depth)
+            if self.collision_first_time is None:
+                self.collision_first_time = t
+        self.collisions += int(hit)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"collisions": self.collisions, "collisions_by_body": dict(self.collisions_by_body),
+                "collision_first_time": self.collision_first_time,
+                "collision_max_depth": self.collision_max_depth, "human_contacts": self.human_contacts,
+                "human_contacts_robot_accelerating": self.human_contacts_robot_accelerating,
+                "no_enter_entries": self.no_enter_entries, "no_enter_events": self.no_enter_events[:10],
+                "out_of_limit_commands": self.out_of_limit_commands,
+                "out_of_limit_details": self.out_of_limit_details, "fallbacks": dict(self.fallbacks)}
 
 
 def fallback_cause(reason: str) -> str:
@@ -507,185 +592,182 @@ def fallback_cause(reason: str) -> str:
     return reason.split(":", 1)[0].strip() or "unknown"
 
 
-def _signed_distances(poly: Any, xy: np.ndarray) -> np.ndarray:
-    """Signed distance (m) from points (K, 2) to a polygon: negative inside (minus the distance to the boundary)."""
-    pts = shapely.points(xy)
-    d = shapely.distance(poly, pts)
-    inside = d == 0.0
-    if inside.any():
-        d[inside] = -shapely.distance(poly.boundary, pts[inside])
-    return d
+#: a standing robot in a world where nothing will change any more ends the run after this long (s)
+QUIESCENT_TIME = 6.0
 
 
-def check_run(result: Any, log: _TickLog) -> dict[str, Any]:
-    """The invariants of one finished run (see the module docstring); a JSON-serialisable dict."""
-    scn = result.scenario
-    world = result.world
-    rec = result.records
-    n = len(rec)
-    r = scn.robot.radius
-    xy = np.array([(q.x, q.y) for q in rec], dtype=float).reshape(-1, 2)
-    th = np.array([q.theta for q in rec], dtype=float)
-    t = np.array([q.t for q in rec], dtype=float)
-    prev_xy = np.vstack([np.array(scn.robot.start[:2], dtype=float)[None, :], xy[:-1]]) if n else xy
-    cmd = np.array([(q.v, q.omega, q.vy) for q in rec], dtype=float).reshape(-1, 3)
-    out: dict[str, Any] = {}
+def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True) -> tuple[Any, _Checks, str | None]:
+    """Run a case in closed loop with the pieces of :func:`kgcop.sim.runner.run_scenario` (the same
+    loop, events, goal sequence and metrics, tick for tick) and check the invariants at every tick.
 
-    # -- collisions with static bodies (walls, pillars, unknown obstacles)
-    coll_ticks = np.zeros(n, dtype=bool)
-    coll_by: Counter[str] = Counter()
-    first_coll: float | None = None
-    depth_max = 0.0
-    for o in world.obstacles:
-        if n == 0:
-            break
-        pen = r - _signed_distances(o.polygon, xy)
-        hit = pen > CONTACT_TOLERANCE
-        if hit.any():
-            coll_ticks |= hit
-            coll_by[f"{o.kind}:{o.id}"] += int(hit.sum())
-            depth_max = max(depth_max, float(pen[hit].max()))
-            ft = float(t[hit][0])
-            first_coll = ft if first_coll is None else min(first_coll, ft)
-    # -- humans: the robot's fault, unless standing still this tick would have touched as well
-    human_contacts = 0
-    human_contacts_moving = 0
-    for h in world.humans:
-        for i in range(n):
-            if not h.present(t[i]):
-                continue
-            hs = h.state(t[i])
-            d_now = math.hypot(xy[i, 0] - hs.x, xy[i, 1] - hs.y)
-            if r + hs.radius - d_now <= CONTACT_TOLERANCE:
-                continue
-            d_still = math.hypot(prev_xy[i, 0] - hs.x, prev_xy[i, 1] - hs.y)
-            if r + hs.radius - d_still > CONTACT_TOLERANCE:
-                human_contacts += 1
-                speed = math.hypot(cmd[i, 0], cmd[i, 2])
-                prev_speed = math.hypot(cmd[i - 1, 0], cmd[i - 1, 2]) if i else 0.0
-                if speed > STAND_V and speed > prev_speed + 1e-9:
-                    human_contacts_moving += 1     # accelerating while a human walks into it
-            else:
-                coll_ticks[i] = True
-                coll_by[f"human:{h.id}"] += 1
-                depth_max = max(depth_max, r + hs.radius - d_now)
-                first_coll = float(t[i]) if first_coll is None else min(first_coll, float(t[i]))
-    out["collisions"] = int(coll_ticks.sum())
-    out["collisions_by_body"] = dict(coll_by)
-    out["collision_first_time"] = first_coll
-    out["collision_max_depth"] = depth_max
-    out["human_contacts"] = human_contacts
-    out["human_contacts_robot_accelerating"] = human_contacts_moving
-    sm = result.summary
-    # the runner's own metrics measure the same overlaps; they must agree on static bodies
-    out["metrics_collision_ticks"] = int(sm["collisions"]["ticks"])
+    Returns ``(RunResult, checks, stop)``; ``stop`` says why the run ended before its duration (None: it
+    did not). With ``early_stop`` the run also ends once the robot has stood still for
+    ``QUIESCENT_TIME`` s without a fallback in a world where nothing will change any more (every human at
+    the end of its path, no event, dropout or BA expiry to come): the standstill is then permanent.
+    """
+    from kgcop.loop import DetectedHuman, Perception, RobotState
+    from kgcop.sim import runner as R
+    from kgcop.sim.metrics import RunMetrics
+    from kgcop.sim.scenario import RemoveBehaviorArea, SetGoal
 
-    # -- no-enter entries (RunMetrics, against every no-enter BA of each tick)
-    ne = sm["no_enter"]
-    out["no_enter_entries"] = int(ne["entries"])
-    out["no_enter_events"] = [e for e in ne.get("events", []) if e.get("what") == "entry"][:10]
-    out["no_enter_appeared_on_robot"] = int(ne.get("appeared_on_robot", 0))
-
-    # -- commands: finite, platform limits, the controller's active limits, binding BA speed limits
-    holo = scn.robot.kinematics == "holonomic"
-    bad: list[dict[str, Any]] = []
-    n_bad = 0
+    scn = case.scenario
+    loop = R.build_loop(scn, None, solver=solver, graph=_application_graph(case))
+    bm = loop.behavior_map
+    world = scn.build_world(R.map_obstacles(bm))
+    laser = scn.build_laser()
+    metrics = RunMetrics()
+    checks = _Checks()
+    goals = list(scn.goals)
+    goal_index = 0
+    if goals:
+        loop.set_destination(goals[0])
+    records: list[Any] = []
+    injected: dict[str, str] = {}
+    n, dt = scn.n_ticks, scn.dt
+    done_at: float | None = None
+    stopped_ticks = 0
+    standing_since: float | None = None
+    last_change = max([0.0, *(h.end_time for h in scn.humans),
+                       *(e.at + (e.duration if isinstance(e, (LaserDropout, AddBehaviorArea)) and e.duration
+                                 else 0.0) for e in scn.events)])
+    stop: str | None = None
+    prev_speed = 0.0
     for i in range(n):
-        v, om, vy = cmd[i]
-        why = None
-        if not (math.isfinite(v) and math.isfinite(om) and math.isfinite(vy)):
-            why = "not finite"
-        else:
-            sp = math.hypot(v, vy) if holo else abs(v)
-            if not holo and vy != 0.0:
-                why = "sideways command for a unicycle"
-            elif sp > scn.robot.v_max + LIMIT_TOLERANCE or abs(om) > scn.robot.omega_max + LIMIT_TOLERANCE:
-                why = "beyond the platform limits"
-            else:
-                act = log.active[i] if i < len(log.active) else None
-                if act is not None and (sp > act["v"] + LIMIT_TOLERANCE or abs(om) > act["omega"] + LIMIT_TOLERANCE):
-                    why = f"beyond the active limits ({act['v']:.3f} m/s, {act['omega']:.3f} rad/s)"
-        if why:
-            n_bad += 1
-            if len(bad) < 10:
-                bad.append({"t": float(t[i]), "command": [float(v), float(om), float(vy)], "why": why})
-    sle = sm.get("speed_limit_excess", {})
-    ba_excess = sum(int(sle.get(k, {}).get("commanded_ticks", 0)) for k in ("avoid", "drive"))
-    out["out_of_limit_commands"] = n_bad + ba_excess
-    out["out_of_limit_details"] = bad
-    out["ba_speed_limit_excess"] = ba_excess
+        t = world.t
+        for ev in scn.events_between(t - dt / 2, t + dt / 2):
+            if isinstance(ev, AddBehaviorArea):
+                ba = ev.to_behavior_area(world.state.pose)
+                injected[ba.id] = bm.inject(R._paper_structure(ba), lifetime=ev.duration, now=t)
+            elif isinstance(ev, RemoveBehaviorArea):
+                if ev.area_id in injected:
+                    bm.remove_injected(injected.pop(ev.area_id))
+            elif isinstance(ev, SetPriority):
+                loop.set_priority(ev.priority)
+            elif isinstance(ev, SetGoal):
+                loop.set_destination(ev.goal)
+                if ev.goal in goals:
+                    goal_index = goals.index(ev.goal)
+        s = world.state
+        scan = laser.scan(world)
+        humans = [DetectedHuman(id=h.id, x=h.x, y=h.y, radius=h.radius)
+                  for h in world.visible_humans(max_range=scn.laser.range_max)]
+        state = RobotState(x=s.x, y=s.y, theta=s.theta, v=s.v, omega=s.omega, vy=getattr(s, "vy", 0.0), stamp=t)
+        perception = Perception(stamp=t, scan=None if scan is None else scan.points, humans=humans)
+        command, diag = loop.tick(state, perception, t)
+        bas = bm.bas
+        prev_xy = (s.x, s.y)
+        world.step(command, dt)
+        binding = R._binding_bas(bas, loop.controller.last_cop if diag.function_ids else None)
+        m = metrics.record_tick(world, behavior_areas=binding,
+                                command=R._command_tuple(command, scn.robot.kinematics),
+                                tick_time=diag.timings.get("tick", 0.0) / 1e3,
+                                stage_times={k: v / 1e3 for k, v in diag.timings.items() if k != "tick"},
+                                solver_ok=(diag.solver_status in ("", "ok", "Solve_Succeeded"))
+                                if diag.solver_status else None,
+                                solver_status=diag.solver_status or None, fallback=diag.fallback)
+        records.append(R.TickRecord(t=world.t, x=world.state.x, y=world.state.y, theta=world.state.theta,
+                                    v=command.v, omega=command.omega, vy=command.vy,
+                                    destination=bm.destination, relevant_bas=diag.relevant_bas,
+                                    function_ids=diag.function_ids, solver_status=diag.solver_status,
+                                    fallback=diag.fallback, tick_ms=diag.timings.get("tick", 0.0)))
+        # -- invariants of this tick
+        speed = math.hypot(command.v, command.vy)
+        checks.command(world.t, command, diag.controller.get("active_limits"), scn.robot, m.speed_excess)
+        checks.bodies(world, prev_xy, speed, prev_speed)
+        for ba_id in m.no_enter_entries:
+            checks.no_enter_entries += 1
+            if len(checks.no_enter_events) < 10:
+                checks.no_enter_events.append({"t": world.t, "id": ba_id})
+        if diag.fallback:
+            checks.fallbacks[fallback_cause(diag.fallback)] += 1
+        prev_speed = speed
+        # -- goal sequence (as in run_scenario)
+        if goal_index < len(goals) and done_at is None:
+            goal_sa = bm.store.get(goals[goal_index])
+            stopped = abs(command.v) < R.STOPPED_V and abs(command.omega) < R.STOPPED_OMEGA
+            stopped_ticks = stopped_ticks + 1 if stopped and world.inside(goal_sa.geometry) else 0
+            if stopped_ticks >= 3:
+                metrics.record_goal(goals[goal_index], world.t)
+                goal_index += 1
+                stopped_ticks = 0
+                if goal_index < len(goals):
+                    loop.set_destination(goals[goal_index])
+                else:
+                    done_at = world.t
+        if done_at is not None and world.t >= done_at + 1.0:
+            stop = "all goals reached"
+            break
+        # -- a permanent standstill ends the run early
+        standing = speed < STAND_V and abs(command.omega) < STAND_OMEGA and not diag.fallback
+        standing_since = (standing_since if standing_since is not None else world.t) if standing else None
+        if early_stop and standing_since is not None and world.t - standing_since >= QUIESCENT_TIME and \
+                world.t > last_change + dt and not any(b.expires_at is not None and b.expires_at > world.t
+                                                       for b in bm.bas):
+            stop = f"standing still for {QUIESCENT_TIME:g} s in a world that no longer changes"
+            break
+    summary = metrics.summary()
+    summary = {"scenario": scn.name, "file": str(scn.path), "priority": list(loop.priority),
+               "goals": list(goals), "all_goals_reached": goal_index >= len(goals) and bool(goals), **summary}
+    summary["expectations_failed"] = []
+    result = R.RunResult(scenario=scn, priority=tuple(loop.priority), summary=summary, records=records,
+                         behavior_map=bm, world=world)
+    return result, checks, stop
 
-    # -- fallbacks by cause
-    fb: Counter[str] = Counter()
-    for f in log.fallback:
-        if f:
-            fb[fallback_cause(f)] += 1
-    out["fallbacks"] = dict(fb)
 
-    # -- liveness: goals, standstill with a reason, oscillation, timeout
+# ------------------------------------------------------------------------------------------------ outcome
+def outcome_of(result: Any, stop: str | None = None) -> tuple[str, str, dict[str, Any]]:
+    """``(outcome, reason, details)`` of a finished run.
+
+    * ``goal``: every goal reached;
+    * ``standstill``: the robot stood still for the last ``STANDSTILL_TIME`` s; the reason comes from the
+      loop's own diagnostics (:func:`standstill_reason`);
+    * ``incomplete``: still moving and still getting closer to its destination when the run ended (the
+      run was too short; not a failure);
+    * ``oscillation``: still moving in the last ``OSCILLATION_WINDOW`` s, without getting
+      ``OSCILLATION_MIN_PROGRESS`` closer to its destination (a failure: "no endless oscillation").
+    """
+    scn = result.scenario
+    rec = result.records
+    sm = result.summary
     goals = list(scn.goals)
     reached = [g["id"] for g in sm["goals_reached"]]
-    out["goals"] = goals
-    out["goals_reached"] = reached
-    all_reached = bool(goals) and len(reached) >= len(goals)
-    osc = _oscillation(result, t, xy, th, r)
-    out["oscillation"] = osc
+    details: dict[str, Any] = {"goals": goals, "goals_reached": reached}
+    if goals and len(reached) >= len(goals):
+        return "goal", f"reached {', '.join(reached)} at {sm['goals_reached'][-1]['t']:.1f} s", details
     k = max(1, int(round(STANDSTILL_TIME / scn.dt)))
-    standing = n >= k and bool(np.all(np.abs(cmd[-k:, 0]) < STAND_V) and np.all(np.abs(cmd[-k:, 2]) < STAND_V)
-                               and np.all(np.abs(cmd[-k:, 1]) < STAND_OMEGA))
-    if all_reached:
-        outcome, reason = "goal", f"reached {', '.join(reached)} at {sm['goals_reached'][-1]['t']:.1f} s"
-    elif osc is not None:
-        outcome, reason = "oscillation", osc["what"]
-    elif standing:
-        outcome, reason = "standstill", standstill_reason(result)
-    else:
-        outcome, reason = "timeout", (f"still moving at the end of the {scn.duration:g} s run "
-                                      f"({len(reached)}/{len(goals)} goals)")
-    out["outcome"], out["reason"] = outcome, reason
-    out["ticks"] = n
-    out["sim_time"] = float(t[-1]) if n else 0.0
-    out["distance"] = float(sm.get("distance", 0.0))
-    tt = sm.get("tick_time_ms", {})
-    out["tick_ms_median"] = tt.get("median")
-    out["tick_ms_p95"] = tt.get("p95")
-    out["tick_ms_max"] = tt.get("max")
-    return out
+    tail = rec[-k:]
+    if len(rec) >= k and all(math.hypot(q.v, q.vy) < STAND_V and abs(q.omega) < STAND_OMEGA for q in tail):
+        return "standstill", standstill_reason(result), details
+    w = final_window(result)
+    details["final_window"] = w
+    if w["progress"] >= OSCILLATION_MIN_PROGRESS:
+        return "incomplete", (f"still driving toward {w['destination']} when the {scn.duration:g} s run ended "
+                              f"({w['progress']:.2f} m closer in the last {w['seconds']:.0f} s)"), details
+    return "oscillation", (f"moving without progress in the last {w['seconds']:.0f} s: {w['motion']:.2f} m of "
+                           f"motion (turning counted as radius x angle), {w['displacement']:.2f} m net "
+                           f"displacement, {w['progress']:.2f} m closer to {w['destination']}"), details
 
 
-def _oscillation(result: Any, t: np.ndarray, xy: np.ndarray, th: np.ndarray, r: float) -> dict[str, Any] | None:
-    """The first window of ``OSCILLATION_WINDOW`` s in which the robot kept moving (path plus turning,
-    turning counted as ``radius x angle``) at least ``OSCILLATION_MIN_PATH`` m, ended within
-    ``OSCILLATION_MAX_DISPLACEMENT`` of where it began, and got no ``OSCILLATION_MIN_PROGRESS`` closer to
-    its destination; None if there is none."""
-    n = len(t)
+def final_window(result: Any) -> dict[str, Any]:
+    """Motion in the last ``OSCILLATION_WINDOW`` s of a run: path plus turning (m), net displacement (m)
+    and gain toward the current destination (m)."""
+    rec = result.records
     dt = result.scenario.dt
-    w = int(round(OSCILLATION_WINDOW / dt))
-    if n <= w:
-        return None
-    step = np.r_[0.0, np.hypot(np.diff(xy[:, 0]), np.diff(xy[:, 1]))]
-    turn = np.r_[0.0, np.abs((np.diff(th) + math.pi) % (2 * math.pi) - math.pi)]
-    activity = np.cumsum(step + max(r, 0.1) * turn)
+    r = max(result.scenario.robot.radius, 0.1)
+    k = min(len(rec) - 1, int(round(OSCILLATION_WINDOW / dt)))
+    seg = rec[-(k + 1):]
+    motion = 0.0
+    for a, b in zip(seg, seg[1:]):
+        motion += math.hypot(b.x - a.x, b.y - a.y) + r * abs(math.remainder(b.theta - a.theta, math.tau))
+    dest = seg[-1].destination
     bm = result.behavior_map
-    dest = [q.destination for q in result.records]
-    centres: dict[str, tuple[float, float]] = {}
-    for d in set(dest):
-        if d is not None and d in bm.store:
-            c = bm.store.get(d).geometry.centroid
-            centres[d] = (c.x, c.y)
-    dist_goal = np.array([math.dist(xy[i], centres[dest[i]]) if dest[i] in centres else math.nan
-                          for i in range(n)])
-    stride = max(1, int(round(1.0 / dt)))
-    for i in range(w, n, stride):
-        j = i - w
-        moved = activity[i] - activity[j]
-        disp = math.dist(xy[i], xy[j])
-        gain = dist_goal[j] - dist_goal[i] if dest[i] == dest[j] else math.inf
-        if moved >= OSCILLATION_MIN_PATH and disp <= OSCILLATION_MAX_DISPLACEMENT and \
-                not gain >= OSCILLATION_MIN_PROGRESS:
-            return {"what": f"moving without progress from {t[j]:.1f} s to {t[i]:.1f} s: {moved:.2f} m of "
-                            f"motion, {disp:.2f} m net displacement", "from": float(t[j]), "to": float(t[i])}
-    return None
+    progress = 0.0
+    if dest is not None and dest in bm.store:
+        c = bm.store.get(dest).geometry.centroid
+        firsts = [q for q in seg if q.destination == dest] or seg
+        progress = math.dist((firsts[0].x, firsts[0].y), (c.x, c.y)) - math.dist((seg[-1].x, seg[-1].y), (c.x, c.y))
+    return {"seconds": k * dt, "motion": motion, "displacement": math.dist((seg[0].x, seg[0].y), (seg[-1].x, seg[-1].y)),
+            "progress": progress, "destination": dest}
 
 
 def standstill_reason(result: Any) -> str:
@@ -696,8 +778,8 @@ def standstill_reason(result: Any) -> str:
     fids = set(last.function_ids)
     rel = list(last.relevant_bas)
     bas = {b.id: b for b in result.behavior_map.bas}
-    stop = [b for b in rel if b in bas and bas[b].EB_type == "stop"]
     if "Standstill" in fids:
+        stop = [b for b in rel if b in bas and bas[b].EB_type == "stop"]
         return f"stop area {', '.join(stop) or '?'}"
     if "MaximizeTranslationalSpeed" not in fids and "AlignDirection" not in fids:
         return (f"no drive area: the robot is not on a lane to its destination {last.destination}"
@@ -716,35 +798,39 @@ def _ba_source(ba: Any) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ running
-def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False) -> dict[str, Any]:
+def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_stop: bool = True) -> dict[str, Any]:
     """Run one case in closed loop and check it; returns its record (``keep``: also the RunResult under
-    ``"_result"``, not JSON-serialisable)."""
-    from kgcop.sim.runner import run_scenario
-
+    ``"_result"``, not JSON-serialisable). A crash is a failing run with outcome ``error``."""
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"index": case.index, "seed": case.seed, "kind": case.kind, "info": case.info}
-    log = _TickLog()
     try:
-        with tempfile.TemporaryDirectory(prefix="kgcop-campaign-") as tmp:
-            scn = case.scenario_for(case.write_map(Path(tmp)))
-            result = run_scenario(scn, progress=False, solver=solver, on_tick=log)
-        rec.update(check_run(result, log))
+        result, checks, stop = simulate_case(case, solver=solver, early_stop=early_stop)
+        outcome, reason, details = outcome_of(result, stop)
+        sm = result.summary
+        tt = sm.get("tick_time_ms", {})
+        rec.update(checks.to_dict())
+        rec.update({"outcome": outcome, "reason": reason, **details, "ended": stop or "duration",
+                    "ticks": len(result.records), "sim_time": result.records[-1].t if result.records else 0.0,
+                    "distance": float(sm.get("distance", 0.0)), "tick_ms_median": tt.get("median"),
+                    "tick_ms_p95": tt.get("p95"), "tick_ms_max": tt.get("max"),
+                    "metrics_collision_ticks": int(sm["collisions"]["ticks"]),
+                    "no_enter_appeared_on_robot": int(sm["no_enter"].get("appeared_on_robot", 0))})
         if keep:
             rec["_result"] = result
     except Exception as exc:  # noqa: BLE001 - a crash is a failing run, reported with its traceback
         rec.update({"outcome": "error", "reason": f"{type(exc).__name__}: {exc}",
                     "traceback": traceback.format_exc(limit=8), "collisions": 0, "no_enter_entries": 0,
-                    "out_of_limit_commands": 0, "fallbacks": {}, "ticks": len(log.fallback)})
+                    "out_of_limit_commands": 0, "fallbacks": {}, "ticks": 0})
     rec["wall_time"] = time.perf_counter() - t0
     rec["failed"] = is_failure(rec)
     return rec
 
 
 def is_failure(rec: dict[str, Any]) -> bool:
-    """A run fails on a collision, a no-enter entry, an out-of-limit command, an oscillation, a timeout,
-    or an error. A standstill with a reason is not a failure."""
+    """A run fails on a collision, a no-enter entry, an out-of-limit command, an oscillation or an error.
+    A standstill with a reason, and a run still making progress when it ended, are not failures."""
     return bool(rec.get("collisions") or rec.get("no_enter_entries") or rec.get("out_of_limit_commands")
-                or rec.get("outcome") in ("oscillation", "timeout", "error"))
+                or rec.get("outcome") in ("oscillation", "error"))
 
 
 def _work(args: tuple[int, int | None, str, str]) -> dict[str, Any]:

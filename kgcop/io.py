@@ -10,7 +10,7 @@ other than the one named (plus kgcop's own bundled files, such as the JSON-LD co
   file yields more than :data:`MAX_STATEMENTS` statements: the byte limit alone does not bound the work
   (3 MB of JSON-LD can hold a list of a million numbers, two million statements). Empty files are refused.
 * JSON-LD is parsed with :func:`json.loads` first; every ``@context`` at any depth (including scoped
-  contexts inside term definitions) must be the bundled context IRI :data:`kgcop.resources.CONTEXT_IRI`,
+  contexts inside term definitions and an ``@context`` key inside a context object) must be the bundled context IRI :data:`kgcop.resources.CONTEXT_IRI`,
   ``null`` or an inline object without ``@import``. The bundled IRI is replaced by the bundled context
   document, so rdflib receives a self-contained document and has nothing to fetch. Remote or relative
   contexts are refused.
@@ -345,7 +345,9 @@ def _resolve_context(ctx: Any, name: str) -> Any:
                               file=name, fix=_FIX_CONTEXT + " instead of @import")
         out: dict[str, Any] = {}
         for key, value in ctx.items():
-            if isinstance(value, dict) and "@context" in value:  # scoped context of a term definition
+            if key == "@context":  # not JSON-LD 1.1, but rdflib's context processing follows it (and fetches)
+                out[key] = _resolve_context(value, name)
+            elif isinstance(value, dict) and "@context" in value:  # scoped context of a term definition
                 value = dict(value)
                 value["@context"] = _resolve_context(value["@context"], name)
             out[key] = value

@@ -2,14 +2,30 @@
 
 One :meth:`ControlLoop.tick` runs, in order (paper §4.2, Algorithms 2-3):
 
-1. **state check** — a non-finite or stale robot state (odometry older than ``max_state_age``, or a stamp
-   that does not advance: frozen odometry) forces a safe stop;
+1. **state watchdog** — a non-finite state, a stale one (odometry older than ``max_state_age``), or a
+   frozen one (a stamp that does not advance; or fresh stamps with a pose that does not change although
+   the robot was commanded to move ``frozen_motion`` m) forces a safe stop;
 2. **localisation → robot SA** — the robot's footprint is placed on the semantic map;
-3. **perception → displaceable SAs** — detected humans become ``kg:Human`` SAs; laser points that are not
-   inside a known no-enter area become one ``kg:UnclassifiedLaserpoint`` SA (§5.2.4). A missing or stale
-   scan (laser dropout) forces a safe stop: without it, unknown obstacles are invisible;
+3. **perception → displaceable SAs** — detected humans become ``kg:Human`` SAs; laser points that are
+   explained neither by a known, static no-enter area of the map nor by the body of a detected human
+   become one ``kg:UnclassifiedLaserpoint`` SA (§5.2.4). A missing, stale or all-invalid scan (laser
+   dropout) forces a safe stop: without it, unknown obstacles are invisible;
 4. **behavior map update** — only continuous SBs are re-evaluated (:meth:`BehaviorMap.tick`);
 5. **monitors → control specifications → Algorithm 3 → MPC → safety** — :class:`kgcop.control.safety.Controller`.
+
+Faults and what the loop does about them (``docs/reliability.md`` has the whole matrix):
+
+* a fault found in steps 1-4 is passed to the controller as its ``force_stop`` reason: the command is the
+  safe stop (decelerate at the platform's limits, never toward a known no-enter area) and
+  :attr:`TickDiagnostics.fallback` names the cause. The loop resumes by itself at the first tick at which
+  the cause is gone (a fresh, finite, moving state; a fresh scan; a map update that succeeds);
+* if the behavior map update throws, the controller gets the last behavior areas that were computed
+  without error (so the safe stop still knows the no-enter areas around the robot);
+* a detected person who touches the robot's footprint is a safe stop as well (``human_contact``): the
+  laser cannot see past a person that close, so the robot must not move off blindly;
+* a detection or BA that cannot be used (non-finite human position, non-finite laser points, a BA
+  refused by :meth:`inject`) is dropped and named in :attr:`TickDiagnostics.rejected`; a known human whose
+  detection is invalid keeps its last position instead of vanishing.
 
 The loop does not know whether it drives a simulator or a robot: a caller (the simulator runner, a ROS 2
 node) passes :class:`RobotState` and :class:`Perception` values and applies the returned :class:`Command`.
@@ -26,8 +42,10 @@ import numpy as np
 import shapely
 from shapely.geometry import Point
 
+from kgcop.behavior_area import BehaviorArea
 from kgcop.behavior_map import BehaviorMap
 from kgcop.control.safety import Command, Controller
+from kgcop.errors import InvalidInput
 from kgcop.perception import scan_surfaces
 
 #: Id of the displaceable SA that holds the unclassified laser points.
@@ -82,6 +100,8 @@ class TickDiagnostics:
     timings: dict[str, float] = field(default_factory=dict)
     unclassified_points: int = 0
     controller: dict[str, Any] = field(default_factory=dict)
+    #: inputs refused or dropped since the previous tick (invalid detections, refused injected BAs)
+    rejected: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -90,6 +110,9 @@ class LoopSettings:
 
     #: a robot state older than this (s) is stale and forces a safe stop
     max_state_age: float = 0.25
+    #: the pose counts as frozen once it stayed bit-for-bit the same while the commands sent meanwhile
+    #: should have moved the robot this far (m; turning counts as footprint radius x angle)
+    frozen_motion: float = 0.05
     #: a scan older than this (s) counts as a laser dropout
     max_scan_age: float = 0.25
     #: laser points closer than this (m) to a known no-enter area count as explained by it
@@ -112,8 +135,16 @@ class ControlLoop:
         self._known_humans: set[str] = set()
         self._laser_sa_present = False
         self._last_state_stamp: float | None = None
+        self._last_pose: tuple[float, float, float] | None = None
+        self._last_now: float | None = None
+        self._expected_motion = 0.0
+        self._frozen_pose: tuple[float, float, float] | None = None
         self._noenter_cache_key: Any = None
         self._noenter_static: Any = None
+        self._human_bodies: list[tuple[float, float, float]] = []
+        #: the behavior areas of the last tick whose map update succeeded
+        self._last_good_bas: list[BehaviorArea] = []
+        self._rejected: list[str] = []
         self.warm_up()
 
     def warm_up(self) -> float:
@@ -131,23 +162,38 @@ class ControlLoop:
         """Make ``goal_id`` the current destination (regenerates the behavior map)."""
         self.behavior_map.set_destination(goal_id)
 
+    def inject(self, ba: Any, lifetime: float | None = None, now: float | None = None) -> str:
+        """Inject a BA in the paper's structure into the behavior map (:meth:`BehaviorMap.inject`) and
+        return its id. An invalid BA (NaN coordinates, unknown EB, ...) raises
+        :class:`~kgcop.errors.InvalidInput`, leaves the map unchanged and is named in the next tick's
+        :attr:`TickDiagnostics.rejected`; the loop carries on."""
+        try:
+            return self.behavior_map.inject(ba, lifetime=lifetime, now=now)
+        except InvalidInput as exc:
+            self._rejected.append(f"injected BA refused: {exc.problem.message}")
+            raise
+
     # --- the tick --------------------------------------------------------------------------------------
     def tick(self, state: RobotState, perception: Perception | None, now: float) -> tuple[Command, TickDiagnostics]:
         """Run one control period at time ``now`` (s) and return the command to apply and diagnostics."""
-        diag = TickDiagnostics(t=now)
+        diag = TickDiagnostics(t=now, rejected=self._rejected)
+        self._rejected = []
         t0 = time.perf_counter()
         doubt = self._check_state(state, now)
+        bas = self._last_good_bas
         if doubt is None:
             try:
                 self.behavior_map.set_robot_pose(state.x, state.y, state.theta, self.radius)
                 t1 = time.perf_counter()
                 doubt = self._apply_perception(perception, state, now, diag)
                 self.behavior_map.tick(now)
+                bas = self.behavior_map.bas
+                self._last_good_bas = bas
                 diag.timings["behavior_map"] = (time.perf_counter() - t1) * 1e3
             except Exception as exc:  # noqa: BLE001 - any failure of the map update must end in a safe stop
                 doubt = f"behavior_map_update_failed: {type(exc).__name__}: {exc}"
-        command, info = self.controller.step(state, self.behavior_map.bas, self.priority, now=now,
-                                             force_stop=doubt)
+                bas = self._last_good_bas
+        command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt)
         diag.relevant_bas = list(info.get("relevant_bas", []))
         diag.function_ids = list(info.get("function_ids", []))
         diag.solver_status = str(info.get("solver_status", ""))
@@ -159,7 +205,10 @@ class ControlLoop:
         return command, diag
 
     def _check_state(self, state: RobotState, now: float) -> str | None:
-        vals = (state.x, state.y, state.theta, state.v, state.omega, state.stamp)
+        """The state watchdog: None if the state can be trusted, else the reason for a safe stop."""
+        vals = (state.x, state.y, state.theta, state.v, state.omega, state.vy, state.stamp)
+        if not math.isfinite(now):
+            return "clock_not_finite: the loop was given a non-finite time"
         if not all(math.isfinite(v) for v in vals):
             return "state_not_finite"
         if now - state.stamp > self.settings.max_state_age:
@@ -169,6 +218,23 @@ class ControlLoop:
             # a stamp that does not advance while time does: frozen odometry
             if now - state.stamp > self.settings.max_state_age / 2:
                 return "frozen_state: odometry stamp does not advance"
+        pose = (state.x, state.y, state.theta)
+        if self._frozen_pose is not None:
+            if pose == self._frozen_pose:
+                return "frozen_state: the pose does not change although the robot was commanded to move"
+            self._frozen_pose = None          # the odometry lives again
+            self._expected_motion = 0.0
+        if self._last_pose is not None and pose == self._last_pose and self._last_now is not None:
+            last = self.controller.last_command
+            dt = max(0.0, now - self._last_now)
+            self._expected_motion += dt * (math.hypot(last.v, last.vy) + self.radius * abs(last.omega))
+            if self._expected_motion > self.settings.frozen_motion:
+                self._frozen_pose = pose
+                return "frozen_state: the pose does not change although the robot was commanded to move"
+        else:
+            self._expected_motion = 0.0
+        self._last_pose = pose
+        self._last_now = now
         self._last_state_stamp = state.stamp
         return None
 
@@ -177,14 +243,21 @@ class ControlLoop:
         bm = self.behavior_map
         if perception is None:
             return "no_perception"
-        # humans
+        # humans; a known human with an invalid detection keeps its last position
         seen = set()
+        bodies = []
         for h in perception.humans:
+            sa_id = f"human_{h.id}"
             if not (math.isfinite(h.x) and math.isfinite(h.y) and math.isfinite(h.radius) and h.radius > 0):
+                diag.rejected.append(f"human {h.id}: non-finite or non-positive detection dropped")
+                if sa_id in self._known_humans:
+                    seen.add(sa_id)
+                    c = bm.store.get(sa_id).geometry
+                    bodies.append((c.centroid.x, c.centroid.y, math.sqrt(c.area / math.pi)))
                 continue
             geom = Point(h.x, h.y).buffer(h.radius, quad_segs=8)
-            sa_id = f"human_{h.id}"
             seen.add(sa_id)
+            bodies.append((h.x, h.y, h.radius))
             if sa_id in self._known_humans:
                 bm.update_displaceable(sa_id, geom)
             else:
@@ -193,11 +266,24 @@ class ControlLoop:
         for gone in self._known_humans - seen:
             bm.remove_displaceable(gone)
         self._known_humans = seen
+        self._human_bodies = bodies
+        touching = [h.id for h in perception.humans if (h.x, h.y, h.radius) in bodies
+                    and math.hypot(h.x - state.x, h.y - state.y) < h.radius + self.radius]
+        if touching:
+            # a person in contact with the footprint: stop; the laser cannot see past a person that close
+            # and the person's comfort zone, which now contains the robot, no longer bounds its way out
+            return f"human_contact: {', '.join(touching)} touches the robot"
         # laser
-        if perception.scan is None or now - perception.stamp > self.settings.max_scan_age:
+        if perception.scan is None or not math.isfinite(perception.stamp) or \
+                now - perception.stamp > self.settings.max_scan_age:
             return "laser_dropout"
         pts = np.asarray(perception.scan, dtype=float).reshape(-1, 2)
-        pts = pts[np.isfinite(pts).all(axis=1)]
+        finite = np.isfinite(pts).all(axis=1)
+        if not finite.all():
+            if not finite.any():
+                return "laser_dropout: no finite point in the scan"
+            diag.rejected.append(f"laser: {int((~finite).sum())} non-finite point(s) dropped")
+            pts = pts[finite]
         unclassified = self._unclassified(pts, state)
         diag.unclassified_points = len(unclassified)
         if len(unclassified):
@@ -213,16 +299,19 @@ class ControlLoop:
         return None
 
     def _unclassified(self, pts: np.ndarray, state: RobotState) -> np.ndarray:
-        """Scan points not inside (or within a margin of) a no-enter BA that does not come from the laser."""
+        """Scan points that nothing known explains: not within ``classification_margin`` of a static
+        no-enter BA (one of a non-continuous SB: walls, pillars, ...) nor of a detected human's body.
+
+        Areas derived from displaceable SAs (a human's comfort zone, earlier laser points) and injected
+        BAs explain nothing: they protect only their own interior, and an obstacle that happens to lie
+        partly inside one (a bin a person walks past) must stay visible as a whole."""
         if len(pts) == 0:
             return pts
         margin = self.settings.classification_margin
-        static, dynamic = [], []
-        for ba in self.behavior_map.bas:
-            if ba.EB_type != "no_enter" or LASER_SA_ID in ba.source_sas:
-                continue
-            (dynamic if ba.remove_at_every_loop or ba.expires_at is not None else static).append(ba)
-        key = (self.behavior_map.stats.get("regenerations"), tuple(id(b) for b in static))
+        bm = self.behavior_map
+        static = [ba for ba in bm.bas if ba.EB_type == "no_enter" and ba.semantic_behavior is not None
+                  and not bm.is_continuous(ba.semantic_behavior)]
+        key = (bm.stats.get("regenerations"), tuple(id(b) for b in static))
         if key != self._noenter_cache_key:
             self._noenter_cache_key = key
             if static:
@@ -234,9 +323,8 @@ class ControlLoop:
         explained = np.zeros(len(pts), dtype=bool)
         if self._noenter_static is not None:
             explained |= shapely.contains_xy(self._noenter_static, pts[:, 0], pts[:, 1])
-        for b in dynamic:
-            poly = b.polygon.buffer(margin, quad_segs=2)
-            explained |= shapely.contains_xy(poly, pts[:, 0], pts[:, 1])
+        for hx, hy, hr in self._human_bodies:
+            explained |= (pts[:, 0] - hx) ** 2 + (pts[:, 1] - hy) ** 2 <= (hr + margin) ** 2
         rest = pts[~explained]
         n = self.settings.max_unclassified_points
         if len(rest) > n:

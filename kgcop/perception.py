@@ -31,4 +31,6 @@ def scan_surfaces(points: np.ndarray, gap: float = CLUSTER_GAP,
         lines.append(LineString(chunk))
     geom = MultiLineString(lines)
     simplified = shapely.simplify(geom, tolerance, preserve_topology=False)
+    if isinstance(simplified, LineString) and not simplified.is_empty:  # one surface: keep the Multi type
+        simplified = MultiLineString([simplified])
     return simplified if isinstance(simplified, MultiLineString) and not simplified.is_empty else geom

@@ -472,7 +472,8 @@ class SpatialStore:
     Static (non-displaceable) SAs live in an STRtree that is rebuilt only when one of them changes;
     displaceable SAs (robot, humans, laser point sets) are kept in a plain list and may move every tick
     via :meth:`update`. ``static_version`` / ``dynamic_version`` count changes of each kind, so users
-    (the behavior map) can tell what has to be recomputed.
+    (the behavior map) can tell what has to be recomputed; :meth:`class_version` counts the changes of
+    the displaceable SAs of one class (superclasses included), so that they can tell which.
     """
 
     def __init__(self, sas: Iterable[SA] = ()):
@@ -482,6 +483,7 @@ class SpatialStore:
         self._static_tree: tuple[STRtree, list[SA]] | None = None
         self.static_version = 0
         self.dynamic_version = 0
+        self._class_versions: dict[str, int] = {}
         for sa in sas:
             self.add(sa)
 
@@ -510,9 +512,11 @@ class SpatialStore:
         return [sa for sa in self._sas.values() if sa.displaceable]
 
     # -- changes --------------------------------------------------------------------------------
-    def _touch(self, displaceable: bool) -> None:
+    def _touch(self, displaceable: bool, classes: Iterable[str] = ()) -> None:
         if displaceable:
             self.dynamic_version += 1
+            for cls in classes:
+                self._class_versions[cls] = self._class_versions.get(cls, 0) + 1
         else:
             self.static_version += 1
             self._static_cache.clear()
@@ -525,7 +529,7 @@ class SpatialStore:
         self._sas[sa.id] = sa
         for cls in sa.classes:
             self._by_class.setdefault(cls, []).append(sa.id)
-        self._touch(sa.displaceable)
+        self._touch(sa.displaceable, sa.classes)
 
     def remove(self, sa_id: str) -> SA:
         """Remove and return the SA ``sa_id`` (KeyError if absent)."""
@@ -536,7 +540,7 @@ class SpatialStore:
                 ids.remove(sa_id)
                 if not ids:
                     del self._by_class[cls]
-        self._touch(sa.displaceable)
+        self._touch(sa.displaceable, sa.classes)
         return sa
 
     def update(self, sa_id: str, geometry: BaseGeometry) -> None:
@@ -548,7 +552,16 @@ class SpatialStore:
         if not sa.displaceable:
             raise ValueError(f"SA {sa_id!r} is not displaceable; change it with replace()")
         sa.geometry = geometry
-        self.dynamic_version += 1
+        self._touch(True, sa.classes)
+
+    def touch(self, sa_id: str) -> None:
+        """Record a change of displaceable SA ``sa_id`` made in place (e.g. to its annotations)."""
+        sa = self._sas[sa_id]
+        self._touch(sa.displaceable, sa.classes)
+
+    def class_version(self, cls: str) -> int:
+        """How often a displaceable SA of class ``cls`` was added, removed, moved or touched."""
+        return self._class_versions.get(cls, 0)
 
     def replace(self, sa_id: str, *, geometry: BaseGeometry | None = None,
                 classes: Iterable[str] | None = None, annotations: dict[str, Any] | None = None) -> SA:
@@ -567,7 +580,7 @@ class SpatialStore:
         for cls in new.classes - old.classes:
             self._by_class.setdefault(cls, []).append(sa_id)
         self._sas[sa_id] = new
-        self._touch(new.displaceable)
+        self._touch(new.displaceable, old.classes | new.classes)
         return new
 
     # -- lookups --------------------------------------------------------------------------------

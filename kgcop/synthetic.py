@@ -2,8 +2,9 @@
 
 A warehouse is a grid of *bays* (10 m x 5 m, metres, map frame). Each bay holds one aisle lane (2.5 m
 wide, driving direction alternating per row), two rack strips (``kg:Wall``), one pillar (``kg:Pillar``)
-intruding 0.35 m into the lane, every 5th bay a goal (``kg:Goal``) inside the lane and every 10th bay a
-functional area (``kg:FunctionalArea``, a packing table) overlapping the lane's edge. Four outer walls
+intruding 0.35 m into the lane, every 5th bay a goal (``kg:Goal``, 1.5 m long, across the lane's width, so
+that a robot driving down the lane stops in it) and every 10th bay a functional area
+(``kg:FunctionalArea``, a packing table) overlapping the lane's edge. Four outer walls
 enclose the grid. :func:`make_warehouse` returns it as a GeoJSON FeatureCollection (the format of
 ``kgcop/data/maps/*.geojson``); :data:`WAREHOUSE_BEHAVIORS_TTL` holds SBs in the style of Table 1 whose
 work grows with the map (no-enter on every wall and pillar, avoid areas around every pillar in a lane, ...)
@@ -59,7 +60,7 @@ def make_warehouse(n_static_sas: int, seed: int = 0) -> dict[str, Any]:
         jitter = rng.uniform(0.0, 0.4)
         items = [_feature(f"L_{tag}", "Lane", _rect(x0, lane_y0, x0 + BAY_LENGTH, lane_y1), direction=direction)]
         if k % 5 == 0:
-            items.append(_feature(f"G_{tag}", "Goal", _rect(x0 + 4.0, y0 + 2.0, x0 + 5.0, y0 + 3.0)))
+            items.append(_feature(f"G_{tag}", "Goal", _rect(x0 + 3.5, lane_y0, x0 + 5.0, lane_y1)))
         items += [
             _feature(f"R_{tag}_s", "Wall", _rect(x0 + 0.5 + jitter, y0 + 0.1, x0 + 9.5 - jitter, y0 + 0.9)),
             _feature(f"R_{tag}_n", "Wall", _rect(x0 + 0.5 + jitter, y0 + 4.1, x0 + 9.5 - jitter, y0 + 4.9)),

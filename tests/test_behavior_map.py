@@ -181,10 +181,46 @@ def test_moving_a_human_moves_its_bas_and_leaves_static_bas_untouched(lab):
     assert all(now_static[k] is static[k] for k in static)  # the very same objects
     assert lab.stats["regenerations"] == regen
     assert lab.stats["sparql_queries"] == queries
-    assert lab.stats["continuous_evaluations"] == evals + 3  # SB_11, SB_12, SB_13
-    assert lab.stats["last_tick_reevaluated_sbs"] == 3
+    # SB_11 and SB_12 (on humans); SB_13 (on laser points, none of which moved) keeps its BAs
+    assert lab.stats["continuous_evaluations"] == evals + 2
+    assert lab.stats["last_tick_reevaluated_sbs"] == 2
     lab.tick(0.2)  # nothing moved: nothing re-evaluated
     assert lab.stats["last_tick_reevaluated_sbs"] == 0
+    lab.set_robot_pose(3.0, 11.25, 0.0)   # the comfort zones point toward the robot: SB_11, SB_12 again
+    lab.tick(0.3)
+    assert lab.stats["last_tick_reevaluated_sbs"] == 2
+
+
+def test_only_continuous_sbs_whose_inputs_moved_are_reevaluated(lab):
+    from shapely.geometry import MultiPoint
+    lab.add_displaceable("human_1", "Human", Point(12.0, 11.25).buffer(0.25))
+    lab.add_displaceable("laser", "UnclassifiedLaserpoint", MultiPoint([(9.0, 12.0), (9.1, 12.0)]))
+    lab.tick(0.0)
+    human_bas = {b.id: b for b in lab.bas if b.semantic_behavior in ("SB_11", "SB_12")}
+    lab.update_displaceable("laser", MultiPoint([(9.0, 12.2), (9.1, 12.2)]))
+    lab.tick(0.1)
+    assert lab.stats["last_tick_reevaluated_sbs"] == 1  # SB_13 only
+    assert all(human_bas[b.id] is b for b in lab.bas if b.semantic_behavior in ("SB_11", "SB_12"))
+    (laser_ba,) = lab.bas_of("SB_13")
+    assert laser_ba.polygon.bounds[1] == pytest.approx(12.1, abs=1e-6)  # follows the points (buffer 0.1)
+    lab.update_sa("human_1", annotations={"label": "visitor"})   # an in-place change counts as a change
+    lab.tick(0.2)
+    assert lab.stats["last_tick_reevaluated_sbs"] == 2
+    lab.remove_displaceable("human_1")
+    lab.tick(0.3)
+    assert not lab.bas_of("SB_11") and not lab.bas_of("SB_12")
+
+
+def test_bas_near_is_bas_filtered_by_intersection_in_order(lab):
+    lab.add_displaceable("human_1", "Human", Point(12.0, 11.25).buffer(0.25))
+    lab.inject({"EB_type": "stop", "intention_type": "NoDamage", "coordinates_x": [11, 13, 13, 11],
+                "coordinates_y": [10, 10, 12, 12]}, now=0.0)
+    for region in (Point(12.0, 11.25).buffer(2.0), Point(3.0, 11.0).buffer(1.0), Point(-50, -50).buffer(1.0),
+                   Point(10.0, 8.0).buffer(30.0)):
+        assert [b.id for b in lab.bas_near(region)] == [b.id for b in lab.bas if b.polygon.intersects(region)]
+    lab.set_destination("G2")  # a regeneration rebuilds the index
+    region = Point(12.0, 11.25).buffer(3.0)
+    assert [b.id for b in lab.bas_near(region)] == [b.id for b in lab.bas if b.polygon.intersects(region)]
 
 
 def test_comfort_zone_is_elongated_toward_the_robot(lab):

@@ -138,6 +138,9 @@ def test_manifest_entries_are_complete_and_cover_the_issue_list():
         assert (c["run"] == "scenario") == c["file"].startswith("scenarios/"), c
     covered = {tag for c in CASES for tag in c["covers"]}
     assert REQUIRED <= covered, f"not covered: {sorted(REQUIRED - covered)}"
+    for tag in sorted(t for t in REQUIRED if t.startswith("geometry-")):  # each in WKT and in GeoJSON
+        suffixes = {Path(c["file"]).suffix for c in CASES if tag in c["covers"] and c["file"].startswith("geometry/")}
+        assert {".ttl", ".geojson"} <= suffixes, (tag, suffixes)
 
 
 def test_support_files_are_valid(capsys):

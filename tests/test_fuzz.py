@@ -139,6 +139,9 @@ def byte_mutations(draw: Any, data: bytes) -> bytes:
 NASTY_VALUES: list[Any] = [math.nan, math.inf, -math.inf, 1e308, -1, 0, 1e-320, 10 ** 400, "", "x", "40 deg/s",
                            "2 m", "-1 m/s", None, True, [], {}, [[[[]]]], [0.5] * 500, [1, 0, 0],
                            {"@context": "https://example.org/c"}, {"@id": 5}, {"@type": 7}, "EB_fly", "Hurry",
+                           {"@import": "https://example.org/i"}, [resources.CONTEXT_IRI, "ctx.jsonld"],
+                           {"t": {"@id": "https://example.org/t", "@context": "//example.org/s"}},
+                           {"@included": [{"@context": "file:///etc/passwd", "@id": "i"}]}, "file:///etc/passwd",
                            "POLYGON ((0 0, 1 1, 1 0, 0 1, 0 0))", "../../etc/passwd", "G99", "toward_destination"]
 
 
@@ -155,16 +158,32 @@ def _slots(doc: Any) -> list[tuple[Any, Any]]:
     return out
 
 
+#: what a number (coordinate, parameter, time) is swapped for
+NASTY_NUMBER_VALUES: list[Any] = [math.nan, math.inf, -math.inf, 1e308, -1e308, -1, 0, -0.0, 1e-320, 10 ** 400,
+                                  "x", "1 m/s", "NaN", None, True, [1, 2]]
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
 @st.composite
 def tree_mutations(draw: Any, doc: Any) -> Any:
-    """1-3 of: replace a value by a nasty one, delete it, duplicate a list item, misspell or add a key."""
+    """1-3 of: swap a number for NaN / 1e308 / -1 / a string, replace any value by a nasty one, delete it,
+    duplicate a list item, misspell or add a key."""
     for _ in range(draw(st.integers(1, 3))):
         slots = _slots(doc)
         if not slots:
             break
+        op = draw(st.sampled_from(["number", "number", "number", "replace", "replace", "delete", "duplicate",
+                                   "rename", "add"]))
+        numbers = [(c, k) for c, k in slots if _is_number(c[k])]
+        if op == "number" and numbers:
+            parent, key = draw(st.sampled_from(numbers))
+            parent[key] = copy.deepcopy(draw(st.sampled_from(NASTY_NUMBER_VALUES)))
+            continue
         parent, key = draw(st.sampled_from(slots))
-        op = draw(st.sampled_from(["replace", "replace", "replace", "delete", "duplicate", "rename", "add"]))
-        if op == "replace":
+        if op in ("number", "replace"):
             parent[key] = copy.deepcopy(draw(st.sampled_from(NASTY_VALUES)))
         elif op == "delete":
             del parent[key]

@@ -37,24 +37,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    parser = build_parser()
-    # First pass only finds the command, so that each command's module adds its own arguments.
-    known, _ = parser.parse_known_args(argv)
-    if not getattr(known, "command", None):
-        parser.print_help()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] not in COMMANDS:
+        # no command yet: the top-level parser answers --help / --version and reports unknown commands
+        build_parser().parse_args(argv)
+        build_parser().print_help()
         return 2
-    module = importlib.import_module(known._module)
-    sub = argparse.ArgumentParser(prog=f"kgcop {known.command}", description=COMMANDS[known.command][1])
+    command = argv[0]
+    module_name, help_text = COMMANDS[command]
+    module = importlib.import_module(module_name)
+    sub = argparse.ArgumentParser(prog=f"kgcop {command}", description=module.__doc__ or help_text,
+                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     module.add_arguments(sub)
-    args = sub.parse_args(argv[argv.index(known.command) + 1:])
+    args = sub.parse_args(argv[1:])
     try:
         return int(module.run(args) or 0)
     except KgcopError as exc:
-        print(f"kgcop {known.command}: {exc}", file=sys.stderr)
+        print(f"kgcop {command}: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
-        print(f"kgcop {known.command}: interrupted", file=sys.stderr)
+        print(f"kgcop {command}: interrupted", file=sys.stderr)
         return 130
 
 

@@ -5,7 +5,8 @@ Runs the benchmark suite of :mod:`kgcop.bench`, prints its tables and the target
 and writes the JSON report (``--out``) and a Markdown rendering (``--markdown``). Progress goes to stderr.
 
 Exit codes: 0 the benchmark ran (a missed target is a finding, reported, not an error); 1 the SPARQL
-engines returned different results (a correctness problem) ; 2 bad arguments.
+engines returned different results (a correctness problem), or ``--scenarios`` names no bundled scenario;
+2 malformed arguments.
 """
 from __future__ import annotations
 

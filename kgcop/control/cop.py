@@ -11,11 +11,16 @@
   replacement parameters first and then the dismissed objective's own parameters that are not among them
   (MaxAngleDiff needs AlignDirection's direction vector), the objective's intention and its source BA.
 * **line 9** — constraints are grouped by ``function_id``; per function_id only those of the highest
-  intention priority are kept. "Duplicates" are read safely: the kept constraints of one function_id are
-  *merged* by the function's merge rule, never thrown away blindly. Speed limits keep the most restrictive
-  (smallest) value; every other function (NoEnterArea, MaxAngleDiff, Standstill, ...) keeps every
-  distinct constraint and drops only exact duplicates (same parameters and same area). A no-enter area is
-  therefore never ignored. :func:`register_merge_rule` adds a rule for a new function_id.
+  intention priority are kept (hard constraints excepted, below). "Duplicates" are read safely: the kept
+  constraints of one function_id are *merged* by the function's merge rule, never thrown away blindly.
+  Speed limits keep the most restrictive (smallest) value; every other function (NoEnterArea,
+  MaxAngleDiff, Standstill, ...) keeps every distinct constraint and drops only exact duplicates (same
+  parameters and same area). :func:`register_merge_rule` adds a rule for a new function_id.
+* **hard constraints** (deviation from a literal line 9, for safety): a function_id registered with
+  ``across_intentions=True`` — ``NoEnterArea`` — is not filtered by intention at all. Every distinct
+  no-enter area is kept whatever its intention and the priority order, so a no-enter BA injected with
+  ``CompleteTask`` is not dropped because the walls' no-enter areas are ``NoDamage`` (nor the walls' because
+  it ranks higher). A no-enter area is therefore never ignored.
 
 Priority is a sequence of intention names, highest first. An intention that is not listed ranks below all
 listed ones (and ties with other unlisted intentions).
@@ -34,14 +39,19 @@ from kgcop.control.spec import ControlSpec, Term, default_spec
 #: function_id -> merge rule: the kept constraints of one function_id and the winning intention -> merged.
 MergeRule = Callable[[list[Term]], list[Term]]
 _MERGE_RULES: dict[str, MergeRule] = {}
+#: function_ids whose constraints are kept whatever their intention (hard constraints)
+_ACROSS_INTENTIONS: set[str] = set()
 
 
-def register_merge_rule(function_id: str, rule: MergeRule) -> None:
+def register_merge_rule(function_id: str, rule: MergeRule, *, across_intentions: bool = False) -> None:
     """Register how constraints of ``function_id`` with the same (winning) intention merge. Refuses a
-    second rule for the same function_id."""
+    second rule for the same function_id. ``across_intentions=True`` makes it a hard constraint: line 9
+    does not filter it by intention, the rule merges the constraints of every intention."""
     if function_id in _MERGE_RULES:
         raise ValueError(f"a merge rule for {function_id!r} is already registered")
     _MERGE_RULES[function_id] = rule
+    if across_intentions:
+        _ACROSS_INTENTIONS.add(function_id)
 
 
 def merge_distinct(terms: list[Term]) -> list[Term]:
@@ -63,6 +73,7 @@ def merge_most_restrictive(terms: list[Term]) -> list[Term]:
 
 register_merge_rule("SpeedLimitTrans", merge_most_restrictive)
 register_merge_rule("SpeedLimitRot", merge_most_restrictive)
+register_merge_rule("NoEnterArea", merge_distinct, across_intentions=True)
 
 
 @dataclass(frozen=True)
@@ -161,7 +172,7 @@ def generate_cop(objectives: Iterable[Term], constraints: Iterable[Term], priori
     resolved: list[Term] = []
     for fid, group in groups.items():
         top = min(r(c.intention_type) for c in group)
-        winners = [c for c in group if r(c.intention_type) == top]
+        winners = group if fid in _ACROSS_INTENTIONS else [c for c in group if r(c.intention_type) == top]
         resolved.extend(_MERGE_RULES.get(fid, merge_distinct)(winners))
     return COP(objectives=tuple(kept), constraints=tuple(resolved), priority=priority,
                dismissed=tuple(dismissed), relevant_bas=tuple(relevant_bas))

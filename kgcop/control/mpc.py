@@ -418,6 +418,8 @@ class PolygonEdges:
         safe = np.maximum(length, 1e-12)
         #: outward unit normals (right of the edge direction for a CCW ring)
         self.normal = np.stack([self.D[:, 1] / safe, -self.D[:, 0] / safe], axis=1)
+        #: area centroids of the polygons, (n_polygons, 2)
+        self.centroids = np.array([[p.centroid.x, p.centroid.y] for p in polygons], dtype=float).reshape(-1, 2)
 
     @property
     def n_edges(self) -> int:
@@ -582,8 +584,9 @@ class MaxAngleDiffBuilder(TermBuilder):
 class NoEnterAreaBuilder(TermBuilder):
     """Hard constraint: the circular footprint stays out of every no-enter polygon (non-convex too).
 
-    Per horizon step k and slot m (``no_enter_slots`` per step, filled with the edges nearest to the
-    predicted position p̂_k of the shifted previous solution): a separating half-plane n·p_k >= n·q + b,
+    Per horizon step k and slot m (``no_enter_slots`` per step, filled first with the nearest edge of each
+    of the nearest no-enter polygons, then with the next-nearest edges, all measured from the predicted
+    position p̂_k of the shifted previous solution): a separating half-plane n·p_k >= n·q + b,
     q the point of the edge nearest to p̂_k, n the unit normal from q toward p̂_k (the edge's outward
     normal when p̂_k lies inside or on the polygon). By the projection property the whole edge lies in
     n·(p - q) <= 0, so each half-plane conservatively excludes its edge, whatever the polygon's shape.
@@ -673,10 +676,20 @@ class AvoidAreaBuilder(TermBuilder):
         return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots)}
 
 
+#: subtracted from the distance of each polygon's nearest edge when choosing NoEnterArea slots (m)
+_FIRST_EDGE_BONUS = 1e9
+
+
 def _nearest_halfplanes(pe: PolygonEdges, P: np.ndarray, p0: np.ndarray, radius: float,
                         slots: int) -> tuple[np.ndarray, np.ndarray]:
-    """Separating half-planes n·p >= c for the m = min(slots, E) edges nearest to each predicted position
-    P_k (N, 2), given the current position p0; returns n (N, m, 2) and c (N, m).
+    """Separating half-planes n·p >= c for m = min(slots, E) edges per predicted position P_k (N, 2),
+    given the current position p0; returns n (N, m, 2) and c (N, m).
+
+    The edges are chosen per P_k: first the nearest edge of each polygon, nearest polygons first, then the
+    remaining edges by distance. So no polygon near the robot goes unconstrained because a finely
+    tessellated neighbour (a human's comfort zone, buffered laser points) has more edges nearer than
+    its nearest edge; and for a convex polygon the half-plane of its nearest edge (normal from the nearest
+    point toward P_k) is a supporting line that keeps the footprint out of the whole polygon.
 
     Each half-plane is n·p >= max(n·a, n·b) + β for its edge [a, b] (so the whole edge lies beyond its
     boundary line, by β). n is the unit normal from the edge point nearest to P_k toward P_k — the edge's
@@ -685,13 +698,29 @@ def _nearest_halfplanes(pe: PolygonEdges, P: np.ndarray, p0: np.ndarray, radius:
     position (p0 would violate the half-plane), n is rotated toward the normal from the edge to p0 just
     as far as needed (bisection on the angle), so p0 always satisfies every half-plane. With the robot
     overlapping the polygon now, β = min(radius, n·p0 - max(n·a, n·b)): it may not get worse.
+
+    A polygon that contains the robot's centre now (it appeared on the robot: a person walked up to it, a
+    BA was injected on it) also gets the half-plane n·p >= n·p0 with n from the polygon's centroid toward
+    p0, in one of the slots: the robot may leave it or stay, but not move toward its core. Without it, a
+    robot inside a person's elongated comfort zone could slide along the zone's nearest edges toward the
+    person.
     """
     dist, Q = pe.nearest(P)
     E = pe.n_edges
     K = len(P)
     rows = np.arange(K)[:, None]
+    away = pe.centroids - p0[None, :]
+    away_len = np.hypot(away[:, 0], away[:, 1])
+    core = [j for j in np.flatnonzero(pe.inside(p0[None, :])[0]) if away_len[j] > 1e-6][:max(0, slots - 1)]
+    slots -= len(core)
     if E > slots:
-        idx = np.argpartition(dist, slots - 1, axis=1)[:, :slots]
+        key = dist
+        if pe.n_polygons > 1:   # the nearest edge of every polygon ranks before all other edges
+            key = dist.copy()
+            ends = np.r_[pe.starts[1:], E]
+            for lo, hi in zip(pe.starts, ends):
+                key[np.arange(K), lo + np.argmin(dist[:, lo:hi], axis=1)] -= _FIRST_EDGE_BONUS
+        idx = np.argpartition(key, slots - 1, axis=1)[:, :slots]
     else:
         idx = np.broadcast_to(np.arange(E), (K, E))
     d = dist[rows, idx]
@@ -728,7 +757,12 @@ def _nearest_halfplanes(pe: PolygonEdges, P: np.ndarray, p0: np.ndarray, radius:
         n = np.where(misfit[..., None], np.stack([np.cos(ang), np.sin(ang)], axis=-1), n)
     support = np.maximum(np.einsum("kmi,kmi->km", n, A), np.einsum("kmi,kmi->km", n, B))
     beta = np.where(p0_inside, np.minimum(radius, np.einsum("kmi,i->km", n, p0) - support), beta0)
-    return n, support + beta
+    c = support + beta
+    if core:   # away from the core of the polygons that contain the robot's centre
+        nc = -away[core] / away_len[core][:, None]                      # (J, 2), centroid -> p0
+        n = np.concatenate([n, np.broadcast_to(nc, (K, *nc.shape))], axis=1)
+        c = np.concatenate([c, np.broadcast_to(nc @ p0, (K, len(core)))], axis=1)
+    return n, c
 
 
 def _wrap(a: float) -> float:

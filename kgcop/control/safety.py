@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -162,10 +162,14 @@ class Controller:
     """Monitors -> COP -> MPC -> safety, one :meth:`step` per control period ``settings.mpc.dt``."""
 
     def __init__(self, spec: ControlSpec | None = None, settings: ControllerSettings | None = None,
-                 mpc: MPC | None = None):
+                 mpc: MPC | None = None, clock: Callable[[], float] = time.perf_counter):
         self.spec = spec or default_spec()
         self.settings = settings or ControllerSettings()
+        #: the solver: anything with the :class:`~kgcop.control.mpc.MPC` interface (``solve``,
+        #: ``active_limits``, ``reset``, ``prebuild``, ``settings``), e.g. a wrapper that injects faults
         self.mpc = mpc or MPC(self.settings.mpc)
+        #: monotonic clock (s) that measures the per-tick deadline and the stage timings
+        self.clock = clock
         self.last_command: Command = STOP
         #: the COP of the last tick (None when it could not be generated)
         self.last_cop: COP | None = None
@@ -197,7 +201,7 @@ class Controller:
         ``objectives``, ``constraints``, ``solver_status``, ``fallback`` (None or the reason),
         ``timings`` (ms per stage), ``active_limits``, ``clipped``, ``latched_stop``, ``predicted``.
         """
-        t_start = time.perf_counter()
+        t_start = self.clock()
         s = self.settings
         ms = s.mpc
         robot = limits or s.robot
@@ -216,7 +220,7 @@ class Controller:
         active = ActiveLimits(v=max(0.0, robot.v_max), omega=max(0.0, robot.omega_max))
 
         def finish(cmd: Command, reason: str | None) -> tuple[Command, dict[str, Any]]:
-            t0 = time.perf_counter()
+            t0 = self.clock()
             if reason is not None:
                 cmd = safe_stop(self.last_command, robot, ms.dt, active, pose if pose_ok else None,
                                 no_enter, ms.radius, ms.model)
@@ -230,15 +234,15 @@ class Controller:
             diag["active_limits"] = active.to_dict()
             diag["command"] = final.to_list()
             self.last_command = final
-            timings["safety"] = (time.perf_counter() - t0) * 1e3
-            timings["total"] = (time.perf_counter() - t_start) * 1e3
+            timings["safety"] = (self.clock() - t0) * 1e3
+            timings["total"] = (self.clock() - t_start) * 1e3
             return final, diag
 
         if not pose_ok:
             return finish(STOP, "state_not_finite")
 
         # -- monitors (line 4) and the stop latch
-        t0 = time.perf_counter()
+        t0 = self.clock()
         try:
             bas = [b for b in behavior_areas if b.expires_at is None or b.expires_at > now]
             x, y = float(pose[0]), float(pose[1])
@@ -247,22 +251,22 @@ class Controller:
             relevant = self.spec.monitor(bas, footprint, region)
             relevant = self._apply_latch(bas, relevant, footprint)
         except Exception as exc:  # noqa: BLE001 - any failure ends in a safe stop
-            timings["monitor"] = (time.perf_counter() - t0) * 1e3
+            timings["monitor"] = (self.clock() - t0) * 1e3
             return finish(STOP, f"monitor_failed: {type(exc).__name__}: {exc}")
-        timings["monitor"] = (time.perf_counter() - t0) * 1e3
+        timings["monitor"] = (self.clock() - t0) * 1e3
         diag["relevant_bas"] = [b.id for b in relevant]
         no_enter = [b.polygon for b in relevant if b.EB_type == "no_enter"]
 
         # -- control specifications and Algorithm 3 (lines 5-9)
-        t0 = time.perf_counter()
+        t0 = self.clock()
         try:
             objectives, constraints = self.spec.control_terms(relevant)
             cop = generate_cop(objectives, constraints, priority, relevant_bas=diag["relevant_bas"])
             active = self.mpc.active_limits(cop, robot)
         except Exception as exc:  # noqa: BLE001
-            timings["cop"] = (time.perf_counter() - t0) * 1e3
+            timings["cop"] = (self.clock() - t0) * 1e3
             return finish(STOP, f"cop_failed: {type(exc).__name__}: {exc}")
-        timings["cop"] = (time.perf_counter() - t0) * 1e3
+        timings["cop"] = (self.clock() - t0) * 1e3
         self.last_cop = cop
         diag["function_ids"] = list(cop.function_ids)
         diag["objectives"] = [t.function_id for t in cop.objectives]
@@ -273,20 +277,20 @@ class Controller:
         if force_stop:
             return finish(STOP, str(force_stop))
         budget = s.safety.time_budget
-        if budget <= 0 or time.perf_counter() - t_start >= budget:
+        if budget <= 0 or self.clock() - t_start >= budget:
             return finish(STOP, "deadline: time budget spent before the solve")
 
         # -- MPC (line 10)
-        t0 = time.perf_counter()
+        t0 = self.clock()
         prev = self.last_command
         u_prev = [prev.v, prev.omega] if ms.model == "unicycle" else [prev.v, prev.vy, prev.omega]
         try:
             res = self.mpc.solve(pose, cop, robot, u_prev)
         except Exception as exc:  # noqa: BLE001
-            timings["mpc"] = (time.perf_counter() - t0) * 1e3
+            timings["mpc"] = (self.clock() - t0) * 1e3
             self.mpc.reset()
             return finish(STOP, f"mpc_failed: {type(exc).__name__}: {exc}")
-        timings["mpc"] = (time.perf_counter() - t0) * 1e3
+        timings["mpc"] = (self.clock() - t0) * 1e3
         timings["mpc_solve"] = res.solve_time * 1e3
         timings["mpc_prepare"] = res.prepare_time * 1e3
         if res.build_time:
@@ -305,7 +309,7 @@ class Controller:
             Command(float(u[0]), float(u[2]), float(u[1]))
         if not cmd.is_finite():
             return finish(STOP, "solver: non-finite command")
-        if time.perf_counter() - t_start > budget:
+        if self.clock() - t_start > budget:
             return finish(STOP, f"deadline: step took longer than the {budget * 1e3:.1f} ms budget")
         result = finish(cmd, None)
         self._update_latch(relevant, active, result[0])

@@ -374,6 +374,24 @@ cases:
     covers: [missing-file]
     what: "a file that does not exist (named at test time, never created)"
     generate: missing
+  - file: rdf/ctx_in_context_object.jsonld
+    run: validate
+    exit: 2
+    words: ["'https://example.org/c' is remote", "never fetches"]
+    covers: [context-remote]
+    what: "an @context key inside the context object (found by the fuzz test: rdflib fetched it)"
+  - file: rdf/ctx_in_context_propagate.jsonld
+    run: validate
+    exit: 2
+    words: ["'https://example.org/p.jsonld' is remote"]
+    covers: [context-remote]
+    what: "an inline context with @propagate and a nested remote @context (rdflib fetched it)"
+  - file: rdf/ctx_in_context_included.jsonld
+    run: validate
+    exit: 2
+    words: ["'http://192.0.2.3/ctx' is remote"]
+    covers: [context-remote]
+    what: "a context object nesting a remote @context, on an @included node (rdflib fetched it)"
   - file: geometry/wkt_nan_point.ttl
     run: validate
     exit: 1
@@ -1178,3 +1196,15 @@ cases:
     words: ["node humans[0].path", "expected at least 1 item, got 0"]
     covers: [geometry-empty]
     what: "a human without a path"
+  - file: scenarios/obstacle_nan_first_vertex.yaml
+    run: scenario
+    exit: 1
+    words: ["node obstacles[0].polygon[0][0]", "nan is not a finite number"]
+    covers: [geometry-nan]
+    what: "an obstacle whose first vertex is NaN (crashed: GEOSException closing the ring)"
+  - file: scenarios/ba_nan_first_vertex.yaml
+    run: scenario
+    exit: 1
+    words: ["node events[0].add_behavior_area.coordinates_x[0]", "nan is not a finite number"]
+    covers: [geometry-nan]
+    what: "an injected BA whose first vertex is NaN (crashed: GEOSException closing the ring)"

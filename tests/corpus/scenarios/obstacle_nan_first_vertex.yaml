@@ -1,0 +1,10 @@
+# an obstacle whose first vertex is NaN (crashed: GEOSException closing the ring)
+name: corpus base
+map: ../support/lab.geojson
+behaviors: [../support/behaviors.ttl]
+priority: [NoDamage, CompleteTask, Safety, Progress]
+robot: {start: [1.0, 1.25, 0.0], radius: 0.3, limits: [1.0, 1.5]}
+goals: [G1]
+duration: 30.0
+dt: 0.1
+obstacles: [{polygon: [[.nan, 1], [4, 1], [4, 2], [3, 2]]}]
