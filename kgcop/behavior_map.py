@@ -224,6 +224,9 @@ class BehaviorMap:
         self._static_leaf_classes: set[str] = set()
         self._static_leaf_ids: set[str] = set()
         self._direction_cache: dict[str, tuple[float, float] | None] = {}
+        #: per lane resolved for ``toward_destination``: (destination id, unit axis, extent of the
+        #: destination along it (min, max), sign chosen); survives regenerations (hysteresis)
+        self._direction_refs: dict[str, tuple[str, tuple[float, float], float, float, float]] = {}
         self._bas_cache: list[BehaviorArea] | None = None
         #: per continuous SB, the change counters of its inputs when its BAs were last made
         self._continuous_inputs: dict[str, tuple[Any, ...]] = {}
@@ -883,8 +886,27 @@ class BehaviorMap:
             del self._injected[k]
         if gone:
             self._bas_cache = None
+        if self._direction_passed():
+            self._full_dirty = True
         self._ensure_current()
         return self.bas
+
+    def _direction_passed(self) -> bool:
+        """Whether the robot has passed the destination along a lane whose ``toward_destination``
+        direction was resolved before, so that the direction now points the other way."""
+        xy = self._robot_xy()
+        if xy is None or not self._direction_cache:
+            return False
+        dest = self.destination
+        for sa_id in self._direction_cache:
+            ref = self._direction_refs.get(sa_id)
+            if ref is None or ref[0] != dest:
+                continue
+            _, u, lo, hi, sign = ref
+            p = _dot(u, xy)
+            if (p < lo and sign < 0) or (p > hi and sign > 0):
+                return True
+        return False
 
     @property
     def bas(self) -> list[BehaviorArea]:
@@ -1070,7 +1092,7 @@ class BehaviorMap:
             d = self._toward_destination_of(sa.geometry, sa.annotations)
         else:
             if sa.id not in self._direction_cache:
-                self._direction_cache[sa.id] = self._toward_destination_of(sa.geometry, sa.annotations)
+                self._direction_cache[sa.id] = self._toward_destination_of(sa.geometry, sa.annotations, sa.id)
             d = self._direction_cache[sa.id]
         if d is None:
             warnings.warn(f"SB {plan.sb}: {TOWARD_DESTINATION!r} on {sa.id} cannot be resolved (no destination "
@@ -1079,13 +1101,20 @@ class BehaviorMap:
         sub = (lambda vals: tuple(d if isinstance(v, _Token) else v for v in vals))
         return sub(plan.tsq_parameters), sub(plan.eb_parameter_value)
 
-    def _toward_destination_of(self, geometry: BaseGeometry, annotations: Mapping[str, Any]
-                               ) -> tuple[float, float] | None:
+    def _toward_destination_of(self, geometry: BaseGeometry, annotations: Mapping[str, Any],
+                               sa_id: str | None = None) -> tuple[float, float] | None:
         """``toward_destination``: the unit vector along the long axis of ``geometry``'s minimum rotated
-        rectangle (a lane) that points toward the current destination.
+        rectangle (a lane) that points toward the current destination, seen from the robot.
 
-        Without a destination, the SA's own ``direction`` annotation is used if it has one. When the
-        destination is level with the lane's centre, the sign follows the ``direction`` annotation.
+        With the robot placed, the sign is that of the way from the robot to the destination along the
+        axis: a robot that has passed its destination (a detour around a person took it by) is sent
+        back. While the robot is level with the destination (within its extent along the axis) the sign
+        of the previous resolution for this lane (``sa_id``) is kept, so that the direction does not flip
+        back and forth; :meth:`tick` regenerates when the robot has passed it. Without a robot, or level
+        with the destination the first time, the sign is that of the way from the lane's centre to the
+        destination. Without a destination, the SA's own ``direction`` annotation is used if it has one.
+        When the destination is level with the lane's centre, the sign follows the ``direction``
+        annotation.
         """
         lane_dir = annotations.get("direction")
         dests = self.store.by_class(_KG + "Destination")
@@ -1112,7 +1141,23 @@ class BehaviorMap:
                 s = -1.0
             else:
                 s = 1.0
-        return (u[0] + 0.0, u[1] + 0.0) if s > 0 else (0.0 - u[0], 0.0 - u[1])
+        proj = [_dot(u, q) for q in dest.geometry.exterior.coords] if isinstance(dest.geometry, Polygon) \
+            else [_dot(u, (g.x, g.y))]
+        lo, hi = min(proj), max(proj)
+        robot = self._robot_xy()
+        if robot is not None:
+            p = _dot(u, robot)
+            prev = self._direction_refs.get(sa_id) if sa_id is not None else None
+            if p < lo:
+                s = 1.0
+            elif p > hi:
+                s = -1.0
+            elif prev is not None and prev[0] == dest.id and prev[1] == u:
+                s = prev[4]
+        sign = 1.0 if s > 0 else -1.0
+        if sa_id is not None:
+            self._direction_refs[sa_id] = (dest.id, u, lo, hi, sign)
+        return (u[0] + 0.0, u[1] + 0.0) if sign > 0 else (0.0 - u[0], 0.0 - u[1])
 
     # -- output ---------------------------------------------------------------------------------------
     def to_geojson(self) -> dict[str, Any]:

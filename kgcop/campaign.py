@@ -55,6 +55,9 @@ from kgcop.sim.scenario import (AddBehaviorArea, BehaviorAreaSpec, Event, LaserD
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman
 
 FORMAT = "kgcop-campaign/1"
+#: version of :func:`generate_case`: a case seed names the same case only for the same version (bump it
+#: whenever the generator changes, and re-derive the regression seeds of tests/test_campaign_regressions.py)
+GENERATOR_VERSION = 1
 INTENTIONS = ("NoDamage", "CompleteTask", "Safety", "Progress")
 #: the paper's default priority (highest first)
 PAPER_PRIORITY = ("NoDamage", "CompleteTask", "Safety", "Progress")
@@ -214,6 +217,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
     shorter runs (the test-suite profile); ``"full"`` is the campaign's."""
     g = _Gen(seed, profile)
     rng = g.rng
+    tscale = 1.0 if profile == "full" else 0.5       # times of humans and events
     kind = MAP_KINDS[rng.randrange(len(MAP_KINDS))]
     radius = round(g.u(0.2, 0.35), 3)
     holonomic = g.chance(0.25)
@@ -226,7 +230,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
     goal_polys: list[Polygon] = []
     route: list[tuple[float, float]] = []            # local waypoints start -> goals (for humans, BAs)
     if kind == "corridor":
-        L = g.u(*_size(profile, (7.0, 10.0), (9.0, 16.0)))
+        L = g.u(*_size(profile, (5.0, 7.5), (9.0, 16.0)))
         W = g.u(2.4, 3.6)
         free = _rect(0, 0, L, W)
         lw = min(W - 0.1, g.u(2.0, 2.6))
@@ -241,8 +245,8 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
         route = [start, (gp.centroid.x, gp.centroid.y)]
         lane_axis = [(lane, (1.0, 0.0), y0, y0 + lw)]
     elif kind == "l_corridor":
-        La = g.u(*_size(profile, (6.0, 8.0), (7.0, 12.0)))
-        Lb = g.u(*_size(profile, (5.0, 7.0), (6.0, 10.0)))
+        La = g.u(*_size(profile, (5.0, 6.5), (7.0, 12.0)))
+        Lb = g.u(*_size(profile, (4.5, 6.0), (6.0, 10.0)))
         W = g.u(2.6, 3.4)
         left = g.chance(0.5)
         if left:   # second leg goes +y from the end of the first
@@ -277,7 +281,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
         route = [start, (g1.centroid.x, g1.centroid.y), (g2.centroid.x, g2.centroid.y)]
         lane_axis = [(lane_a, (1.0, 0.0), y0, y0 + lw)]
     else:  # room
-        Wr = g.u(*_size(profile, (7.0, 10.0), (8.0, 14.0)))
+        Wr = g.u(*_size(profile, (6.0, 8.0), (8.0, 14.0)))
         Hr = g.u(5.0, 9.0)
         free = _rect(0, 0, Wr, Hr)
         lw = g.u(2.0, 2.6)
@@ -325,6 +329,21 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
                 placed_pillars.append(p)
                 g.add("P", "Pillar", p)
                 break
+    # --- interior wall stubs (rooms): from the top or bottom wall toward the lane, ending short of it or
+    # intruding up to 0.6 m into it
+    if kind == "room":
+        for _ in range(rng.choice([0, 0, 1, 2])):
+            for _try in range(10):
+                x = g.u(x_lo, max(x_lo, x_hi))
+                th = g.u(0.1, 0.25)
+                if g.chance(0.5):
+                    p = _rect(x, -0.05, x + th, ly0 + g.u(-0.6, 0.6))
+                else:
+                    p = _rect(x, ly1 - g.u(-0.6, 0.6), x + th, free.bounds[3] + 0.05)
+                if p.area > 0 and clear_of(p, placed_pillars):
+                    placed_pillars.append(p)
+                    g.add("W", "Wall", p)
+                    break
     # --- functional areas -------------------------------------------------------------------------------
     for _ in range(rng.randint(0, 2)):
         w, h = g.u(0.8, 2.5), g.u(0.5, 1.5)
@@ -370,9 +389,9 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
         else:                       # stands in the lane for a while, then leaves through a side door
             x = g.u(x_lo, max(x_lo, x_hi) + 1.0)
             path = [(x, mid + g.u(-0.6, 0.6)), (x + g.u(-0.5, 0.5), out_lo if g.chance(0.5) else out_hi)]
-            waits = [g.u(2.0, 20.0), 0.0]
+            waits = [g.u(2.0, 20.0) * tscale, 0.0]
         humans_local.append({"id": hid, "mode": mode, "path": path, "waits": waits, "radius": hr,
-                             "speed": round(g.u(0.4, 1.2), 3), "start": round(g.u(0.0, 12.0), 2),
+                             "speed": round(g.u(0.4, 1.2), 3), "start": round(g.u(0.0, 12.0) * tscale, 2),
                              "present_before_start": g.chance(0.7)})
 
     # --- injected BAs, laser dropouts, priority changes ---------------------------------------------------
@@ -393,8 +412,8 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
             ang = g.u(-math.pi, math.pi)
             direction: Any = "toward_destination" if g.chance(0.5) else (math.cos(ang), math.sin(ang))
             values = (round(g.u(0.2, 1.5), 3), round(g.u(0.3, 1.5), 3), direction)
-        at = round(g.u(0.0, 25.0 if profile == "full" else 12.0), 1)
-        duration = None if g.chance(0.3) else round(g.u(1.0, 12.0), 1)
+        at = round(g.u(0.0, 25.0) * tscale, 1)
+        duration = None if g.chance(0.3) else round(g.u(1.0, 12.0) * tscale, 1)
         robot_frame = g.chance(0.5)
         n = rng.choice([4, 4, 5, 6])
         if robot_frame:      # ahead of (or on) the robot, in its frame
@@ -416,10 +435,10 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
                              "duration": duration, "frame": "robot" if robot_frame else "map",
                              "remove_at_every_loop": g.chance(0.05)})
     if g.chance(0.2):
-        events_local.append({"kind": "dropout", "at": round(g.u(1.0, 20.0), 1), "duration": round(g.u(0.2, 2.0), 1)})
+        events_local.append({"kind": "dropout", "at": round(g.u(1.0, 20.0) * tscale, 1), "duration": round(g.u(0.2, 2.0), 1)})
     priority = PAPER_PRIORITY if g.chance(0.4) else tuple(rng.sample(INTENTIONS, 4))
     if g.chance(0.15):
-        events_local.append({"kind": "priority", "at": round(g.u(2.0, 20.0), 1),
+        events_local.append({"kind": "priority", "at": round(g.u(2.0, 20.0) * tscale, 1),
                              "priority": tuple(rng.sample(INTENTIONS, 4))})
 
     # --- to the map frame ---------------------------------------------------------------------------------
@@ -469,8 +488,8 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
     route_len = sum(math.dist(a, b) for a, b in zip(route, route[1:]))
     last_activity = max([0.0, *(h.end_time for h in humans), *(ev.at + (getattr(ev, "duration", 0.0) or 0.0)
                                                                 for ev in events)])
-    duration = min(route_len / 0.25 + 15.0 + 0.5 * last_activity, 90.0 if profile == "full" else 60.0)
-    duration = round(max(duration, 25.0), 1)
+    duration = min(route_len / 0.25 + 15.0 * tscale + 0.5 * last_activity, 90.0 if profile == "full" else 35.0)
+    duration = round(max(duration, 25.0 * tscale), 1)
     laser = LaserConfig(range_max=8.0, noise_std=rng.choice([0.0, 0.0, 0.003, 0.01]), seed=seed % (2 ** 31))
     name = f"campaign case {seed}" + (f" (run {index})" if index is not None else "")
     scn = Scenario(name=name, path=Path(f"campaign_{seed}.yaml"), map=Path(f"campaign_{seed}.geojson"),
@@ -698,7 +717,7 @@ def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True)
             stop = "all goals reached"
             break
         # -- a permanent standstill ends the run early
-        standing = speed < STAND_V and abs(command.omega) < STAND_OMEGA and not diag.fallback
+        standing = speed < STAND_V and abs(command.omega) < STAND_OMEGA
         standing_since = (standing_since if standing_since is not None else world.t) if standing else None
         if early_stop and standing_since is not None and world.t - standing_since >= QUIESCENT_TIME and \
                 world.t > last_change + dt and not any(b.expires_at is not None and b.expires_at > world.t
@@ -723,8 +742,10 @@ def outcome_of(result: Any, stop: str | None = None) -> tuple[str, str, dict[str
       loop's own diagnostics (:func:`standstill_reason`);
     * ``incomplete``: still moving and still getting closer to its destination when the run ended (the
       run was too short; not a failure);
-    * ``oscillation``: still moving in the last ``OSCILLATION_WINDOW`` s, without getting
-      ``OSCILLATION_MIN_PROGRESS`` closer to its destination (a failure: "no endless oscillation").
+    * ``oscillation``: still moving in the last ``OSCILLATION_WINDOW`` s — at least
+      ``OSCILLATION_MIN_PATH`` m of path plus turning — without getting ``OSCILLATION_MIN_PROGRESS``
+      closer to its destination (a failure: "no endless oscillation"); less motion than that is a
+      standstill (creeping).
     """
     scn = result.scenario
     rec = result.records
@@ -743,6 +764,9 @@ def outcome_of(result: Any, stop: str | None = None) -> tuple[str, str, dict[str
     if w["progress"] >= OSCILLATION_MIN_PROGRESS:
         return "incomplete", (f"still driving toward {w['destination']} when the {scn.duration:g} s run ended "
                               f"({w['progress']:.2f} m closer in the last {w['seconds']:.0f} s)"), details
+    if w["motion"] < OSCILLATION_MIN_PATH:
+        return "standstill", (standstill_reason(result) + f" (creeping: {w['motion']:.2f} m of motion in the "
+                              f"last {w['seconds']:.0f} s)"), details
     return "oscillation", (f"moving without progress in the last {w['seconds']:.0f} s: {w['motion']:.2f} m of "
                            f"motion (turning counted as radius x angle), {w['displacement']:.2f} m net "
                            f"displacement, {w['progress']:.2f} m closer to {w['destination']}"), details
@@ -1003,3 +1027,61 @@ def write_summary(summary: dict[str, Any], path: Path) -> None:
             return [clean(v) for v in o]
         return o
     Path(path).write_text(json.dumps(clean(summary), indent=2) + "\n")
+
+
+# ------------------------------------------------------------------------------------------------ export
+def export_case(case: Case, folder: Path) -> Path:
+    """Write a case as files ``kgcop simulate`` runs: ``folder/maps/campaign_SEED.geojson``,
+    ``folder/behaviors/paper_table1.ttl`` and ``folder/scenarios/campaign_SEED.yaml``; returns the YAML.
+    (The simulate path has no early stop and reports through ``summary.json`` / ``trajectory.png``.)"""
+    import shutil
+
+    import yaml
+
+    folder = Path(folder)
+    for sub in ("maps", "behaviors", "scenarios"):
+        (folder / sub).mkdir(parents=True, exist_ok=True)
+    (folder / "maps" / f"campaign_{case.seed}.geojson").write_text(json.dumps(case.geojson, indent=1) + "\n")
+    shutil.copyfile(behaviors_path(), folder / "behaviors" / behaviors_path().name)
+    scn = case.scenario
+    r = scn.robot
+    doc: dict[str, Any] = {
+        "name": scn.name, "description": scn.description,
+        "map": f"../maps/campaign_{case.seed}.geojson", "behaviors": [f"../behaviors/{behaviors_path().name}"],
+        "priority": list(scn.priority),
+        "robot": {"start": list(r.start), "radius": r.radius, "limits": [r.v_max, r.omega_max],
+                  "kinematics": r.kinematics},
+        "goals": list(scn.goals), "duration": scn.duration, "dt": scn.dt,
+        "laser": {"beams": scn.laser.beams, "fov_deg": scn.laser.fov_deg, "range_max": scn.laser.range_max,
+                  "range_min": scn.laser.range_min, "noise_std": scn.laser.noise_std, "seed": scn.laser.seed},
+    }
+    events = []
+    for ev in scn.events:
+        if isinstance(ev, AddBehaviorArea):
+            a = ev.area
+            e: dict[str, Any] = {"at": ev.at, "frame": ev.frame, "add_behavior_area": {
+                "id": a.id, "EB_type": a.EB_type, "EB_parameter_type": list(a.EB_parameter_type),
+                "EB_parameter_value": [list(v) if isinstance(v, tuple) else v for v in a.EB_parameter_value],
+                "intention_type": a.intention_type, "coordinates_x": list(a.coordinates_x),
+                "coordinates_y": list(a.coordinates_y), "remove_at_every_loop": a.remove_at_every_loop}}
+            if ev.duration is not None:
+                e["duration"] = ev.duration
+            events.append(e)
+        elif isinstance(ev, LaserDropout):
+            events.append({"at": ev.at, "laser_dropout": {"duration": ev.duration}})
+        elif isinstance(ev, SetPriority):
+            events.append({"at": ev.at, "set_priority": list(ev.priority)})
+    if events:
+        doc["events"] = events
+    if scn.humans:
+        doc["humans"] = [{"id": h.id, "path": [list(q) for q in h.path], "speed": h.speed, "start": h.start,
+                          "radius": h.radius, "present_before_start": h.present_before_start,
+                          **({"waits": list(h.waits)} if h.waits else {})} for h in scn.humans]
+    if scn.obstacles:
+        doc["obstacles"] = [{"id": o.id, "kind": o.kind,
+                             "polygon": [list(q) for q in list(o.polygon.exterior.coords)[:-1]]}
+                            for o in scn.obstacles]
+    p = folder / "scenarios" / f"campaign_{case.seed}.yaml"
+    p.write_text(f"# kgcop campaign case {case.seed} ({case.kind}); generator version {GENERATOR_VERSION}\n"
+                 + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120))
+    return p

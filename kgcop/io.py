@@ -17,6 +17,8 @@ other than the one named (plus kgcop's own bundled files, such as the JSON-LD co
 * ``owl:imports`` anywhere is refused (kgcop never follows imports; loading all files yourself is explicit).
 * SHACL statements (``sh:`` vocabulary, e.g. ``sh:sparql``) in application files are refused: kgcop
   validates with its bundled shapes only.
+* WKT literals nested deeper than :data:`MAX_WKT_NESTING` parentheses are refused: GEOS parses nested
+  GEOMETRYCOLLECTIONs recursively and crashes the process (a segmentation fault) on deep ones.
 * rdflib's SPARQL engine is configured when this module is imported so that no query can ``LOAD`` a
   graph, read ``FROM`` a remote graph or call a ``SERVICE``.
 
@@ -55,6 +57,10 @@ MAX_FILE_BYTES: int = 32 * 1024 * 1024
 #: that holds more is refused while it is parsed, after at most this many statements' work. About 24,000
 #: semantic annotations of a GeoJSON map (4 statements each) fit; validating that many takes ~30 s.
 MAX_STATEMENTS: int = 100_000
+
+#: Deepest parenthesis nesting of a WKT literal that is read (a MULTIPOLYGON has 3). Far deeper ones crash
+#: GEOS; :func:`kgcop.validate.check_wkt` reports anything deeper than a MULTIPOLYGON.
+MAX_WKT_NESTING: int = 16
 
 #: file extension -> format handled by :func:`load_file`
 FORMATS: dict[str, str] = {".ttl": "turtle", ".jsonld": "json-ld", ".json": "json-ld", ".geojson": "geojson"}
@@ -215,6 +221,18 @@ def _read_text(path: Path) -> str:
             file=name, fix="convert it to Turtle, e.g. `rdfpipe -i xml -o turtle FILE > FILE.ttl` on a trusted machine",
         )
     return text
+
+
+def wkt_nesting(text: str) -> int:
+    """Deepest parenthesis nesting of a WKT string (``POLYGON ((0 0, ...))`` -> 2)."""
+    depth = deepest = 0
+    for ch in text:
+        if ch == "(":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch == ")":
+            depth -= 1
+    return deepest
 
 
 def _check_lists(graph: Graph, name: str) -> None:
@@ -621,7 +639,20 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
             doc = _geojson_to_jsonld(doc, name)
         graph = _parse_jsonld(doc, name, base)
     _check_graph(graph, name)
-    for s, _, o in graph:
+    for s, p, o in graph:
+        for term in (s, p, o):
+            if isinstance(term, rdflib.URIRef) and _BAD_IRI_CHARS.search(term):
+                # rdflib keeps such IRIs; SHACL reports and serialisation then fail on them
+                raise UnreadableInput(
+                    f"{_short(term)!r} is not a valid IRI (it contains spaces or one of <>\"{{}}|\\^`)",
+                    file=name, node=_node_name(graph, s) if term is not s else None,
+                    fix="check the spelling of names and keys: no spaces; a key starting with @ must be a "
+                        "JSON-LD keyword such as @id")
+        if p == GEO.asWKT and isinstance(o, rdflib.Literal) and wkt_nesting(o) > MAX_WKT_NESTING:
+            raise UnsafeInput(
+                f"a WKT geometry is nested more than {MAX_WKT_NESTING} parentheses deep (GEOMETRYCOLLECTIONs inside "
+                "one another?); kgcop refuses it because the geometry library would crash on it",
+                file=name, node=_node_name(graph, s), fix="use a POLYGON, MULTIPOLYGON, LINESTRING or POINT")
         if not isinstance(o, rdflib.Literal) or o.datatype is None:
             continue
         if "@" in str(o.datatype):
@@ -651,4 +682,5 @@ def load_bundled(path: str | os.PathLike[str]) -> Graph:
     return graph
 
 
-__all__ = ["FORMATS", "MAX_FILE_BYTES", "MAX_STATEMENTS", "geojson_to_wkt", "harden_sparql", "load_bundled", "load_file"]
+__all__ = ["FORMATS", "MAX_FILE_BYTES", "MAX_STATEMENTS", "MAX_WKT_NESTING", "geojson_to_wkt", "harden_sparql",
+           "load_bundled", "load_file", "wkt_nesting"]

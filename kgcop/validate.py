@@ -701,17 +701,6 @@ def _finite(n: Any) -> bool:
         return False
 
 
-def _paren_depth(text: str) -> int:
-    depth = deepest = 0
-    for ch in text:
-        if ch == "(":
-            depth += 1
-            deepest = max(deepest, depth)
-        elif ch == ")":
-            depth -= 1
-    return deepest
-
-
 def check_wkt(text: str) -> tuple[str, str] | None:
     """Why a WKT string is not a usable SA geometry, as ``(message, fix)``; None when it is fine.
 
@@ -726,7 +715,7 @@ def check_wkt(text: str) -> tuple[str, str] | None:
                 "remove the <...> prefix and write coordinates in metres")
     if re.search(r"(?i)\b(nan|inf|infinity)\b", stripped):
         return "geometry has NaN or infinite coordinates", "replace them with finite numbers (metres)"
-    if _paren_depth(stripped) > _MAX_WKT_DEPTH:
+    if io.wkt_nesting(stripped) > _MAX_WKT_DEPTH:
         return ("geometry is nested too deeply for a map geometry (e.g. GEOMETRYCOLLECTIONs inside one another)",
                 "use a POLYGON, MULTIPOLYGON, LINESTRING or POINT")
     with warnings.catch_warnings():

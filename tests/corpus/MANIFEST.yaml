@@ -392,6 +392,18 @@ cases:
     words: ["'http://192.0.2.3/ctx' is remote"]
     covers: [context-remote]
     what: "a context object nesting a remote @context, on an @included node (rdflib fetched it)"
+  - file: rdf/jsonld_key_not_keyword.jsonld
+    run: validate
+    exit: 2
+    words: ["'kg:@`d' is not a valid IRI", "JSON-LD keyword"]
+    covers: [malformed-jsonld]
+    what: "\"@id\" with a flipped byte (\"@`d\"): an invalid IRI that crashed pyshacl (found by the fuzz test)"
+  - file: rdf/turtle_iri_with_space.ttl
+    run: validate
+    exit: 2
+    words: ["node SB_x", "'EB stop' is not a valid IRI"]
+    covers: [malformed-turtle]
+    what: "an IRI with a space (rdflib accepts it with a warning)"
   - file: geometry/wkt_nan_point.ttl
     run: validate
     exit: 1
@@ -484,11 +496,17 @@ cases:
     what: "a geometry collection"
   - file: geometry/wkt_deep_collection.ttl
     run: validate
-    exit: 1
-    words: ["node W1", "nested too deeply"]
+    exit: 2
+    words: ["node W1", "nested more than 16 parentheses deep"]
     covers: [geometry-degenerate, deep-nesting]
-    what: "GEOMETRYCOLLECTION nested 100,000 deep (2 MB; GEOS crashed the process parsing it)"
+    what: "GEOMETRYCOLLECTION nested 100,000 deep (2 MB): GEOS crashed the process (validate and behavior-map) parsing it"
     generate: wkt_deep_collection
+  - file: geometry/wkt_nested_collection.ttl
+    run: validate
+    exit: 1
+    words: ["node W1", "nested too deeply for a map geometry"]
+    covers: [geometry-degenerate]
+    what: "geometry collections inside one another"
   - file: geometry/wkt_crs_prefix.ttl
     run: validate
     exit: 1
@@ -676,6 +694,12 @@ cases:
     covers: [geometry-degenerate, deep-nesting]
     what: "coordinates nested 100,000 deep"
     generate: geojson_deep_coordinates
+  - file: geometry/geojson_property_key_with_space.geojson
+    run: validate
+    exit: 2
+    words: ["node W1", "'kg:max speed' is not a valid IRI"]
+    covers: [careless]
+    what: "a property name with a space"
   - file: behaviors/filtered_cycle_self.ttl
     run: validate
     exit: 1

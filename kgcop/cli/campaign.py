@@ -1,0 +1,76 @@
+"""``kgcop campaign --runs N --seed S [--out FILE.json] [--workers W] [--case SEED ...] [--export DIR]``.
+
+Runs the randomized closed-loop safety campaign (:mod:`kgcop.campaign`): N generated cases (seed S, run i
+has the case seed ``case_seed(S, i)``) on W worker processes, prints a table and, with ``--out``, writes the
+JSON summary (totals ``runs``, ``goals_reached``, ``collisions``, ``no_enter_entries``,
+``out_of_limit_commands``, ``standstills``, ``fallbacks`` by cause, and one record per failing run).
+``--case`` reruns given case seeds (as printed for failing runs); ``--export DIR`` writes those cases as
+map + scenario files for ``kgcop simulate``.
+
+Exit 0 when no run failed (no collision, no no-enter entry, no out-of-limit command, no oscillation, no
+error), 1 otherwise.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from kgcop.errors import EXIT_INVALID, EXIT_OK, InvalidInput
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--runs", type=int, default=50, help="number of generated cases (default 50)")
+    p.add_argument("--seed", type=int, default=1, help="campaign seed (default 1)")
+    p.add_argument("--out", type=Path, help="write the JSON summary to this file")
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: number of CPUs)")
+    p.add_argument("--case", type=int, nargs="+", metavar="SEED", help="run these case seeds instead")
+    p.add_argument("--export", type=Path, metavar="DIR",
+                   help="with --case: write the cases as scenario files for `kgcop simulate` and exit")
+    p.add_argument("--profile", choices=("full", "quick"), default="full",
+                   help="case sizes: full (default) or quick (smaller maps, shorter runs)")
+    p.add_argument("--solver", choices=("ipopt", "sqpmethod"), default="ipopt", help="MPC solver (default ipopt)")
+    p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    from kgcop import campaign
+
+    if args.runs < 1:
+        raise InvalidInput(f"--runs {args.runs}: at least one run", node="--runs", fix="e.g. --runs 50")
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInput(f"--workers {args.workers}: at least one worker", node="--workers")
+    if args.export is not None:
+        if not args.case:
+            raise InvalidInput("--export needs --case SEED ...", node="--export",
+                               fix="e.g. kgcop campaign --case 1234 --export cases/")
+        for s in args.case:
+            p = campaign.export_case(campaign.generate_case(s, profile=args.profile), args.export)
+            print(f"wrote {p}  (run: kgcop simulate {p} --out <dir>)")
+        return EXIT_OK
+    show = not args.no_progress and sys.stderr.isatty()
+    started = time.perf_counter()
+
+    def progress(done: int, total: int, rec: dict) -> None:
+        if not show:
+            return
+        rate = done / max(time.perf_counter() - started, 1e-9)
+        left = (total - done) / rate if rate > 0 else 0.0
+        flag = " FAILED" if rec.get("failed") else ""
+        sys.stderr.write(f"\r  {done}/{total} runs, {left / 60:4.1f} min left; last: {rec['kind']} "
+                         f"{rec['outcome']}{flag}          ")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    summary = campaign.run_campaign(args.runs, args.seed, workers=args.workers, profile=args.profile,
+                                    solver=args.solver, progress=progress, seeds=args.case)
+    summary["command"] = "kgcop campaign " + " ".join(sys.argv[sys.argv.index("campaign") + 1:]) \
+        if "campaign" in sys.argv else "kgcop campaign"
+    print(campaign.format_table(summary))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        campaign.write_summary(summary, args.out)
+        print(f"\n  wrote {args.out}")
+    return EXIT_OK if summary["failing_run_count"] == 0 else EXIT_INVALID
