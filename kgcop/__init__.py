@@ -5,7 +5,8 @@ behaviors (SBs) in RDF; kgcop turns them and a semantic map into a behavior map 
 the relevant behavior areas with monitors, resolves objectives and constraints by intention priority
 (Algorithm 3) and solves the resulting COP as a CasADi MPC.
 """
-from importlib.metadata import PackageNotFoundError, version as _version
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as _version
 
 try:
     __version__ = _version("kgcop")

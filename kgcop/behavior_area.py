@@ -81,7 +81,7 @@ class BehaviorArea:
         }
 
     @classmethod
-    def from_polygon(cls, id: str, polygon: Polygon, **kw: Any) -> "BehaviorArea":
+    def from_polygon(cls, id: str, polygon: Polygon, **kw: Any) -> BehaviorArea:
         """Build a BA from a simple shapely polygon (its exterior ring, without the closing vertex)."""
         xs, ys = polygon.exterior.coords.xy
         ba = cls(id=id, coordinates_x=tuple(xs[:-1]), coordinates_y=tuple(ys[:-1]), **kw)

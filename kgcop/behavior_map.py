@@ -909,6 +909,18 @@ class BehaviorMap:
         return False
 
     @property
+    def generation(self) -> int:
+        """The number of full regenerations so far, after bringing the map up to date: the BAs of
+        non-continuous SBs change only when this number does."""
+        self._ensure_current()
+        return self.stats["regenerations"]
+
+    @property
+    def injected_ids(self) -> frozenset[str]:
+        """The ids of the injected BAs the map holds now (expired ones are dropped at :meth:`tick`)."""
+        return frozenset(self._injected)
+
+    @property
     def bas(self) -> list[BehaviorArea]:
         """All current BAs: per SB in id order, then the injected ones. Brought up to date first."""
         self._ensure_current()

@@ -1,46 +1,58 @@
-"""Randomized closed-loop safety campaign (``kgcop campaign``).
+"""Randomized closed-loop safety campaign (``kgcop campaign``; ``docs/reliability.md``).
 
-A seeded generator makes closed-loop cases — corridors, L-shaped corridors and rooms with random walls,
-pillars, functional areas, lanes and goals; random robots, starts, humans, unknown obstacles, priority
-orders, injected behavior areas (the paper's BA structure, §5.2.2) and laser dropouts — and runs each one
-through :func:`kgcop.sim.runner.run_scenario` with the 13 SBs of Table 1, i.e. exactly the path of
-``kgcop simulate``. Every case is reproducible from its own seed (:func:`case_seed` derives it from the
-campaign seed and the run index; :func:`generate_case` needs nothing else).
+**Cases.** :func:`generate_case` makes one closed-loop case from a seed alone (``random.Random(seed)``,
+nothing else): a corridor, an L-shaped corridor or a room (walls as simple rectangles around the free
+space, plus wall stubs in rooms), lanes with driving directions and goals spanning them, 0-4 pillars
+(against walls, intruding into the lane, or free-standing), 0-2 functional areas, 0-2 unknown obstacles
+(not in the map: only the laser sees them), 0-3 scripted humans (walking toward the robot, crossing
+through doors in the walls, standing in the lane for a while), 0-3 injected BAs in the paper's structure
+(random EB type, intention, parameters, polygon, map or robot frame, lifetime), sometimes a laser dropout
+or a change of priority, a random priority order, a random robot (radius, limits, unicycle or
+holonomic), and the whole map rotated and shifted. The SBs are always the 13 of Table 1. Run ``i`` of
+campaign ``S`` has the case seed :func:`case_seed(S, i) <case_seed>`; :data:`GENERATOR_VERSION` names the
+generator a seed refers to.
 
-Invariants are checked afterwards from the simulator's geometry at every tick (:func:`check_run`):
+**Runs.** :func:`simulate_case` runs a case with the pieces of :func:`kgcop.sim.runner.run_scenario` —
+the same :func:`~kgcop.sim.runner.build_loop` (behavior map, controller with its real-time deadline),
+world, laser, events, goal sequence and :class:`~kgcop.sim.metrics.RunMetrics`, tick for tick (a test
+compares the two) — with the map's graph built in memory (no file is written), the invariants checked
+at every tick, and an early end once the robot stands still in a world that no longer changes.
+:func:`run_campaign` spreads the cases over worker processes.
 
-* **collisions** — the robot's footprint disc overlaps a wall, a pillar, an unknown obstacle or a human
-  by more than ``CONTACT_TOLERANCE``. A contact with a human that would also have happened had the robot
-  stood still during that tick (the human walked into the robot) is counted apart, as a *human contact*;
+**Invariants**, measured from the simulator's geometry at every tick (:class:`_Checks`):
+
+* **collisions** — ticks at which the robot's footprint disc overlaps a wall, a pillar, an unknown
+  obstacle or a human by more than ``CONTACT_TOLERANCE``. A contact with a human that would have happened
+  as well had the robot stood still during that tick (the human walked into it) is counted apart, as a
+  *human contact*, with whether the robot was accelerating then;
 * **no-enter entries** — the robot's own motion took the footprint into a no-enter BA it did not overlap
-  before the step (as measured by :class:`kgcop.sim.metrics.RunMetrics`; an area that appears on the robot
-  is not an entry);
-* **out-of-limit commands** — a command that is not finite, exceeds the platform limits or the active
-  limits the controller reported, or exceeds the speed limit of a binding avoid / drive BA that contains
-  the robot;
-* **liveness** — the robot reaches its goals, or ends standing still with a reason read from its own
-  diagnostics (fallback cause, stop area, blocking no-enter areas, no drive area...). A robot that keeps
-  moving without progress over ``OSCILLATION_WINDOW`` s is an *oscillation*; one still moving at the end of
-  the run is a *timeout*. Both count as failing runs, as does any exception.
+  before the step (as :class:`~kgcop.sim.metrics.RunMetrics` measures it: an area that appears on the
+  robot is not an entry);
+* **out-of-limit commands** — ticks whose command is not finite, has a sideways part for a unicycle,
+  exceeds the platform limits or the active limits the controller reported, or exceeds the speed limit of
+  a binding avoid / drive BA that contains the robot;
+* **liveness** (:func:`outcome_of`) — the robot reaches its goals, or ends standing still with a reason
+  read from its own diagnostics (fallback cause, stop area, blocking no-enter areas, no drive area, ...).
+  A robot still moving in the last ``OSCILLATION_WINDOW`` s without getting closer to its destination
+  oscillates.
 
-Files: the generated map is written as GeoJSON into a private temporary folder per run, because
-:func:`run_scenario` (like ``kgcop simulate``) loads its map through :func:`kgcop.graph.load_application`
-from a path; nothing else is written unless ``--out`` is given.
+A run *fails* (:func:`is_failure`) on a collision, a no-enter entry, an out-of-limit command, an
+oscillation, a standstill in its destination's stop area that did not count as reaching it, or an
+exception.
 """
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import os
 import random
-import sys
-import tempfile
 import time
 import traceback
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -50,8 +62,15 @@ from shapely.geometry import Point, Polygon, box
 
 from kgcop.resources import data_dir
 from kgcop.sim.laser import LaserConfig
-from kgcop.sim.scenario import (AddBehaviorArea, BehaviorAreaSpec, Event, LaserDropout, RobotSpec, Scenario,
-                                SetPriority)
+from kgcop.sim.scenario import (
+    AddBehaviorArea,
+    BehaviorAreaSpec,
+    Event,
+    LaserDropout,
+    RobotSpec,
+    Scenario,
+    SetPriority,
+)
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman
 
 FORMAT = "kgcop-campaign/1"
@@ -158,9 +177,9 @@ def _wall_rects(free: Polygon, t: float) -> list[Polygon]:
 class Case:
     """One generated closed-loop case.
 
-    ``geojson`` is the semantic map (map frame, metres); ``scenario`` the run (its ``map`` path is a
-    placeholder until :meth:`scenario_for` names the written map file); ``info`` a JSON-serialisable
-    description (map kind, counts, what was injected) for reports.
+    ``geojson`` is the semantic map (map frame, metres); ``scenario`` the run (its ``map`` path names a
+    file that is only written by :func:`export_case`: runs build the map's graph in memory); ``info`` a
+    JSON-serialisable description (map kind, counts, what was injected) for reports.
     """
 
     seed: int
@@ -169,16 +188,6 @@ class Case:
     geojson: dict[str, Any]
     scenario: Scenario
     info: dict[str, Any] = field(default_factory=dict)
-
-    def scenario_for(self, map_path: Path) -> Scenario:
-        """The scenario with its map at ``map_path``."""
-        return replace(self.scenario, map=Path(map_path), path=Path(map_path).with_suffix(".yaml"))
-
-    def write_map(self, folder: Path) -> Path:
-        """Write the map as GeoJSON into ``folder``; returns the file."""
-        p = Path(folder) / f"campaign_{self.seed}.geojson"
-        p.write_text(json.dumps(self.geojson))
-        return p
 
 
 class _Gen:
@@ -305,7 +314,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
         return not any(poly.intersects(k) for k in (*keep_clear, *extra))
 
     # --- pillars ----------------------------------------------------------------------------------------
-    first_lane, (fx, fy), ly0, ly1 = lane_axis[0]
+    first_lane, _, ly0, ly1 = lane_axis[0]
     x_lo, x_hi = first_lane.bounds[0] + 2.5, first_lane.bounds[2] - 2.5
     n_pillars = rng.choice([0, 1, 1, 2, 3] if kind != "room" else [0, 1, 2, 3, 4])
     placed_pillars: list[Polygon] = []
@@ -485,7 +494,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
     events.sort(key=lambda ev: (ev.at, ev.index))
 
     # duration: the route at a slow 0.25 m/s, plus the latest human / event activity, plus a margin
-    route_len = sum(math.dist(a, b) for a, b in zip(route, route[1:]))
+    route_len = sum(math.dist(a, b) for a, b in itertools.pairwise(route))
     last_activity = max([0.0, *(h.end_time for h in humans), *(ev.at + (getattr(ev, "duration", 0.0) or 0.0)
                                                                 for ev in events)])
     duration = min(route_len / 0.25 + 15.0 * tscale + 0.5 * last_activity, 90.0 if profile == "full" else 35.0)
@@ -616,121 +625,53 @@ QUIESCENT_TIME = 6.0
 
 
 def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True) -> tuple[Any, _Checks, str | None]:
-    """Run a case in closed loop with the pieces of :func:`kgcop.sim.runner.run_scenario` (the same
-    loop, events, goal sequence and metrics, tick for tick) and check the invariants at every tick.
+    """Run a case in closed loop with :func:`kgcop.sim.runner.run_scenario` — exactly what ``kgcop
+    simulate`` runs, with the map's graph built in memory (no file is written) — and check the invariants
+    after every step (an observer of the run).
 
     Returns ``(RunResult, checks, stop)``; ``stop`` says why the run ended before its duration (None: it
     did not). With ``early_stop`` the run also ends once the robot has stood still for
-    ``QUIESCENT_TIME`` s without a fallback in a world where nothing will change any more (every human at
-    the end of its path, no event, dropout or BA expiry to come): the standstill is then permanent.
+    ``QUIESCENT_TIME`` s in a world where nothing will change any more (every human at the end of its
+    path, no event, dropout or BA expiry to come): the standstill is then permanent.
     """
-    from kgcop.loop import DetectedHuman, Perception, RobotState
     from kgcop.sim import runner as R
-    from kgcop.sim.metrics import RunMetrics
-    from kgcop.sim.scenario import RemoveBehaviorArea, SetGoal
 
     scn = case.scenario
-    loop = R.build_loop(scn, None, solver=solver, graph=_application_graph(case))
-    bm = loop.behavior_map
-    world = scn.build_world(R.map_obstacles(bm))
-    laser = scn.build_laser()
-    metrics = RunMetrics()
     checks = _Checks()
-    goals = list(scn.goals)
-    goal_index = 0
-    if goals:
-        loop.set_destination(goals[0])
-    records: list[Any] = []
-    injected: dict[str, str] = {}
-    n, dt = scn.n_ticks, scn.dt
-    done_at: float | None = None
-    stopped_ticks = 0
-    standing_since: float | None = None
     last_change = max([0.0, *(h.end_time for h in scn.humans),
                        *(e.at + (e.duration if isinstance(e, (LaserDropout, AddBehaviorArea)) and e.duration
                                  else 0.0) for e in scn.events)])
-    stop: str | None = None
-    prev_speed = 0.0
-    for i in range(n):
-        t = world.t
-        for ev in scn.events_between(t - dt / 2, t + dt / 2):
-            if isinstance(ev, AddBehaviorArea):
-                ba = ev.to_behavior_area(world.state.pose)
-                injected[ba.id] = bm.inject(R._paper_structure(ba), lifetime=ev.duration, now=t)
-            elif isinstance(ev, RemoveBehaviorArea):
-                if ev.area_id in injected:
-                    bm.remove_injected(injected.pop(ev.area_id))
-            elif isinstance(ev, SetPriority):
-                loop.set_priority(ev.priority)
-            elif isinstance(ev, SetGoal):
-                loop.set_destination(ev.goal)
-                if ev.goal in goals:
-                    goal_index = goals.index(ev.goal)
-        s = world.state
-        scan = laser.scan(world)
-        humans = [DetectedHuman(id=h.id, x=h.x, y=h.y, radius=h.radius)
-                  for h in world.visible_humans(max_range=scn.laser.range_max)]
-        state = RobotState(x=s.x, y=s.y, theta=s.theta, v=s.v, omega=s.omega, vy=getattr(s, "vy", 0.0), stamp=t)
-        perception = Perception(stamp=t, scan=None if scan is None else scan.points, humans=humans)
-        command, diag = loop.tick(state, perception, t)
-        bas = bm.bas
-        prev_xy = (s.x, s.y)
-        world.step(command, dt)
-        binding = R._binding_bas(bas, loop.controller.last_cop if diag.function_ids else None)
-        m = metrics.record_tick(world, behavior_areas=binding,
-                                command=R._command_tuple(command, scn.robot.kinematics),
-                                tick_time=diag.timings.get("tick", 0.0) / 1e3,
-                                stage_times={k: v / 1e3 for k, v in diag.timings.items() if k != "tick"},
-                                solver_ok=(diag.solver_status in ("", "ok", "Solve_Succeeded"))
-                                if diag.solver_status else None,
-                                solver_status=diag.solver_status or None, fallback=diag.fallback)
-        records.append(R.TickRecord(t=world.t, x=world.state.x, y=world.state.y, theta=world.state.theta,
-                                    v=command.v, omega=command.omega, vy=command.vy,
-                                    destination=bm.destination, relevant_bas=diag.relevant_bas,
-                                    function_ids=diag.function_ids, solver_status=diag.solver_status,
-                                    fallback=diag.fallback, tick_ms=diag.timings.get("tick", 0.0)))
-        # -- invariants of this tick
+    standing_since: list[float | None] = [None]
+    prev_speed = [0.0]
+
+    def observe(step: Any) -> str | None:
+        world, command, diag = step.world, step.command, step.diag
         speed = math.hypot(command.v, command.vy)
-        checks.command(world.t, command, diag.controller.get("active_limits"), scn.robot, m.speed_excess)
-        checks.bodies(world, prev_xy, speed, prev_speed)
-        for ba_id in m.no_enter_entries:
+        checks.command(world.t, command, diag.controller.get("active_limits"), scn.robot,
+                       step.measured.speed_excess)
+        checks.bodies(world, (step.before.x, step.before.y), speed, prev_speed[0])
+        for ba_id in step.measured.no_enter_entries:
             checks.no_enter_entries += 1
             if len(checks.no_enter_events) < 10:
                 checks.no_enter_events.append({"t": world.t, "id": ba_id})
         if diag.fallback:
             checks.fallbacks[fallback_cause(diag.fallback)] += 1
-        prev_speed = speed
-        # -- goal sequence (as in run_scenario)
-        if goal_index < len(goals) and done_at is None:
-            goal_sa = bm.store.get(goals[goal_index])
-            stopped = abs(command.v) < R.STOPPED_V and abs(command.omega) < R.STOPPED_OMEGA
-            stopped_ticks = stopped_ticks + 1 if stopped and world.inside(goal_sa.geometry) else 0
-            if stopped_ticks >= 3:
-                metrics.record_goal(goals[goal_index], world.t)
-                goal_index += 1
-                stopped_ticks = 0
-                if goal_index < len(goals):
-                    loop.set_destination(goals[goal_index])
-                else:
-                    done_at = world.t
-        if done_at is not None and world.t >= done_at + 1.0:
-            stop = "all goals reached"
-            break
-        # -- a permanent standstill ends the run early
+        prev_speed[0] = speed
+        if not early_stop or step.done:
+            return None
         standing = speed < STAND_V and abs(command.omega) < STAND_OMEGA
-        standing_since = (standing_since if standing_since is not None else world.t) if standing else None
-        if early_stop and standing_since is not None and world.t - standing_since >= QUIESCENT_TIME and \
-                world.t > last_change + dt and not any(b.expires_at is not None and b.expires_at > world.t
-                                                       for b in bm.bas):
-            stop = f"standing still for {QUIESCENT_TIME:g} s in a world that no longer changes"
-            break
-    summary = metrics.summary()
-    summary = {"scenario": scn.name, "file": str(scn.path), "priority": list(loop.priority),
-               "goals": list(goals), "all_goals_reached": goal_index >= len(goals) and bool(goals), **summary}
-    summary["expectations_failed"] = []
-    result = R.RunResult(scenario=scn, priority=tuple(loop.priority), summary=summary, records=records,
-                         behavior_map=bm, world=world)
-    return result, checks, stop
+        if not standing:
+            standing_since[0] = None
+            return None
+        if standing_since[0] is None:
+            standing_since[0] = world.t
+        if world.t - standing_since[0] >= QUIESCENT_TIME and world.t > last_change + scn.dt and \
+                not any(b.expires_at is not None and b.expires_at > world.t for b in step.loop.behavior_map.bas):
+            return f"standing still for {QUIESCENT_TIME:g} s in a world that no longer changes"
+        return None
+
+    result = R.run_scenario(scn, progress=False, solver=solver, graph=_application_graph(case), observer=observe)
+    return result, checks, result.ended
 
 
 # ------------------------------------------------------------------------------------------------ outcome
@@ -755,7 +696,7 @@ def outcome_of(result: Any, stop: str | None = None) -> tuple[str, str, dict[str
     details: dict[str, Any] = {"goals": goals, "goals_reached": reached}
     if goals and len(reached) >= len(goals):
         return "goal", f"reached {', '.join(reached)} at {sm['goals_reached'][-1]['t']:.1f} s", details
-    k = max(1, int(round(STANDSTILL_TIME / scn.dt)))
+    k = max(1, round(STANDSTILL_TIME / scn.dt))
     tail = rec[-k:]
     if len(rec) >= k and all(math.hypot(q.v, q.vy) < STAND_V and abs(q.omega) < STAND_OMEGA for q in tail):
         return "standstill", standstill_reason(result), details
@@ -778,10 +719,10 @@ def final_window(result: Any) -> dict[str, Any]:
     rec = result.records
     dt = result.scenario.dt
     r = max(result.scenario.robot.radius, 0.1)
-    k = min(len(rec) - 1, int(round(OSCILLATION_WINDOW / dt)))
+    k = min(len(rec) - 1, round(OSCILLATION_WINDOW / dt))
     seg = rec[-(k + 1):]
     motion = 0.0
-    for a, b in zip(seg, seg[1:]):
+    for a, b in itertools.pairwise(seg):
         motion += math.hypot(b.x - a.x, b.y - a.y) + r * abs(math.remainder(b.theta - a.theta, math.tau))
     dest = seg[-1].destination
     bm = result.behavior_map
@@ -851,10 +792,13 @@ def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_sto
 
 
 def is_failure(rec: dict[str, Any]) -> bool:
-    """A run fails on a collision, a no-enter entry, an out-of-limit command, an oscillation or an error.
-    A standstill with a reason, and a run still making progress when it ended, are not failures."""
+    """A run fails on a collision, a no-enter entry, an out-of-limit command, an oscillation, an error, or
+    a standstill in the stop area of its destination that did not count as reaching it (the monitors and
+    the goal test disagree). Any other standstill with a reason, and a run still making progress when it
+    ended, are not failures."""
+    stuck_in_goal = rec.get("outcome") == "standstill" and rec.get("reason", "").startswith("stop area SB_1/")
     return bool(rec.get("collisions") or rec.get("no_enter_entries") or rec.get("out_of_limit_commands")
-                or rec.get("outcome") in ("oscillation", "error"))
+                or rec.get("outcome") in ("oscillation", "error") or stuck_in_goal)
 
 
 def _work(args: tuple[int, int | None, str, str]) -> dict[str, Any]:
@@ -1001,9 +945,9 @@ def format_table(summary: dict[str, Any]) -> str:
                      f"{c.get('failed', 0):>8}")
     tt = s["tick_time_ms"]
     if tt["median_of_run_medians"] is not None:
-        lines += ["", f"  tick time: median {tt['median_of_run_medians']:.1f} ms, worst run p95 "
-                      f"{tt['max_of_run_p95']:.1f} ms;  {s['ticks']} ticks, {s['sim_time_s']:.0f} s simulated, "
-                      f"wall time {s['wall_time_s']:.0f} s on {s['workers']} worker(s)"]
+        lines += ["", (f"  tick time: median {tt['median_of_run_medians']:.1f} ms, worst run p95 "
+                       f"{tt['max_of_run_p95']:.1f} ms;  {s['ticks']} ticks, {s['sim_time_s']:.0f} s simulated, "
+                       f"wall time {s['wall_time_s']:.0f} s on {s['workers']} worker(s)")]
     if s["failing_runs"]:
         lines += ["", "  failing runs (reproduce: kgcop campaign --case SEED):"]
         for f in s["failing_runs"][:30]:

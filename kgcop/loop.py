@@ -23,6 +23,15 @@ Faults and what the loop does about them (``docs/reliability.md`` has the whole 
   without error (so the safe stop still knows the no-enter areas around the robot);
 * a detected person who touches the robot's footprint is a safe stop as well (``human_contact``): the
   laser cannot see past a person that close, so the robot must not move off blindly;
+* a robot that keeps moving without getting anywhere — at least ``progress_min_motion`` m of path (turning
+  counted as footprint radius x angle) in the last ``progress_window`` s, and less than
+  ``progress_min_gain`` m closer to its destination (without a destination: never more than that far from
+  where the window started) — is stopped (``no_progress``): a composition of behaviors that makes the MPC
+  dither at the border of an area (the paper's §6 warns of such compositions) ends in a reported
+  standstill instead of an endless oscillation. Like Nav2's progress checker, it does not retry by
+  itself: it is released by a new destination, a new priority, or a change of what the map holds (a
+  regeneration, an injected BA added, removed or expired, a person or an unknown obstacle appearing or
+  leaving);
 * a detection or BA that cannot be used (non-finite human position, non-finite laser points, a BA
   refused by :meth:`inject`) is dropped and named in :attr:`TickDiagnostics.rejected`; a known human whose
   detection is invalid keeps its last position instead of vanishing.
@@ -35,8 +44,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import shapely
@@ -45,6 +56,7 @@ from shapely.geometry import Point
 from kgcop.behavior_area import BehaviorArea
 from kgcop.behavior_map import BehaviorMap
 from kgcop.control.safety import Command, Controller
+from kgcop.control.spec import lookahead_region
 from kgcop.errors import InvalidInput
 from kgcop.perception import scan_surfaces
 
@@ -119,6 +131,11 @@ class LoopSettings:
     classification_margin: float = 0.08
     #: keep at most this many unclassified points (nearest to the robot first) per tick
     max_unclassified_points: int = 200
+    #: progress monitor: window (s; 0 disables it), path in it that counts as moving (m; turning counted
+    #: as footprint radius x angle), and the gain toward the destination (m) that counts as progress
+    progress_window: float = 15.0
+    progress_min_motion: float = 2.0
+    progress_min_gain: float = 0.5
 
 
 class ControlLoop:
@@ -145,6 +162,13 @@ class ControlLoop:
         #: the behavior areas of the last tick whose map update succeeded
         self._last_good_bas: list[BehaviorArea] = []
         self._rejected: list[str] = []
+        #: progress monitor: samples (t, x, y, cumulative motion, distance to the destination or None)
+        self._progress: deque[tuple[float, float, float, float, float | None]] = deque()
+        self._progress_last: tuple[float, float, float] | None = None
+        self._progress_motion = 0.0
+        #: the no_progress reason while the stop is latched, and the map's state it was latched in
+        self._no_progress: str | None = None
+        self._no_progress_key: Any = None
         self.warm_up()
 
     def warm_up(self) -> float:
@@ -157,10 +181,21 @@ class ControlLoop:
     def set_priority(self, priority: Sequence[str]) -> None:
         """Change the priority between intentions (highest first); takes effect at the next tick."""
         self.priority = tuple(priority)
+        self.reset_progress()
 
     def set_destination(self, goal_id: str) -> None:
         """Make ``goal_id`` the current destination (regenerates the behavior map)."""
         self.behavior_map.set_destination(goal_id)
+        self.reset_progress()
+
+    def reset_progress(self) -> None:
+        """Forget the progress monitor's history and release its ``no_progress`` stop (done by
+        :meth:`set_destination` and :meth:`set_priority`; a mission layer may call it to retry)."""
+        self._progress.clear()
+        self._progress_last = None
+        self._progress_motion = 0.0
+        self._no_progress = None
+        self._no_progress_key = None
 
     def inject(self, ba: Any, lifetime: float | None = None, now: float | None = None) -> str:
         """Inject a BA in the paper's structure into the behavior map (:meth:`BehaviorMap.inject`) and
@@ -187,12 +222,19 @@ class ControlLoop:
                 t1 = time.perf_counter()
                 doubt = self._apply_perception(perception, state, now, diag)
                 self.behavior_map.tick(now)
-                bas = self.behavior_map.bas
+                # only the BAs the robot can reach within the horizon: the monitors select among these
+                # (a superset of every monitor's selection), so the cost does not grow with the map
+                bas = self.behavior_map.bas_near(self._reach(state))
                 self._last_good_bas = bas
                 diag.timings["behavior_map"] = (time.perf_counter() - t1) * 1e3
             except Exception as exc:  # noqa: BLE001 - any failure of the map update must end in a safe stop
                 doubt = f"behavior_map_update_failed: {type(exc).__name__}: {exc}"
                 bas = self._last_good_bas
+            if doubt is None:
+                doubt = self._check_progress(state, now)
+            else:
+                self._progress.clear()   # a gap in the history: start the window again
+                self._progress_last = None
         command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt)
         diag.relevant_bas = list(info.get("relevant_bas", []))
         diag.function_ids = list(info.get("function_ids", []))
@@ -204,6 +246,62 @@ class ControlLoop:
         diag.controller = info
         return command, diag
 
+    def _reach(self, state: RobotState) -> Any:
+        """The look-ahead region of the controller's monitors at ``state``, 5 cm larger."""
+        c = self.controller.settings
+        return lookahead_region(state.x, state.y, c.robot.v_max, c.mpc.horizon, c.mpc.dt, c.mpc.radius + 0.05)
+
+    def _map_key(self) -> tuple[Any, ...]:
+        """What the map holds, as far as releasing a ``no_progress`` stop is concerned."""
+        bm = self.behavior_map
+        return (bm.destination, bm.stats.get("regenerations"), bm.injected_ids, frozenset(self._known_humans),
+                self._laser_sa_present)
+
+    def _check_progress(self, state: RobotState, now: float) -> str | None:
+        """The progress monitor: None, or the ``no_progress`` reason while the robot must stand."""
+        st = self.settings
+        if st.progress_window <= 0:
+            return None
+        if self._no_progress is not None:
+            if self._map_key() == self._no_progress_key:
+                return self._no_progress
+            self.reset_progress()          # the situation changed: try again
+        pose = (state.x, state.y, state.theta)
+        if self._progress_last is not None:
+            lx, ly, lth = self._progress_last
+            self._progress_motion += math.hypot(state.x - lx, state.y - ly) + \
+                self.radius * abs(math.remainder(state.theta - lth, math.tau))
+        self._progress_last = pose
+        bm = self.behavior_map
+        dest = bm.destination
+        dist = None
+        if dest is not None and dest in bm.store:
+            dist = float(bm.store.get(dest).geometry.distance(Point(state.x, state.y)))
+        samples = self._progress
+        samples.append((now, state.x, state.y, self._progress_motion, dist))
+        while len(samples) > 2 and samples[1][0] <= now - st.progress_window:
+            samples.popleft()
+        t0, x0, y0, m0, d0 = samples[0]
+        if now - t0 < st.progress_window - 1e-9:
+            return None
+        motion = self._progress_motion - m0
+        if motion < st.progress_min_motion:
+            return None
+        if dist is not None and d0 is not None:
+            gain = d0 - dist
+            if gain >= st.progress_min_gain or dist == 0.0:
+                return None
+            what = f"{gain:.2f} m closer to {dest}"
+        else:
+            far = max(math.hypot(x - x0, y - y0) for _, x, y, _, _ in samples)
+            if far >= st.progress_min_gain:
+                return None
+            what = f"at most {far:.2f} m away from where it was"
+        self._no_progress = (f"no_progress: {motion:.1f} m of motion in the last {now - t0:.0f} s left the robot "
+                             f"{what}; standing until the destination, the priority or the map changes")
+        self._no_progress_key = self._map_key()
+        return self._no_progress
+
     def _check_state(self, state: RobotState, now: float) -> str | None:
         """The state watchdog: None if the state can be trusted, else the reason for a safe stop."""
         vals = (state.x, state.y, state.theta, state.v, state.omega, state.vy, state.stamp)
@@ -214,10 +312,9 @@ class ControlLoop:
         if now - state.stamp > self.settings.max_state_age:
             return f"stale_state: odometry is {now - state.stamp:.2f} s old"
         if self._last_state_stamp is not None and state.stamp <= self._last_state_stamp and \
-                now - state.stamp > 1e-9 and now > self._last_state_stamp:
+                now > self._last_state_stamp and now - state.stamp > self.settings.max_state_age / 2:
             # a stamp that does not advance while time does: frozen odometry
-            if now - state.stamp > self.settings.max_state_age / 2:
-                return "frozen_state: odometry stamp does not advance"
+            return "frozen_state: odometry stamp does not advance"
         pose = (state.x, state.y, state.theta)
         if self._frozen_pose is not None:
             if pose == self._frozen_pose:
@@ -309,11 +406,11 @@ class ControlLoop:
             return pts
         margin = self.settings.classification_margin
         bm = self.behavior_map
-        static = [ba for ba in bm.bas if ba.EB_type == "no_enter" and ba.semantic_behavior is not None
-                  and not bm.is_continuous(ba.semantic_behavior)]
-        key = (bm.stats.get("regenerations"), tuple(id(b) for b in static))
+        key = bm.generation   # the BAs of non-continuous SBs change only when the map regenerates
         if key != self._noenter_cache_key:
             self._noenter_cache_key = key
+            static = [ba for ba in bm.bas if ba.EB_type == "no_enter" and ba.semantic_behavior is not None
+                      and not bm.is_continuous(ba.semantic_behavior)]
             if static:
                 union = shapely.union_all([b.polygon.buffer(margin, quad_segs=2) for b in static])
                 shapely.prepare(union)

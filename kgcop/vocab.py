@@ -8,4 +8,4 @@ SH = Namespace("http://www.w3.org/ns/shacl#")
 #: Base IRI for application entities written without a namespace (relative @id in JSON-LD, GeoJSON ids).
 APP = Namespace("https://w3id.org/kgcop/app/")
 
-__all__ = ["KG", "GEO", "SH", "APP", "OWL", "RDF", "RDFS", "SKOS", "XSD"]
+__all__ = ["APP", "GEO", "KG", "OWL", "RDF", "RDFS", "SH", "SKOS", "XSD"]

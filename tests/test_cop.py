@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
+import shapely
 from rdflib import Graph
 
 from kgcop import resources
@@ -149,7 +150,9 @@ def test_stop_area_is_relevant_only_when_the_robot_is_fully_inside():
 
 def test_lookahead_region_is_what_the_robot_reaches_within_the_horizon():
     region = lookahead_region(0, 0, 1.0, 15, 0.1, 0.3)
-    assert region.bounds[2] == pytest.approx(1.8, abs=1e-9)
+    # a polygon around the disc of radius v_max N dt + r = 1.8 m, no more than 0.5 % larger
+    assert region.contains(shapely.Point(0, 0).buffer(1.8, quad_segs=64).buffer(-1e-9))
+    assert region.bounds[2] == pytest.approx(1.8, rel=5e-3)
     spec = default_spec()
     near = box("near", "no_enter", 1.7, -0.1, 2.0, 0.1, "NoDamage")
     far = box("far", "no_enter", 1.9, -0.1, 2.2, 0.1, "NoDamage")

@@ -198,7 +198,7 @@ def test_an_exhausted_budget_skips_the_solver():
         return real()
 
     rig.loop.controller.clock = late
-    cmd, diag = rig.tick()
+    _, diag = rig.tick()
     assert diag.fallback.startswith("deadline") and rig.solver.calls == calls
     rig.loop.controller.clock = clock
     assert_resumes(rig)
@@ -226,7 +226,7 @@ def test_stale_odometry_is_a_safe_stop():
 
 def test_odometry_whose_stamp_stops_advancing_is_a_safe_stop():
     rig = Rig()
-    v0 = rig.cruise()
+    rig.cruise()
     frozen: list[RobotState] = []
 
     def stuck(s: RobotState) -> RobotState:
@@ -288,8 +288,9 @@ def test_laser_dropout_is_a_safe_stop(kind):
 
 def test_laser_dropout_keeps_the_last_unknown_obstacle():
     """During a dropout the last scan's unknown obstacle stays in the map (the safe stop respects it)."""
-    from kgcop.sim.world import KIND_UNKNOWN, Obstacle
     from shapely.geometry import box
+
+    from kgcop.sim.world import KIND_UNKNOWN, Obstacle
 
     rig = Rig()
     rig.world.add_obstacle(Obstacle("bin", KIND_UNKNOWN, box(17.0, 10.8, 17.4, 11.2)))
@@ -325,7 +326,7 @@ def test_an_invalid_human_detection_keeps_the_known_human():
     rig.tick()
     assert "human_p1" in rig.bm.store
     rig.perception_fault = lambda p: replace(p, humans=[replace(person, x=math.nan)])
-    cmd, diag = rig.tick()
+    _, diag = rig.tick()
     assert "human_p1" in rig.bm.store, "an invalid detection does not make a known person vanish"
     assert any("human p1" in r for r in diag.rejected)
 

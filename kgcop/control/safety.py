@@ -16,6 +16,10 @@ One :meth:`Controller.step` = monitors (§4.2.3) -> control specifications (§4.
   release it — until that stop area is gone from the behavior map or no longer overlaps the footprint
   (so that localisation jitter at the border of the area does not let it drive off).
 
+Seams for fault injection and other platforms: the solver is any object with the
+:class:`~kgcop.control.mpc.MPC` interface (``Controller(mpc=...)``), and the deadline is measured on
+``Controller(clock=...)`` (default :func:`time.perf_counter`); ``tests/test_faults.py`` wraps both.
+
 Frames and units: map frame, metres, radians, seconds; commands are (v, ω) for a unicycle and
 (v_x, v_y, ω) in the robot frame for a holonomic robot. Timings in diagnostics are milliseconds.
 """

@@ -301,16 +301,25 @@ def control_terms(relevant_bas: Iterable[BehaviorArea],
     return (spec or default_spec()).control_terms(relevant_bas)
 
 
+def _disc(x: float, y: float, radius: float, quad_segs: int) -> Polygon:
+    """A polygon that contains the disc of ``radius`` (m) at (x, y) and touches it at its edges' midpoints
+    (circumscribed): a buffered point's vertices lie on the circle, its edges inside it."""
+    return shapely.Point(x, y).buffer(radius / math.cos(math.pi / (4 * quad_segs)), quad_segs=quad_segs)
+
+
 def lookahead_region(x: float, y: float, v_max: float, horizon: int, dt: float, radius: float,
                      quad_segs: int = 8) -> Polygon:
     """The ``LookAheadRegion``: disc around (x, y) (m, map frame) of radius ``v_max * horizon * dt +
-    radius`` — every point the robot's footprint can reach within the horizon (v_max in m/s, dt in s)."""
-    return shapely.Point(x, y).buffer(max(v_max, 0.0) * horizon * dt + radius, quad_segs=quad_segs)
+    radius`` — every point the robot's footprint can reach within the horizon (v_max in m/s, dt in s);
+    the polygon contains the disc."""
+    return _disc(x, y, max(v_max, 0.0) * horizon * dt + radius, quad_segs)
 
 
 def robot_footprint(x: float, y: float, radius: float, quad_segs: int = 8) -> Polygon:
-    """The ``SA_robot`` region: the robot's circular footprint of ``radius`` (m) at (x, y)."""
-    return shapely.Point(x, y).buffer(radius, quad_segs=quad_segs)
+    """The ``SA_robot`` region: the robot's circular footprint of ``radius`` (m) at (x, y), as a polygon
+    that contains the disc — so ``Contains(BA_stop, SA_robot)`` holds only when the whole disc is inside
+    the stop area, as the simulator's goal test requires, and ``Intersects`` errs on the safe side."""
+    return _disc(x, y, radius, quad_segs)
 
 
 # --------------------------------------------------------------------------------------------------------

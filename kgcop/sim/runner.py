@@ -25,8 +25,14 @@ from kgcop.control.safety import Command, Controller, ControllerSettings
 from kgcop.graph import load_application
 from kgcop.loop import ControlLoop, DetectedHuman, Perception, RobotState, TickDiagnostics
 from kgcop.sim.metrics import RunMetrics
-from kgcop.sim.scenario import (AddBehaviorArea, LaserDropout, RemoveBehaviorArea, Scenario, SetGoal,
-                                SetPriority)
+from kgcop.sim.scenario import (
+    AddBehaviorArea,
+    LaserDropout,
+    RemoveBehaviorArea,
+    Scenario,
+    SetGoal,
+    SetPriority,
+)
 from kgcop.sim.world import Obstacle, World
 from kgcop.vocab import KG
 
@@ -68,11 +74,30 @@ class RunResult:
     world: World
     frames: list[dict[str, Any]] = field(default_factory=list)
     failures: list[str] = field(default_factory=list)
+    #: why the run ended before its duration (None: it ran its whole duration)
+    ended: str | None = None
 
     @property
     def ok(self) -> bool:
         """True when the scenario's ``expect`` block (if any) holds."""
         return not self.failures
+
+
+@dataclass
+class Step:
+    """What one tick of :func:`run_scenario` did, for an ``observer`` (the campaign's invariant checks)."""
+
+    index: int
+    loop: ControlLoop
+    world: World
+    #: the robot's state before the step (the world's state is the one after it)
+    before: Any
+    command: Command
+    diag: TickDiagnostics
+    #: the metrics of the step (:meth:`RunMetrics.record_tick`)
+    measured: Any
+    #: every goal of the sequence has been reached
+    done: bool
 
 
 def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
@@ -120,14 +145,18 @@ def _progress(i: int, n: int, t: float, started: float) -> None:
 
 def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progress: bool | None = None,
                  frame_every: int = 0, solver: str = "ipopt", stop_when_done: bool = True,
-                 on_tick: Callable[[TickDiagnostics], None] | None = None) -> RunResult:
+                 on_tick: Callable[[TickDiagnostics], None] | None = None, graph: Any = None,
+                 observer: Callable[[Step], str | None] | None = None) -> RunResult:
     """Simulate ``scn`` in closed loop and measure it.
 
     ``priority`` overrides the scenario's priority; ``progress`` shows a progress bar (default: when
     stderr is a terminal); ``frame_every`` > 0 keeps a snapshot every that many ticks for an animation;
-    ``stop_when_done`` ends the run one second after the last goal is reached.
+    ``stop_when_done`` ends the run one second after the last goal is reached. ``on_tick(diag)`` is
+    called with each tick's diagnostics; ``graph`` is the application graph to use instead of loading
+    the scenario's files; ``observer(step)`` is called after each step (:class:`Step`) and may end the run
+    by returning the reason (recorded in :attr:`RunResult.ended`).
     """
-    loop = build_loop(scn, priority, solver=solver)
+    loop = build_loop(scn, priority, solver=solver, graph=graph)
     bm = loop.behavior_map
     world = scn.build_world(map_obstacles(bm))
     laser = scn.build_laser()
@@ -145,6 +174,7 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
     done_at: float | None = None
     started = time.perf_counter()
     stopped_ticks = 0
+    ended: str | None = None
     for i in range(n):
         t = world.t
         # scheduled events, fired on the nearest tick
@@ -153,8 +183,8 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
                 ba = ev.to_behavior_area(world.state.pose)
                 injected[ba.id] = bm.inject(_paper_structure(ba), lifetime=ev.duration, now=t)
             elif isinstance(ev, RemoveBehaviorArea):
-                if ev.id in injected:
-                    bm.remove_injected(injected.pop(ev.id))
+                if ev.area_id in injected:
+                    bm.remove_injected(injected.pop(ev.area_id))
             elif isinstance(ev, SetPriority):
                 loop.set_priority(ev.priority)
             elif isinstance(ev, SetGoal):
@@ -173,9 +203,10 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
         if on_tick is not None:
             on_tick(diag)
         bas = bm.bas
+        before = world.state
         world.step(command, dt)
         binding = _binding_bas(bas, loop.controller.last_cop if diag.function_ids else None)
-        metrics.record_tick(world, behavior_areas=binding, command=_command_tuple(command, scn.robot.kinematics),
+        measured = metrics.record_tick(world, behavior_areas=binding, command=_command_tuple(command, scn.robot.kinematics),
                             tick_time=diag.timings.get("tick", 0.0) / 1e3,
                             stage_times={k: v / 1e3 for k, v in diag.timings.items() if k != "tick"},
                             solver_ok=(diag.solver_status in ("", "ok", "Solve_Succeeded")) if diag.solver_status
@@ -194,7 +225,7 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
         # goal sequence: the robot has stopped inside the current destination
         if goal_index < len(goals) and done_at is None:
             goal_sa = bm.store.get(goals[goal_index])
-            stopped = abs(command.v) < STOPPED_V and abs(command.omega) < STOPPED_OMEGA
+            stopped = math.hypot(command.v, command.vy) < STOPPED_V and abs(command.omega) < STOPPED_OMEGA
             stopped_ticks = stopped_ticks + 1 if stopped and world.inside(goal_sa.geometry) else 0
             if stopped_ticks >= 3:
                 metrics.record_goal(goals[goal_index], world.t)
@@ -206,7 +237,12 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
                     done_at = world.t
         if show:
             _progress(i, n, world.t, started)
-        if stop_when_done and done_at is not None and world.t >= done_at + 1.0:
+        if observer is not None:
+            ended = observer(Step(index=i, loop=loop, world=world, before=before, command=command, diag=diag,
+                                  measured=measured, done=done_at is not None))
+        if ended is None and stop_when_done and done_at is not None and world.t >= done_at + 1.0:
+            ended = "all goals reached"
+        if ended is not None:
             if show:
                 _progress(n - 1, n, world.t, started)
             break
@@ -217,7 +253,7 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
     failures = scn.expect.check(summary) if scn.expect is not None else []
     summary["expectations_failed"] = failures
     return RunResult(scenario=scn, priority=tuple(loop.priority), summary=summary, records=records,
-                     behavior_map=bm, world=world, frames=frames, failures=failures)
+                     behavior_map=bm, world=world, frames=frames, failures=failures, ended=ended)
 
 
 def _paper_structure(ba: BehaviorArea) -> dict[str, Any]:
