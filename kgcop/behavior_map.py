@@ -35,6 +35,7 @@ import time
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+from decimal import Decimal
 from functools import cache
 from typing import Any
 
@@ -46,10 +47,10 @@ from rdflib.plugins.sparql.sparql import Query
 from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from kgcop import resources, spatial
+from kgcop import io, resources, spatial
 from kgcop.behavior_area import EB_TYPES, BehaviorArea
 from kgcop.errors import InvalidInput
-from kgcop.units import to_si
+from kgcop.units import MAX_COORDINATE, to_si
 from kgcop.vocab import APP, KG
 
 __all__ = ["DEFAULT_ROBOT_ID", "BehaviorMap", "BehaviorMapWarning", "bas_to_geojson", "short_id"]
@@ -1090,7 +1091,12 @@ class BehaviorMap:
                 if resolved is None:
                     continue
                 tparams, ebvalues = resolved
-            polys = spatial.apply_tsq(plan.tsq, sa.geometry, tparams, toward)
+            try:
+                polys = spatial.apply_tsq(plan.tsq, sa.geometry, tparams, toward)
+            except (shapely.errors.GEOSException, ValueError, FloatingPointError, OverflowError) as exc:
+                raise InvalidInput(f"SB {plan.sb}: its transformation of SA {sa.id} failed ({exc})", node=plan.sb,
+                                   fix="check the SB's transformation parameters and the SA's geometry "
+                                       "(kgcop validate names the value)") from None
             for k, poly in enumerate(polys):
                 out.append(_new_ba(
                     f"{plan.sb}/{sa.id}/{k}", poly, EB_type=plan.eb_type,
@@ -1205,6 +1211,9 @@ def _parse_wkt(wkt: str, sa_id: str) -> BaseGeometry:
     text = wkt.strip()
     if text.startswith("<"):  # GeoSPARQL: optional "<crs-iri> " before the WKT
         text = text[text.find(">") + 1:].strip()
+    if io.wkt_nesting(text) > io.MAX_WKT_NESTING:   # GEOS parses nesting recursively and can crash on it
+        raise InvalidInput(f"map SA {sa_id}: WKT nested more than {io.MAX_WKT_NESTING} levels deep", node=sa_id,
+                           fix="write a POLYGON, LINESTRING or POINT (a MULTIPOLYGON at most)")
     try:
         geom = shapely.from_wkt(text)
     except (shapely.errors.GEOSException, ValueError, TypeError) as exc:
@@ -1219,7 +1228,7 @@ def _check_geometry(geom: Any, sa_id: str) -> BaseGeometry:
     if geom.is_empty:
         raise InvalidInput(f"SA {sa_id}: geometry is empty", node=sa_id, fix="give it at least one point")
     coords = shapely.get_coordinates(geom)
-    if not (coords.size and bool(shapely.is_valid(geom)) and bool((abs(coords) < 1e12).all())):
+    if not (coords.size and bool(shapely.is_valid(geom)) and bool((abs(coords) < MAX_COORDINATE).all())):
         reason = shapely.is_valid_reason(geom) if coords.size else "no coordinates"
         raise InvalidInput(f"SA {sa_id}: geometry is not valid ({reason})", node=sa_id,
                            fix="use finite coordinates in metres and rings that do not cross themselves")
@@ -1240,9 +1249,9 @@ def _convert(value: Any, members: list[Any] | None, p: _ParamType, where: str, n
                                fix="write two numbers in the map frame such as [1, 0]")
         nums = [m.toPython() if isinstance(m, Literal) else m for m in members]
         try:
-            if any(isinstance(n, bool) or not isinstance(n, (int, float)) for n in nums):
+            if any(isinstance(n, bool) or not isinstance(n, (int, float, Decimal)) for n in nums):
                 raise TypeError("not numbers")
-            return spatial.unit_vector(nums)
+            return spatial.unit_vector([float(n) for n in nums])
         except (ValueError, TypeError):
             raise InvalidInput(f"{where}: {nums!r} is not a non-zero 2-vector", node=node,
                                fix="write two finite numbers, not both zero") from None
@@ -1254,6 +1263,9 @@ def _convert(value: Any, members: list[Any] | None, p: _ParamType, where: str, n
         v = to_si(value, p.kind)
     except InvalidInput as exc:
         raise InvalidInput(f"{where}: {exc.problem.message}", node=node, fix=exc.problem.fix) from None
+    if p.kind == "length" and abs(v) >= MAX_COORDINATE:   # areas that large overflow the geometry
+        raise InvalidInput(f"{where}: {v:g} m is beyond the map bound of {MAX_COORDINATE:g} m", node=node,
+                           fix="write the length in metres (plain numbers are SI)")
     if p.min_inclusive is not None and v < p.min_inclusive:
         raise InvalidInput(f"{where}: {value!r} is below the minimum {p.min_inclusive}", node=node,
                            fix=f"use a value >= {p.min_inclusive}")

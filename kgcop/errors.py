@@ -56,6 +56,37 @@ class KgcopError(Exception):
         super().__init__(str(self.problem))
 
 
+    def locate(self, paths: list[str] | tuple[str, ...]) -> KgcopError:
+        """Fill in the file (and line) of an error raised on a merged graph, which knows only the node:
+        the first of ``paths`` whose text names the node (as ``:ID``, ``/ID``, ``#ID`` or ``"ID"``).
+        Best effort; returns ``self``."""
+        pr = self.problem
+        if pr.file is not None or not pr.node:
+            return self
+        import re
+        from pathlib import Path
+
+        local = pr.node.rsplit("#", 1)[-1].rsplit("/", 1)[-1]
+        name = r'[:/#"]' + re.escape(local) + r'(?![\w-])'
+        # where the node is described (a Turtle subject, a JSON-LD "@id"), else where it is named
+        patterns = (re.compile(r'(?m)^\s*(?:\S*' + name + r'|"@id"\s*:\s*"[^"]*' + name + ')'), re.compile(name))
+        for path in paths:
+            try:
+                p = Path(path)
+                if p.stat().st_size > 64 * 2**20:
+                    continue
+                text = p.read_text(encoding="utf-8", errors="replace")
+            except OSError:
+                continue
+            m = patterns[0].search(text) or patterns[1].search(text)
+            if m:
+                start = m.start() + len(m.group(0)) - len(m.group(0).lstrip())
+                pr.file, pr.line = str(path), text.count("\n", 0, start) + 1
+                self.args = (str(pr),)
+                return self
+        return self
+
+
 class UnreadableInput(KgcopError):
     """A file could not be read or parsed (syntax error, unknown format, too large)."""
 

@@ -56,6 +56,10 @@ def _kind_of_unit(unit: str) -> str | None:
     return None
 
 
+#: bound (m) on coordinates and lengths: larger values overflow the geometry (buffers of 1e308 m)
+MAX_COORDINATE = 1e12
+
+
 def to_si(value: Any, kind: str) -> float:
     """Convert ``value`` to a float in the SI unit of ``kind`` (m/s, rad/s, m or rad).
 
@@ -115,4 +119,4 @@ def _short_number(value: Any) -> str:
     return text if len(text) <= 24 else f"{text[:10]}...({len(text)} characters)"
 
 
-__all__ = ["KINDS", "KIND_NAMES", "si_unit", "to_si"]
+__all__ = ["KINDS", "KIND_NAMES", "MAX_COORDINATE", "si_unit", "to_si"]

@@ -44,9 +44,9 @@ from kgcop.vocab import APP, GEO, KG, OWL, SH
 
 _LIST_LIMIT = 10_000
 
-#: Largest coordinate magnitude (m) of a map geometry; the behavior map refuses larger ones
-#: (``kgcop.behavior_map._check_geometry``), and squares of larger values lose all precision.
-MAX_COORDINATE = 1e12
+#: Largest coordinate magnitude (m) of a map geometry and of a length parameter (one bound for all of
+#: kgcop); the behavior map refuses larger ones, and squares of larger values lose all precision.
+MAX_COORDINATE = units.MAX_COORDINATE
 
 #: Deepest parenthesis nesting of a usable WKT geometry (MULTIPOLYGON has 3). GEOS parses nested
 #: GEOMETRYCOLLECTIONs recursively and crashes the process on deep ones, so they are refused unparsed.

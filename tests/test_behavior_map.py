@@ -476,3 +476,15 @@ def test_synthetic_warehouse(n):
     goal, (x, y, _) = first_goal_and_start(wh)
     lane = next(g for t, g in geoms.values() if t == "Lane" and g.contains(geoms[goal][1]))
     assert lane.contains(Point(x, y).buffer(0.3))
+
+
+def test_wkt_given_at_runtime_gets_the_loaders_checks(lab):
+    from kgcop.errors import InvalidInput
+
+    deep = "GEOMETRYCOLLECTION (" * 40 + "POINT (1 1)" + ")" * 40   # GEOS recursion: refused unparsed
+    before = lab.bas
+    with pytest.raises(InvalidInput, match="nested more than"):
+        lab.add_sa("deep", "Pillar", deep)
+    with pytest.raises(InvalidInput, match="not valid"):
+        lab.update_sa("L1", "POLYGON ((0 0, 1e13 0, 1e13 1, 0 1, 0 0))")
+    assert "deep" not in lab.store and [b.id for b in lab.bas] == [b.id for b in before]

@@ -92,3 +92,40 @@ def test_bad_robot_pose_is_a_usage_error(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["behavior-map", "--map", LAB, "--behaviors", TABLE1, "--robot", "1,2", "--out", str(tmp_path / "x")])
     assert exc.value.code == 2 and "X,Y,THETA" in capsys.readouterr().err
+
+
+def _table1_variant(tmp_path, old: str, new: str):
+    text = open(TABLE1, encoding="utf-8").read()
+    assert old in text
+    p = tmp_path / "variant.ttl"
+    p.write_text(text.replace(old, new), encoding="utf-8")
+    return p
+
+
+def test_a_turtle_decimal_in_a_direction_is_a_direction(tmp_path):
+    # `( -1 0.5 )` is read by rdflib as an integer and a Decimal: both are numbers (validate agrees)
+    p = _table1_variant(tmp_path, '( 2 "40 deg/s" "toward_destination" )', '( 2 "40 deg/s" ( -1 0.5 ) )')
+    out = tmp_path / "bm.geojson"
+    assert main(["validate", str(p), LAB]) == 0
+    assert main(["behavior-map", "--map", LAB, "--behaviors", str(p), "--robot", "2.5,11.25,0", "--goal", "G1",
+                 "--out", str(out)]) == 0
+    drive = [f["properties"] for f in json.loads(out.read_text())["features"]
+             if f["properties"]["EB_type"] == "drive"]
+    assert drive
+    d = drive[0]["EB_parameter_value"][2]
+    assert d == pytest.approx([-2 / 5 ** 0.5, 1 / 5 ** 0.5], rel=1e-9)   # (-1, 0.5) as a unit vector
+
+
+def test_an_absurd_buffer_is_refused_with_file_line_and_node(tmp_path, capsys):
+    # a buffer of 1e308 m overflowed GEOS (a traceback) before; now the same bound as `kgcop validate`
+    p = _table1_variant(tmp_path, "kg:transformation_parameter_value ( 0.1e0 ) .",
+                        "kg:transformation_parameter_value ( 1e308 ) .")
+    rc = main(["behavior-map", "--map", LAB, "--behaviors", str(p), "--out", str(tmp_path / "bm.geojson")])
+    err = capsys.readouterr().err
+    assert rc == 1
+    line = next(i for i, t in enumerate(p.read_text().splitlines(), 1) if t.startswith(":AE_13"))
+    assert f"variant.ttl, line {line}, node AE_13" in err and "beyond the map bound" in err
+    assert "Traceback" not in err
+    rc = main(["cop", "--map", LAB, "--behaviors", str(p), "--robot", "2.5,11.25,0"])
+    err = capsys.readouterr().err
+    assert rc == 1 and "variant.ttl" in err and "AE_13" in err

@@ -63,12 +63,15 @@ def run(args: argparse.Namespace) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        bm = BehaviorMap.from_files([args.map, *args.behaviors], robot_radius=args.robot_radius)
-        if args.goal:
-            bm.set_destination(args.goal)
-        if args.robot:
-            bm.set_robot_pose(*args.robot)
-        bas = bm.bas
+        try:
+            bm = BehaviorMap.from_files([args.map, *args.behaviors], robot_radius=args.robot_radius)
+            if args.goal:
+                bm.set_destination(args.goal)
+            if args.robot:
+                bm.set_robot_pose(*args.robot)
+            bas = bm.bas
+        except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+            raise exc.locate([args.map, *args.behaviors]) from None
     notes = list(dict.fromkeys(str(w.message) for w in caught))
     if bm.destination is None:
         notes.append("no Goal is the destination, so SBs on kg:Destination yield no BA (use --goal ID)")

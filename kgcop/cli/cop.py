@@ -13,7 +13,7 @@ import argparse
 import json
 import math
 
-from kgcop.errors import EXIT_OK, InvalidInput
+from kgcop.errors import EXIT_OK, InvalidInput, KgcopError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -76,11 +76,14 @@ def run(args: argparse.Namespace) -> int:
     spec = load_control_spec(graph)
     intentions = {local_name(i) for i in graph.subjects(RDF.type, KG.Intention)}
     priority = _priority(args.priority, intentions) if args.priority else tuple(priority_order(graph))
-    bm = BehaviorMap(graph, robot_radius=args.radius)
-    if args.goal:
-        bm.set_destination(args.goal)
-    bm.set_robot_pose(x, y, theta, args.radius)
-    bas = bm.tick(0.0)
+    try:
+        bm = BehaviorMap(graph, robot_radius=args.radius)
+        if args.goal:
+            bm.set_destination(args.goal)
+        bm.set_robot_pose(x, y, theta, args.radius)
+        bas = bm.tick(0.0)
+    except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+        raise exc.locate([*args.maps, *args.behaviors]) from None
     footprint = robot_footprint(x, y, args.radius)
     region = lookahead_region(x, y, args.v_max, args.horizon, args.dt, args.radius)
     cop = build_cop(bas, footprint, region, priority, spec)

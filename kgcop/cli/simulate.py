@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from kgcop.errors import EXIT_INVALID, EXIT_OK, InvalidInput
+from kgcop.errors import EXIT_INVALID, EXIT_OK, InvalidInput, KgcopError
 
 INTENTIONS = ("Progress", "Safety", "NoDamage", "CompleteTask")
 
@@ -42,8 +42,11 @@ def run(args: argparse.Namespace) -> int:
 
     scn = load_scenario(args.scenario)
     priority = parse_priority(args.priority)
-    result = run_scenario(scn, priority=priority, progress=None if not args.no_progress else False,
-                          frame_every=2 if args.animate else 0, solver=args.solver)
+    try:
+        result = run_scenario(scn, priority=priority, progress=None if not args.no_progress else False,
+                              frame_every=2 if args.animate else 0, solver=args.solver)
+    except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+        raise exc.locate([str(scn.map), *(str(b) for b in scn.behaviors)]) from None
     written = write_outputs(result, args.out, animate=args.animate)
     s = result.summary
     reached = ", ".join(f"{g['id']} at {g['t']:.1f} s" for g in s["goals_reached"]) or "none"

@@ -45,13 +45,11 @@ from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput, Uns
 from kgcop.resources import schema_path
 from kgcop.sim.laser import LaserConfig, LaserScanner
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, Pose, ScriptedHuman, World
-from kgcop.units import to_si
+from kgcop.units import MAX_COORDINATE, to_si
 
 #: Largest scenario file read (bytes).
 MAX_SCENARIO_BYTES = 1 << 20
-#: Largest magnitude (m) of a position in the map frame; the same bound as for map geometry
-#: (:data:`kgcop.validate.MAX_COORDINATE`).
-MAX_COORDINATE = 1e12
+# positions (m, map frame) are bounded by kgcop.units.MAX_COORDINATE, as map geometry is
 #: Longest integer accepted, in characters: Python cannot convert or print integers of more than 4300
 #: digits, and 100 characters keep every integer within the float range.
 _MAX_INT_CHARS = 100
