@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -95,7 +96,7 @@ def test_bad_robot_pose_is_a_usage_error(tmp_path, capsys):
 
 
 def _table1_variant(tmp_path, old: str, new: str):
-    text = open(TABLE1, encoding="utf-8").read()
+    text = Path(TABLE1).read_text(encoding="utf-8")
     assert old in text
     p = tmp_path / "variant.ttl"
     p.write_text(text.replace(old, new), encoding="utf-8")

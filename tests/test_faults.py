@@ -54,6 +54,7 @@ class FaultySolver:
         self.clock = clock
         self.mode: str | None = None
         self.calls = 0
+        self.dither = 0
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._mpc, name)
@@ -68,6 +69,9 @@ class FaultySolver:
             res.reason = "solver status Maximum_WallTime_Exceeded"
         elif self.mode == "slow":
             self.clock.t += 0.2     # four times the 50 ms budget
+        elif self.mode == "dither":  # turning 1.5 s left, 1.5 s right on the spot: moving without progress
+            self.dither += 1
+            res.command = np.array([0.0, 1.0 if (self.dither // 15) % 2 == 0 else -1.0])
         return res
 
 
@@ -339,6 +343,38 @@ def test_a_person_touching_the_robot_is_a_safe_stop():
     assert_safe_stop(rig.run(8), "human_contact", v0)
     rig.perception_fault = None
     assert_resumes(rig)
+
+
+# --------------------------------------------------------------------------------------------- liveness
+def test_moving_without_progress_is_a_reported_standstill_until_the_mission_retries():
+    """A controller that dithers (turning back and forth on the spot) is stopped by the progress monitor once the
+    window is full, stays stopped while nothing changes, and drives again after a new destination."""
+    rig = Rig()
+    rig.cruise()
+    rig.solver.mode = "dither"
+    window = rig.loop.settings.progress_window
+    out = rig.run(int(window / DT) + 40)
+    first = next(k for k, (_, d) in enumerate(out) if d.fallback)
+    assert out[first][1].fallback.startswith("no_progress"), out[first][1].fallback
+    assert (CRUISE_TICKS + first + 1) * DT >= window, "not before the window is full"
+    assert first * DT <= window, "at the latest one window after the dithering started"
+    assert "closer to G1" in out[first][1].fallback
+    assert all(d.fallback and d.fallback.startswith("no_progress") for _, d in out[first:])
+    assert all(abs(c.v) < 1e-9 for c, _ in out[first + 5:]), "standing"
+    rig.solver.mode = None
+    still = rig.run(10)
+    assert all(d.fallback.startswith("no_progress") for _, d in still), "nothing changed: it keeps standing"
+    rig.loop.set_destination("G1")   # the mission layer sets the destination again: a retry
+    out = rig.run(30)
+    assert all(d.fallback is None for _, d in out), "setting the destination releases the stop"
+    assert max(abs(c.v) + abs(c.omega) for c, _ in out) > 0.2, "the robot moves again"
+
+
+def test_steady_driving_and_waiting_are_not_taken_for_a_lack_of_progress():
+    rig = Rig()
+    rig.cruise()
+    rig.run(int(rig.loop.settings.progress_window / DT) + 20)
+    assert not any(d.fallback for _, d in rig.history)
 
 
 # --------------------------------------------------------------------------------------------- behavior map
