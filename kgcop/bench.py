@@ -53,6 +53,8 @@ from typing import Any
 
 import numpy as np
 
+from kgcop import jsonout
+
 __all__ = ["FORMAT", "SECTIONS", "TARGETS", "BenchConfig", "Target", "evaluate_targets", "machine_info",
            "mpc_scenes", "record_mpc", "render_markdown", "render_text", "replay_mpc", "run_bench",
            "scaling_size", "scenario_ticks", "sparql_compare", "summarize"]
@@ -1206,15 +1208,5 @@ def render_markdown(report: dict[str, Any]) -> str:
 
 def write_json(report: dict[str, Any], path: Path) -> None:
     """Write the report (non-finite numbers as null)."""
-    def clean(o: Any) -> Any:
-        if isinstance(o, float) and not math.isfinite(o):
-            return None
-        if isinstance(o, dict):
-            return {str(k): clean(v) for k, v in o.items()}
-        if isinstance(o, (list, tuple)):
-            return [clean(v) for v in o]
-        return o
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(clean(report), indent=2) + "\n", encoding="utf-8")
+    jsonout.write_json(report, path)
 

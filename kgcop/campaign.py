@@ -60,6 +60,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon, box
 
+from kgcop import jsonout
 from kgcop.resources import data_dir
 from kgcop.sim.laser import LaserConfig
 from kgcop.sim.scenario import (
@@ -962,15 +963,7 @@ def format_table(summary: dict[str, Any]) -> str:
 
 def write_summary(summary: dict[str, Any], path: Path) -> None:
     """Write the summary as JSON (non-finite floats as null)."""
-    def clean(o: Any) -> Any:
-        if isinstance(o, float) and not math.isfinite(o):
-            return None
-        if isinstance(o, dict):
-            return {str(k): clean(v) for k, v in o.items()}
-        if isinstance(o, (list, tuple)):
-            return [clean(v) for v in o]
-        return o
-    Path(path).write_text(json.dumps(clean(summary), indent=2) + "\n")
+    jsonout.write_json(summary, path)
 
 
 # ------------------------------------------------------------------------------------------------ export
