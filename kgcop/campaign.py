@@ -763,6 +763,35 @@ def _ba_source(ba: Any) -> str:
         sb, "injected" if sb is None else str(sb))
 
 
+def path_exists(result: Any) -> bool:
+    """Whether the robot's disc could have reached every goal of the run at all, ignoring people, injected
+    BAs and the MPC: a path for its centre from the start to a pose with the disc inside each goal, that
+    keeps the footprint on a lane (the drive area of SB2 exists only there) and out of every no-enter area
+    that does not move — walls, pillars, the no-enter BAs of non-continuous SBs and the unknown obstacles
+    grown by SB13's buffer. A standstill without such a path is a blocked world, one with it a robot that
+    got stuck (a local minimum of the short-horizon MPC, or people and injected areas in the way)."""
+    from kgcop.sim.runner import map_obstacles
+
+    scn, bm = result.scenario, result.behavior_map
+    r = scn.robot.radius
+    lanes = [sa.geometry for sa in bm.store.static if any(c.endswith("#Lane") for c in sa.classes)]
+    if not lanes or not scn.goals:
+        return False
+    blocked = [ba.polygon for ba in bm.bas if ba.EB_type == "no_enter" and ba.semantic_behavior is not None
+               and not bm.is_continuous(ba.semantic_behavior)]
+    blocked += [o.polygon for o in map_obstacles(bm)]
+    blocked += [o.polygon.buffer(0.1, quad_segs=4) for o in scn.obstacles]
+    space = shapely.union_all(lanes).buffer(r - 1e-3, quad_segs=4)
+    if blocked:
+        space = space.difference(shapely.union_all(blocked).buffer(r, quad_segs=4))
+    start = Point(scn.robot.start[0], scn.robot.start[1])
+    parts = [g for g in getattr(space, "geoms", [space]) if g.distance(start) < 1e-6]
+    if not parts:
+        return False
+    component = parts[0]
+    return all(component.intersects(bm.store.get(g).geometry.buffer(-r)) for g in scn.goals)
+
+
 # ------------------------------------------------------------------------------------------------ running
 def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_stop: bool = True) -> dict[str, Any]:
     """Run one case in closed loop and check it; returns its record (``keep``: also the RunResult under
@@ -780,7 +809,8 @@ def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_sto
                     "distance": float(sm.get("distance", 0.0)), "tick_ms_median": tt.get("median"),
                     "tick_ms_p95": tt.get("p95"), "tick_ms_max": tt.get("max"),
                     "metrics_collision_ticks": int(sm["collisions"]["ticks"]),
-                    "no_enter_appeared_on_robot": int(sm["no_enter"].get("appeared_on_robot", 0))})
+                    "no_enter_appeared_on_robot": int(sm["no_enter"].get("appeared_on_robot", 0)),
+                    "path_exists": path_exists(result)})
         if keep:
             rec["_result"] = result
     except Exception as exc:  # noqa: BLE001 - a crash is a failing run, reported with its traceback
@@ -854,6 +884,7 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
     (seed, outcome, reason, ...) per failing run."""
     fallbacks: Counter[str] = Counter()
     fallback_runs: Counter[str] = Counter()
+    stuck: Counter[str] = Counter()
     outcomes: Counter[str] = Counter()
     reasons: Counter[str] = Counter()
     by_kind: dict[str, Counter[str]] = {}
@@ -864,6 +895,7 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         outcomes[r["outcome"]] += 1
         if r["outcome"] == "standstill":
             reasons[_reason_class(r["reason"])] += 1
+            stuck["with_path" if r.get("path_exists") else "without_path"] += 1
         kc = by_kind.setdefault(r["kind"], Counter())
         kc["runs"] += 1
         kc[r["outcome"]] += 1
@@ -883,6 +915,9 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         "no_enter_entries": sum(int(r.get("no_enter_entries", 0)) for r in records),
         "out_of_limit_commands": sum(int(r.get("out_of_limit_commands", 0)) for r in records),
         "standstills": outcomes["standstill"],
+        "standstills_without_path": stuck["without_path"],
+        "standstills_with_path": stuck["with_path"],
+        "runs_with_path": sum(1 for r in records if r.get("path_exists")),
         "fallbacks": dict(sorted(fallbacks.items())),
         "fallback_runs": dict(sorted(fallback_runs.items())),
         "human_contacts": sum(int(r.get("human_contacts", 0)) for r in records),
@@ -924,7 +959,10 @@ def _failure_record(r: dict[str, Any]) -> dict[str, Any]:
 def format_table(summary: dict[str, Any]) -> str:
     """The summary as a plain-text table."""
     s = summary
-    rows = [("runs", s["runs"]), ("goals reached", s["goals_reached"]), ("standstills", s["standstills"]),
+    rows = [("runs", s["runs"]), ("  of which a path to the goals exists", s["runs_with_path"]),
+            ("goals reached", s["goals_reached"]), ("standstills", s["standstills"]),
+            ("  blocked: no path to the goals", s["standstills_without_path"]),
+            ("  stuck although a path exists", s["standstills_with_path"]),
             ("collisions (ticks)", s["collisions"]), ("no-enter entries", s["no_enter_entries"]),
             ("out-of-limit commands (ticks)", s["out_of_limit_commands"]),
             ("oscillations", s["oscillations"]), ("timeouts", s["timeouts"]), ("errors", s["errors"]),

@@ -26,7 +26,7 @@ Faults and what the loop does about them (``docs/reliability.md`` has the whole 
 * a robot that keeps moving without getting anywhere — at least ``progress_min_motion`` m of path (turning
   counted as footprint radius x angle) in the last ``progress_window`` s, and less than
   ``progress_min_gain`` m closer to its destination (without a destination: never more than that far from
-  where the window started) — is stopped (``no_progress``): a composition of behaviors that makes the MPC
+  where the window started), and still moving — is stopped (``no_progress``): a composition of behaviors that makes the MPC
   dither at the border of an area (the paper's §6 warns of such compositions) ends in a reported
   standstill instead of an endless oscillation. Like Nav2's progress checker, it does not retry by
   itself: it is released by a new destination, a new priority, or a change of what the map holds (a
@@ -267,10 +267,11 @@ class ControlLoop:
                 return self._no_progress
             self.reset_progress()          # the situation changed: try again
         pose = (state.x, state.y, state.theta)
+        step = 0.0
         if self._progress_last is not None:
             lx, ly, lth = self._progress_last
-            self._progress_motion += math.hypot(state.x - lx, state.y - ly) + \
-                self.radius * abs(math.remainder(state.theta - lth, math.tau))
+            step = math.hypot(state.x - lx, state.y - ly) + self.radius * abs(math.remainder(state.theta - lth, math.tau))
+            self._progress_motion += step
         self._progress_last = pose
         bm = self.behavior_map
         dest = bm.destination
@@ -285,8 +286,8 @@ class ControlLoop:
         if now - t0 < st.progress_window - 1e-9:
             return None
         motion = self._progress_motion - m0
-        if motion < st.progress_min_motion:
-            return None
+        if motion < st.progress_min_motion or step < 1e-3:
+            return None    # not moving enough, or standing now (then it stands for another reason)
         if dist is not None and d0 is not None:
             gain = d0 - dist
             if gain >= st.progress_min_gain or dist == 0.0:

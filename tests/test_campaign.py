@@ -219,3 +219,32 @@ def test_outcome_diagnoses_oscillation_standstill_and_progress():
     rec = [_rec(0.1 * k, 1.0, 0.0, 0.0, 0.0) for k in range(300)]
     out, reason, _ = campaign.outcome_of(_result(rec))
     assert out == "standstill" and reason.startswith("stalled")
+
+
+def test_path_oracle_tells_a_blocked_world_from_an_open_one():
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from shapely.geometry import Polygon
+
+    for i in range(60):
+        case = campaign.generate_case(campaign.case_seed(5, i))
+        if case.kind != "corridor" or case.scenario.obstacles:
+            continue
+        loop = runner.build_loop(case.scenario, graph=campaign._application_graph(case))
+        bm = loop.behavior_map
+        bm.set_destination(case.scenario.goals[0])
+        if campaign.path_exists(SimpleNamespace(scenario=case.scenario, behavior_map=bm)):
+            break
+    else:
+        pytest.fail("no open corridor among 60 cases")
+    # an unknown box across the whole corridor, halfway between the start and the goal
+    (sx, sy), g = case.scenario.robot.start[:2], bm.store.get(case.scenario.goals[0]).geometry.centroid
+    d = (g.x - sx, g.y - sy)
+    n = math.hypot(*d)
+    d = (d[0] / n, d[1] / n)
+    m = ((sx + g.x) / 2, (sy + g.y) / 2)
+    slab = Polygon([(m[0] + a * 0.2 * d[0] - b * 20 * d[1], m[1] + a * 0.2 * d[1] + b * 20 * d[0])
+                    for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    blocked = replace(case.scenario, obstacles=(Obstacle("across", KIND_UNKNOWN, slab),))
+    assert campaign.path_exists(SimpleNamespace(scenario=blocked, behavior_map=bm)) is False
