@@ -750,17 +750,29 @@ def standstill_reason(result: Any) -> str:
     if "MaximizeTranslationalSpeed" not in fids and "AlignDirection" not in fids:
         return (f"no drive area: the robot is not on a lane to its destination {last.destination}"
                 if last.destination else "no destination")
-    no_enter = [b for b in rel if b in bas and bas[b].EB_type == "no_enter"]
-    if "NoEnterArea" in fids and no_enter:
-        kinds = sorted({_ba_source(bas[b]) for b in no_enter})
-        return f"blocked by no-enter areas ({', '.join(kinds)}): {', '.join(no_enter[:4])}"
-    return "stalled with a drive area and no blocking area (local minimum)"
+    here = Point(last.x, last.y).buffer(result.scenario.robot.radius + BLOCKING_DISTANCE)
+    against = [b for b in rel if b in bas and bas[b].EB_type == "no_enter" and bas[b].polygon.intersects(here)]
+    if against:
+        kinds = sorted({_ba_source(bas[b]) for b in against})
+        return f"against no-enter areas ({', '.join(kinds)}): {', '.join(against[:4])}"
+    avoid = [b for b in rel if b in bas and bas[b].EB_type == "avoid"]
+    if avoid:
+        kinds = sorted({_ba_source(bas[b]) for b in avoid})
+        return f"stalled at avoid areas ({', '.join(kinds)}): {', '.join(avoid[:4])} (local minimum)"
+    return "stalled with a drive area and nothing in the way (local minimum)"
+
+
+#: a no-enter area closer than this (m) to the standing robot's footprint is what it stands against
+BLOCKING_DISTANCE = 0.15
+#: what the BAs of Table 1's SBs stand for, in standstill reasons
+_SOURCES = {"SB_3": "wall", "SB_4": "pillar", "SB_5": "functional area", "SB_6": "pillar", "SB_7": "functional area",
+            "SB_8": "lane border", "SB_9": "wall", "SB_10": "pillar", "SB_11": "human", "SB_12": "human",
+            "SB_13": "unknown laser points"}
 
 
 def _ba_source(ba: Any) -> str:
     sb = ba.semantic_behavior
-    return {"SB_9": "wall", "SB_10": "pillar", "SB_12": "human", "SB_13": "unknown laser points"}.get(
-        sb, "injected" if sb is None else str(sb))
+    return _SOURCES.get(sb, "injected" if sb is None else str(sb))
 
 
 def path_exists(result: Any) -> bool:
@@ -939,8 +951,9 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
 
 
 def _reason_class(reason: str) -> str:
-    if reason.startswith("blocked by no-enter areas ("):
-        return "blocked by no-enter areas (" + reason.split("(", 1)[1].split(")", 1)[0] + ")"
+    for head in ("against no-enter areas (", "stalled at avoid areas ("):
+        if reason.startswith(head):
+            return head + reason.split("(", 1)[1].split(")", 1)[0] + ")"
     if reason.startswith("stop area"):
         return "stop area (" + ("injected" if "BA_" in reason else "map") + ")"
     if reason.startswith("safe stop: "):

@@ -28,6 +28,8 @@ class Problem:
     source: str = ""  # which check produced it (a SHACL shape IRI or a Python check name)
 
     def where(self) -> str:
+        if self.file is None and self.node and self.node.startswith("--"):
+            return f"option {self.node}"      # a command-line option, not a node of a file
         parts = [self.file or "<input>"]
         if self.line is not None:
             parts.append(f"line {self.line}" + (f", column {self.column}" if self.column is not None else ""))

@@ -75,7 +75,7 @@ def resolve_scenarios(names: list[str] | None) -> list[Path] | None:
         hits = [b for b in bundled if b.stem == name] or [b for b in bundled if b.stem.startswith(name)]
         if len(hits) != 1:
             known = ", ".join(b.stem for b in bundled)
-            raise InvalidInput(f"--scenarios: {name!r} names {len(hits)} bundled scenarios", node="--scenarios",
+            raise InvalidInput(f"{name!r} names {len(hits)} bundled scenarios", node="--scenarios",
                                fix=f"use one of {known}, a unique prefix of one, or a YAML path")
         out.append(hits[0])
     return out

@@ -38,12 +38,13 @@ def run(args: argparse.Namespace) -> int:
     from kgcop import campaign
 
     if args.runs < 1:
-        raise InvalidInput(f"--runs {args.runs}: at least one run", node="--runs", fix="e.g. --runs 50")
+        raise InvalidInput(f"{args.runs} runs: at least one is needed", node="--runs", fix="e.g. --runs 50")
     if args.workers is not None and args.workers < 1:
-        raise InvalidInput(f"--workers {args.workers}: at least one worker", node="--workers")
+        raise InvalidInput(f"{args.workers} workers: at least one is needed", node="--workers",
+                           fix="omit --workers to use one per CPU")
     if args.export is not None:
         if not args.case:
-            raise InvalidInput("--export needs --case SEED ...", node="--export",
+            raise InvalidInput("writes the cases named by --case, and none is named", node="--export",
                                fix="e.g. kgcop campaign --case 1234 --export cases/")
         for s in args.case:
             p = campaign.export_case(campaign.generate_case(s, profile=args.profile), args.export)

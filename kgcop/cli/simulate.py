@@ -21,7 +21,7 @@ def parse_priority(text: str | None) -> list[str] | None:
     items = [t.strip() for t in text.split(",") if t.strip()]
     bad = [t for t in items if t not in INTENTIONS]
     if bad or len(set(items)) != len(items) or set(items) != set(INTENTIONS):
-        raise InvalidInput(f"--priority {text!r} must name each of {', '.join(INTENTIONS)} exactly once, "
+        raise InvalidInput(f"{text!r} must name each of {', '.join(INTENTIONS)} exactly once, "
                            "highest first", node="--priority",
                            fix="e.g. --priority NoDamage,CompleteTask,Safety,Progress")
     return items

@@ -70,7 +70,7 @@ def save_trajectory_png(path: str | Path, result: RunResult, *, dpi: int = 130) 
                  fontsize=9)
     fig.tight_layout()
     out = Path(path)
-    fig.savefig(out, dpi=dpi)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")  # equal aspect: trim what a long map leaves empty
     plt.close(fig)
     return out
 
@@ -90,7 +90,7 @@ def save_comparison_png(path: str | Path, results: Sequence[RunResult], labels: 
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
     out = Path(path)
-    fig.savefig(out, dpi=dpi)
+    fig.savefig(out, dpi=dpi, bbox_inches="tight")  # equal aspect: trim what a long map leaves empty
     plt.close(fig)
     return out
 
