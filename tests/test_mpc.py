@@ -442,3 +442,31 @@ def test_commands_are_always_finite_and_within_limits(x, y, th, v0, w0, vmax, wm
     assert within_limits(cmd, lim, tol=1e-9)
     if diag["fallback"] is None and "Standstill" in diag["constraints"]:
         assert cmd == Command(0.0, 0.0)
+
+
+def test_second_start_is_rate_limited_while_the_robot_stands(monkeypatch):
+    """A standing robot gets a second start (a way out of local minima); after one that did not win, the
+    next is tried only ``escape_every`` ticks later, and moving again resets the wait."""
+    mpc = MPC(MPCSettings(escape_every=5))
+    attempts = []
+    real = MPC._attempt
+
+    def counting(self, *args, **kwargs):
+        attempts.append(1)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(MPC, "_attempt", counting)
+    cop = cop_from_terms([align(1, 0)])   # aligned and nothing to gain: the second start never wins
+
+    def per_solve(u_prev, n):
+        out = []
+        for _ in range(n):
+            attempts.clear()
+            assert mpc.solve([0, 0, 0], cop, ROBOT, u_prev=u_prev).accepted
+            out.append(len(attempts))
+        return out
+
+    per_solve([0, 0], 1)   # the first, cold solve: whichever start wins
+    assert per_solve([0, 0], 11) == [2, 1, 1, 1, 1, 2, 1, 1, 1, 1, 2]
+    assert per_solve([0.5, 0], 2) == [1, 1], "no second start while moving"
+    assert per_solve([0, 0], 1) == [2], "standing again: tried at once"

@@ -161,6 +161,10 @@ class MPCSettings:
         ("NoEnterArea", 6), ("AvoidArea", 8))
     #: number of problem structures kept in the cache
     cache_size: int = 16
+    #: while the robot stands, the second start (see :meth:`MPC.solve`) is tried at most every this many
+    #: ticks after one that did not win: a robot that waits (for a person to leave) does not solve twice
+    #: per tick, and one that is stuck still gets a new try twice a second (at dt = 0.1 s)
+    escape_every: int = 5
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
@@ -794,10 +798,13 @@ class MPC:
         self.settings = settings or MPCSettings()
         self._cache: OrderedDict[tuple[Any, ...], _Problem] = OrderedDict()
         self._prev: dict[str, Any] | None = None
+        #: ticks to go before the next second start may be tried
+        self._escape_wait = 0
 
     def reset(self) -> None:
         """Forget the warm start (e.g. after a safe stop or a teleport)."""
         self._prev = None
+        self._escape_wait = 0
 
     # -- structure
     def _terms_by_function(self, cop: COP) -> dict[str, list[Term]]:
@@ -1000,7 +1007,14 @@ class MPC:
         # A robot that is (about to be) standing still may sit in a local minimum of this non-convex
         # problem (e.g. turned toward a wall, with the better way out needing a turn the other way): try a
         # second start that turns toward the drive direction and keep the better accepted solution.
-        escape = self._escape_inputs(x0, by, lo, hi) if np.abs(up).max() < 1e-2 else None
+        standing = np.abs(up).max() < 1e-2
+        escape = None
+        if not standing:
+            self._escape_wait = 0
+        elif self._escape_wait > 0:
+            self._escape_wait -= 1
+        else:
+            escape = self._escape_inputs(x0, by, lo, hi)
         if escape is not None:
             alt, alt_extra = self._attempt(prob, key, x0, escape, lo, hi, up, by, limits, robot,
                                            time.perf_counter())
@@ -1009,6 +1023,7 @@ class MPC:
                 best, extra = alt, alt_extra
             else:
                 best.solve_time += alt.solve_time
+                self._escape_wait = max(0, s.escape_every - 1)
         best.build_time = build_time
         if best.accepted:
             self._prev = {"key": key, "U": best.U.copy(), **extra}
