@@ -24,10 +24,10 @@ Faults and what the loop does about them (``docs/reliability.md`` has the whole 
 * a detected person who touches the robot's footprint is a safe stop as well (``human_contact``): the
   laser cannot see past a person that close, so the robot must not move off blindly;
 * a robot that keeps moving without getting anywhere — at least ``progress_min_motion`` m of path (turning
-  counted as footprint radius x angle) in the last ``progress_window`` s, and less than
-  ``progress_min_gain`` m closer to its destination (without a destination: never more than that far from
-  where the window started), and still moving — is stopped (``no_progress``): a composition of behaviors that makes the MPC
-  dither at the border of an area (the paper's §6 warns of such compositions) ends in a reported
+  counted as footprint radius x angle) in the last ``progress_window`` s, less than ``progress_min_gain`` m
+  closer to its destination (without a destination: never more than that far from where the window
+  started), and still moving — is stopped (``no_progress``): a composition of behaviors that makes the
+  MPC dither at the border of an area (the paper's §6 warns of such compositions) ends in a reported
   standstill instead of an endless oscillation. Like Nav2's progress checker, it does not retry by
   itself: it is released by a new destination, a new priority, or a change of what the map holds (a
   regeneration, an injected BA added, removed or expired, a person or an unknown obstacle appearing or
