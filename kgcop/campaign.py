@@ -222,6 +222,20 @@ def _size(profile: str, quick: tuple[float, float], full: tuple[float, float]) -
     return quick if profile == "quick" else full
 
 
+def _straight_lane(g: _Gen, x0: float, x1: float, y0: float, lw: float, start_x: tuple[float, float],
+                   start_spread: float) -> tuple[str, Polygon, str, Polygon, tuple[float, float]]:
+    """A lane from x0 to x1 (local frame, driving direction +x, width lw from y0), a goal spanning it that
+    ends 0.5 m before the lane does, and a start near the lane's beginning (x drawn from ``start_x``,
+    y the lane's middle plus up to ``start_spread`` x 0.3 m). Returns (lane id, lane, goal id, goal, start)."""
+    lane = _rect(x0, y0, x1, y0 + lw)
+    lane_id = g.add("L", "Lane", lane, direction=[1, 0])
+    gl = g.u(1.0, 1.5)
+    gp = _rect(x1 - 0.5 - gl, y0 + 0.05, x1 - 0.5, y0 + lw - 0.05)
+    goal_id = g.add("G", "Goal", gp)
+    start = (g.u(*start_x), y0 + lw / 2 + g.u(-0.3, 0.3) * start_spread)
+    return lane_id, lane, goal_id, gp, start
+
+
 def generate_case(seed: int, index: int | None = None, profile: str = "full") -> Case:
     """The closed-loop case of ``seed`` (deterministic). ``profile`` ``"quick"`` makes smaller maps and
     shorter runs (the test-suite profile); ``"full"`` is the campaign's."""
@@ -245,15 +259,7 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
         free = _rect(0, 0, L, W)
         lw = min(W - 0.1, g.u(2.0, 2.6))
         y0 = g.u(0.05, W - lw - 0.05) if W - lw > 0.1 else (W - lw) / 2
-        lane = _rect(0.1, y0, L - 0.1, y0 + lw)
-        lanes.append((g.add("L", "Lane", lane, direction=[1, 0]), lane))
-        gl = g.u(1.0, 1.5)
-        gp = _rect(L - 0.6 - gl, y0 + 0.05, L - 0.6, y0 + lw - 0.05)
-        goals.append(g.add("G", "Goal", gp))
-        goal_polys.append(gp)
-        start = (g.u(0.8, 1.8), y0 + lw / 2 + g.u(-0.3, 0.3) * (lw / 2 - radius - 0.1) / 0.3)
-        route = [start, (gp.centroid.x, gp.centroid.y)]
-        lane_axis = [(lane, (1.0, 0.0), y0, y0 + lw)]
+        straight = _straight_lane(g, 0.1, L - 0.1, y0, lw, (0.8, 1.8), (lw / 2 - radius - 0.1) / 0.3)
     elif kind == "l_corridor":
         La = g.u(*_size(profile, (5.0, 6.5), (7.0, 12.0)))
         Lb = g.u(*_size(profile, (4.5, 6.0), (6.0, 10.0)))
@@ -296,16 +302,15 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
         free = _rect(0, 0, Wr, Hr)
         lw = g.u(2.0, 2.6)
         y0 = g.u(0.4, Hr - lw - 0.4)
-        lane = _rect(0.4, y0, Wr - 0.4, y0 + lw)
-        lanes.append((g.add("L", "Lane", lane, direction=[1, 0]), lane))
-        gl = g.u(1.0, 1.5)
-        gp = _rect(Wr - 0.9 - gl, y0 + 0.05, Wr - 0.9, y0 + lw - 0.05)
-        goals.append(g.add("G", "Goal", gp))
+        straight = _straight_lane(g, 0.4, Wr - 0.4, y0, lw, (1.2, 2.0), 1.0)
+
+    if kind != "l_corridor":   # one straight lane along +x, its goal near the far end
+        lane_id, lane, goal_id, gp, start = straight
+        lanes.append((lane_id, lane))
+        goals.append(goal_id)
         goal_polys.append(gp)
-        start = (g.u(1.2, 2.0), y0 + lw / 2 + g.u(-0.3, 0.3))
         route = [start, (gp.centroid.x, gp.centroid.y)]
         lane_axis = [(lane, (1.0, 0.0), y0, y0 + lw)]
-
     for w in _wall_rects(free, WALL_THICKNESS):
         g.add("W", "Wall", w)
     start_disc = Point(start).buffer(radius + 0.4)
@@ -642,31 +647,32 @@ def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True)
     last_change = max([0.0, *(h.end_time for h in scn.humans),
                        *(e.at + (e.duration if isinstance(e, (LaserDropout, AddBehaviorArea)) and e.duration
                                  else 0.0) for e in scn.events)])
-    standing_since: list[float | None] = [None]
-    prev_speed = [0.0]
+    standing_since: float | None = None
+    prev_speed = 0.0
 
     def observe(step: Any) -> str | None:
+        nonlocal standing_since, prev_speed
         world, command, diag = step.world, step.command, step.diag
         speed = math.hypot(command.v, command.vy)
         checks.command(world.t, command, diag.controller.get("active_limits"), scn.robot,
                        step.measured.speed_excess)
-        checks.bodies(world, (step.before.x, step.before.y), speed, prev_speed[0])
+        checks.bodies(world, (step.before.x, step.before.y), speed, prev_speed)
         for ba_id in step.measured.no_enter_entries:
             checks.no_enter_entries += 1
             if len(checks.no_enter_events) < 10:
                 checks.no_enter_events.append({"t": world.t, "id": ba_id})
         if diag.fallback:
             checks.fallbacks[fallback_cause(diag.fallback)] += 1
-        prev_speed[0] = speed
+        prev_speed = speed
         if not early_stop or step.done:
             return None
         standing = speed < STAND_V and abs(command.omega) < STAND_OMEGA
         if not standing:
-            standing_since[0] = None
+            standing_since = None
             return None
-        if standing_since[0] is None:
-            standing_since[0] = world.t
-        if world.t - standing_since[0] >= QUIESCENT_TIME and world.t > last_change + scn.dt and \
+        if standing_since is None:
+            standing_since = world.t
+        if world.t - standing_since >= QUIESCENT_TIME and world.t > last_change + scn.dt and \
                 not any(b.expires_at is not None and b.expires_at > world.t for b in step.loop.behavior_map.bas):
             return f"standing still for {QUIESCENT_TIME:g} s in a world that no longer changes"
         return None

@@ -254,7 +254,7 @@ class ControlLoop:
     def _map_key(self) -> tuple[Any, ...]:
         """What the map holds, as far as releasing a ``no_progress`` stop is concerned."""
         bm = self.behavior_map
-        return (bm.destination, bm.stats.get("regenerations"), bm.injected_ids, frozenset(self._known_humans),
+        return (bm.destination, bm.generation, bm.injected_ids, frozenset(self._known_humans),
                 self._laser_sa_present)
 
     def _check_progress(self, state: RobotState, now: float) -> str | None:
