@@ -17,7 +17,7 @@ import functools
 
 import numpy as np
 
-from kgcop.control.mpc import MPCSettings
+from kgcop.runtime.mpc import MPCSettings
 from kgcop.resources import data_dir
 from kgcop.sim import runner
 from kgcop.sim.scenario import load_scenario

@@ -4,9 +4,9 @@
 
 The default MPC (problem built once per structure, re-solved with new parameters and a warm start) against a
 baseline that rebuilds a ``casadi.Opti`` problem and calls ``solve()`` every tick, on the same COPs recorded in
-closed loop (:func:`kgcop.bench.mpc_scenes`: a lane with a pillar, an avoid area and a stop area under both
+closed loop (:func:`kgcop.tools.bench.mpc_scenes`: a lane with a pillar, an avoid area and a stop area under both
 priorities of §5.2.1, and a U-shaped no-enter area), interleaved tick by tick, for IPOPT and sqpmethod. The
-code is :func:`kgcop.bench.record_mpc` / :func:`kgcop.bench.replay_mpc`.
+code is :func:`kgcop.tools.bench.record_mpc` / :func:`kgcop.tools.bench.replay_mpc`.
 """
 from __future__ import annotations
 

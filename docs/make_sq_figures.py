@@ -2,7 +2,7 @@
 
     PYTHONPATH=. python docs/make_sq_figures.py [OUT_DIR]
 
-Every picture is computed with kgcop.spatial itself (the same functions the behavior map engine runs), so
+Every picture is computed with kgcop.runtime.spatial itself (the same functions the behavior map engine runs), so
 the pictures document the implemented semantics. Coordinates are metres; parameters are written in each
 panel's title.
 """
@@ -17,9 +17,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from shapely.geometry import Point, Polygon, box
 
-from kgcop import spatial
+from kgcop.runtime import spatial
 from kgcop.plot import draw_geometry
-from kgcop.spatial import SA
+from kgcop.runtime.spatial import SA
 
 KG = "https://w3id.org/kgcop#"
 SA_STYLE = {"facecolor": "#9ecae1", "edgecolor": "#08519c", "linewidth": 1.2, "zorder": 2}

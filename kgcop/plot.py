@@ -35,11 +35,11 @@ from shapely.geometry import (
 )
 from shapely.geometry.base import BaseGeometry
 
-from kgcop.behavior_area import BehaviorArea
-from kgcop.spatial import SA, SpatialStore
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.spatial import SA, SpatialStore
 
 if TYPE_CHECKING:
-    from kgcop.behavior_map import BehaviorMap
+    from kgcop.runtime.behavior_map import BehaviorMap
 
 __all__ = ["BA_COLORS", "BA_ORDER", "draw_bas", "draw_behavior_map", "draw_geometry", "draw_semantic_map",
            "save_behavior_map_png"]
@@ -213,8 +213,8 @@ def draw_behavior_map(ax: Axes, store_or_map: SpatialStore | BehaviorMap | Itera
                       labels: bool = True, legend: bool = True) -> None:
     """Draw a semantic map and its BAs on ``ax`` (metres, map frame, equal aspect, legend).
 
-    ``store_or_map`` is a :class:`kgcop.behavior_map.BehaviorMap` (its ``bas`` are drawn unless ``bas`` is
-    given), a :class:`kgcop.spatial.SpatialStore` or any iterable of SAs.
+    ``store_or_map`` is a :class:`kgcop.runtime.behavior_map.BehaviorMap` (its ``bas`` are drawn unless ``bas`` is
+    given), a :class:`kgcop.runtime.spatial.SpatialStore` or any iterable of SAs.
     """
     store: Iterable[SA]
     if hasattr(store_or_map, "store") and hasattr(store_or_map, "bas"):

@@ -1,4 +1,4 @@
-"""The behavior map engine (kgcop.behavior_map): Algorithms 1-2 on the paper's data, incremental updates,
+"""The behavior map engine (kgcop.runtime.behavior_map): Algorithms 1-2 on the paper's data, incremental updates,
 injected BAs, inheritance, and the graph side (prepared, anchored SPARQL)."""
 from __future__ import annotations
 
@@ -14,9 +14,9 @@ from rdflib.term import BNode
 from shapely.geometry import MultiPoint, Point, box
 
 from kgcop import resources
-from kgcop.behavior_map import BehaviorMap, _prepared, bas_to_geojson
+from kgcop.runtime.behavior_map import BehaviorMap, _prepared, bas_to_geojson
 from kgcop.errors import InvalidInput
-from kgcop.graph import load_application
+from kgcop.knowledge.graph import load_application
 
 DATA = resources.data_dir()
 LAB = DATA / "maps" / "paper_lab.geojson"
@@ -251,7 +251,7 @@ def test_per_tick_path_runs_no_sparql(lab, monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("SPARQL on the per-tick path")
     monkeypatch.setattr(Graph, "query", refuse)
-    monkeypatch.setattr("kgcop.behavior_map.prepareQuery", refuse)
+    monkeypatch.setattr("kgcop.runtime.behavior_map.prepareQuery", refuse)
     for i in range(5):
         lab.set_robot_pose(3.0 + 0.1 * i, 11.25, 0.0)
         lab.update_displaceable("h", Point(8.0 - 0.1 * i, 11.25).buffer(0.25))
@@ -468,7 +468,7 @@ def test_paper_lab_is_a_valid_map_for_the_experiments(lab):
 def test_synthetic_warehouse(n):
     from shapely.geometry import shape
 
-    from kgcop.synthetic import first_goal_and_start, make_warehouse
+    from kgcop.tools.synthetic import first_goal_and_start, make_warehouse
     wh = make_warehouse(n, seed=3)
     assert len(wh["features"]) == n and wh == make_warehouse(n, seed=3)
     geoms = {f["properties"]["id"]: (f["properties"]["SA_type"], shape(f["geometry"])) for f in wh["features"]}

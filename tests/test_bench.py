@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from kgcop import bench
+from kgcop.tools import bench
 from kgcop.cli import main
 
 

@@ -1,4 +1,4 @@
-"""The randomized closed-loop safety campaign (``kgcop campaign``, :mod:`kgcop.campaign`).
+"""The randomized closed-loop safety campaign (``kgcop campaign``, :mod:`kgcop.tools.campaign`).
 
 * the quick profile: ~50 generated cases in closed loop on two worker processes, through the CLI, with
   the invariants asserted (no collision, no no-enter entry, no out-of-limit command, no error) and the
@@ -16,10 +16,10 @@ import math
 import pytest
 from shapely.geometry import box
 
-from kgcop import campaign
+from kgcop.tools import campaign
 from kgcop.cli import main
-from kgcop.control.mpc import MPCSettings
-from kgcop.control.safety import Command, ControllerSettings, SafetySettings
+from kgcop.runtime.mpc import MPCSettings
+from kgcop.runtime.safety import Command, ControllerSettings, SafetySettings
 from kgcop.resources import data_dir
 from kgcop.sim import runner
 from kgcop.sim.scenario import load_scenario
@@ -190,7 +190,7 @@ def _result(records, dest_xy=(10.0, 0.0)):
 
     from shapely.geometry import Point
 
-    from kgcop.spatial import SA, SpatialStore
+    from kgcop.runtime.spatial import SA, SpatialStore
 
     store = SpatialStore([SA("G1", frozenset(), Point(dest_xy).buffer(0.5))])
     bm = SimpleNamespace(store=store, bas=[])

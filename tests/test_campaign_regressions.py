@@ -2,7 +2,7 @@
 named after it (``kgcop campaign --case SEED`` reruns one; ``--export DIR`` writes it as a scenario for
 ``kgcop simulate``).
 
-The seeds refer to version 1 of the case generator (:data:`kgcop.campaign.GENERATOR_VERSION`); they were
+The seeds refer to version 1 of the case generator (:data:`kgcop.tools.campaign.GENERATOR_VERSION`); they were
 found with ``kgcop campaign --seed 1`` with the fixes below undone (all at once, then one at a time to name
 the fix each case needs). Each test runs its case in closed loop without wall-clock limits, so that it is
 the same on every machine, and asserts the campaign's invariants: no collision, no no-enter entry, no
@@ -36,9 +36,9 @@ import json
 
 import pytest
 
-from kgcop import campaign
-from kgcop.control.mpc import MPCSettings
-from kgcop.control.safety import ControllerSettings, SafetySettings
+from kgcop.tools import campaign
+from kgcop.runtime.mpc import MPCSettings
+from kgcop.runtime.safety import ControllerSettings, SafetySettings
 from kgcop.sim import runner
 
 assert campaign.GENERATOR_VERSION == 1, "the seeds below name cases of generator version 1: re-derive them"

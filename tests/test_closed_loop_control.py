@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
-from kgcop.behavior_area import BehaviorArea
-from kgcop.control.mpc import MPCSettings, RobotLimits
-from kgcop.control.safety import Command, Controller, ControllerSettings, SafetySettings
-from kgcop.control.spec import robot_footprint
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.mpc import MPCSettings, RobotLimits
+from kgcop.runtime.safety import Command, Controller, ControllerSettings, SafetySettings
+from kgcop.runtime.spec import robot_footprint
 
 R = 0.3
 DT = 0.1

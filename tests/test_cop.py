@@ -10,10 +10,10 @@ import shapely
 from rdflib import Graph
 
 from kgcop import resources
-from kgcop.behavior_area import BehaviorArea
-from kgcop.control.cop import COP, build_cop, generate_cop
-from kgcop.control.mpc import registered_function_ids
-from kgcop.control.spec import (
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.cop import COP, build_cop, generate_cop
+from kgcop.runtime.mpc import registered_function_ids
+from kgcop.runtime.spec import (
     STRTREE_THRESHOLD,
     Term,
     default_spec,

@@ -22,7 +22,7 @@ import pytest
 import yaml
 from _guards import guarded
 
-from kgcop import io
+from kgcop.knowledge import io
 from kgcop.cli import main
 from kgcop.errors import EXIT_INVALID, EXIT_UNREADABLE, KgcopError
 from kgcop.sim.scenario import MAX_SCENARIO_BYTES, load_scenario

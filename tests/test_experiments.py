@@ -1,7 +1,7 @@
 """The paper's four experiments (§5.2) in closed loop, asserting the outcomes the paper reports.
 
 Each run goes through exactly what ``kgcop simulate`` runs (scenario file → behavior map → control loop →
-simulator); the claims are the ones ``kgcop demo`` prints (kgcop.experiments).
+simulator); the claims are the ones ``kgcop demo`` prints (kgcop.tools.experiments).
 """
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import json
 import pytest
 
 from kgcop.cli import main
-from kgcop.experiments import EXPERIMENTS, compare_exp1
+from kgcop.tools.experiments import EXPERIMENTS, compare_exp1
 from kgcop.sim.runner import run_scenario
 from kgcop.sim.scenario import load_scenario
 

@@ -19,12 +19,12 @@ from typing import Any
 import numpy as np
 import pytest
 
-from kgcop.behavior_map import BehaviorMap
-from kgcop.control.mpc import MPC, MPCResult, MPCSettings, RobotLimits
-from kgcop.control.safety import Controller, ControllerSettings
+from kgcop.runtime.behavior_map import BehaviorMap
+from kgcop.runtime.mpc import MPC, MPCResult, MPCSettings, RobotLimits
+from kgcop.runtime.safety import Controller, ControllerSettings
 from kgcop.errors import InvalidInput
-from kgcop.graph import load_application
-from kgcop.loop import ControlLoop, DetectedHuman, Perception, RobotState
+from kgcop.knowledge.graph import load_application
+from kgcop.runtime.loop import ControlLoop, DetectedHuman, Perception, RobotState
 from kgcop.resources import data_dir
 from kgcop.sim.runner import map_obstacles
 from kgcop.sim.scenario import load_scenario

@@ -9,10 +9,11 @@ from rdflib.collection import Collection
 from rdflib.compare import isomorphic, to_isomorphic
 from rdflib.namespace import RDF, RDFS
 
-from kgcop import graph as kgraph
-from kgcop import io, resources
-from kgcop.validate import validate
-from kgcop.vocab import APP, GEO, KG, OWL
+from kgcop.knowledge import graph as kgraph
+from kgcop.knowledge import io
+from kgcop import resources
+from kgcop.knowledge.validate import validate
+from kgcop.knowledge.vocab import APP, GEO, KG, OWL
 
 BEHAVIORS = resources.data_dir() / "behaviors"
 MAPS = resources.data_dir() / "maps"

@@ -12,10 +12,10 @@ from rdflib import Graph
 from shapely.geometry import Point, Polygon
 
 from kgcop import resources
-from kgcop.behavior_area import BehaviorArea
-from kgcop.control import mpc as M
-from kgcop.control.mpc import MPC, MPCSettings, RobotLimits, TermBuilder, cop_from_terms, register
-from kgcop.control.safety import (
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime import mpc as M
+from kgcop.runtime.mpc import MPC, MPCSettings, RobotLimits, TermBuilder, cop_from_terms, register
+from kgcop.runtime.safety import (
     Command,
     Controller,
     ControllerSettings,
@@ -24,7 +24,7 @@ from kgcop.control.safety import (
     safe_stop,
     within_limits,
 )
-from kgcop.control.spec import Term, load_control_spec
+from kgcop.runtime.spec import Term, load_control_spec
 
 ROBOT = RobotLimits(v_max=1.0, omega_max=1.5, a_max=1.5, alpha_max=3.0)
 SOLVERS = ("ipopt", "sqpmethod")

@@ -12,7 +12,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon, box
 
-from kgcop.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.sim.laser import LaserConfig, LaserScanner, cast_rays, polygon_edges
 from kgcop.sim.metrics import RunMetrics
 from kgcop.sim.world import (
@@ -104,7 +104,7 @@ def test_commands_forms_limits_and_refusals() -> None:
 
 def test_simulator_does_not_import_the_controller() -> None:
     code = ("import sys, kgcop.sim.world, kgcop.sim.laser, kgcop.sim.metrics, kgcop.sim.scenario; "
-            "bad = [m for m in sys.modules if m.startswith(('kgcop.loop', 'kgcop.control', 'kgcop.behavior_map'))];"
+            "bad = [m for m in sys.modules if m.startswith(('kgcop.runtime.loop', 'kgcop.control', 'kgcop.runtime.behavior_map'))];"
             "print(bad); sys.exit(1 if bad else 0)")
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, check=False).returncode == 0
 

@@ -1,4 +1,4 @@
-"""Spatial queries (kgcop.spatial) against hand-computed geometry, plus property-based invariants."""
+"""Spatial queries (kgcop.runtime.spatial) against hand-computed geometry, plus property-based invariants."""
 from __future__ import annotations
 
 import math
@@ -11,8 +11,8 @@ from hypothesis import strategies as st
 from shapely import affinity
 from shapely.geometry import LineString, MultiPoint, Point, Polygon, box
 
-from kgcop import spatial
-from kgcop.spatial import (
+from kgcop.runtime import spatial
+from kgcop.runtime.spatial import (
     SA,
     DegenerateGeometryWarning,
     SASet,

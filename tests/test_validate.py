@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from kgcop import resources
 from kgcop.cli import main
 from kgcop.errors import KgcopError, Problem, UnreadableInput
-from kgcop.validate import Report, check_wkt, validate
+from kgcop.knowledge.validate import Report, check_wkt, validate
 
 BAD = Path(__file__).parent / "bad"
 DATA_SUFFIXES = {".ttl", ".jsonld", ".json", ".geojson"}

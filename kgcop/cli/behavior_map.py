@@ -59,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build the behavior map and write it; returns the exit code."""
-    from kgcop.behavior_map import BehaviorMap, bas_to_geojson
+    from kgcop.runtime.behavior_map import BehaviorMap, bas_to_geojson
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

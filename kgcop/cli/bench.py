@@ -1,7 +1,7 @@
 """``kgcop bench [--quick] [--out FILE.json] [--sizes 100,1000,10000] [--scenarios exp1,...] [--max-ticks N]
 [--sections ticks,scaling,mpc,sparql] [--markdown FILE.md]``.
 
-Runs the benchmark suite of :mod:`kgcop.bench`, prints its tables and the targets (PASS / MISS / NOT RUN)
+Runs the benchmark suite of :mod:`kgcop.tools.bench`, prints its tables and the targets (PASS / MISS / NOT RUN)
 and writes the JSON report (``--out``) and a Markdown rendering (``--markdown``). Progress goes to stderr.
 
 Exit codes: 0 the benchmark ran (a missed target is a finding, reported, not an error); 1 the SPARQL
@@ -63,7 +63,7 @@ def resolve_scenarios(names: list[str] | None) -> list[Path] | None:
     """Bundled scenario files for names or prefixes of their stems (``exp1``), or YAML paths."""
     if names is None:
         return None
-    from kgcop.bench import bundled_scenarios
+    from kgcop.tools.bench import bundled_scenarios
 
     bundled = bundled_scenarios()
     out: list[Path] = []
@@ -105,7 +105,7 @@ def command_line(args: argparse.Namespace) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; print the tables; write the report(s); return the exit code."""
-    from kgcop import bench
+    from kgcop.tools import bench
 
     try:
         cfg = bench.BenchConfig.create(quick=args.quick, sizes=args.sizes,

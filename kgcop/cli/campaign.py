@@ -1,6 +1,6 @@
 """``kgcop campaign --runs N --seed S [--out FILE.json] [--workers W] [--case SEED ...] [--export DIR]``.
 
-Runs the randomized closed-loop safety campaign (:mod:`kgcop.campaign`): N generated cases (seed S, run i
+Runs the randomized closed-loop safety campaign (:mod:`kgcop.tools.campaign`): N generated cases (seed S, run i
 has the case seed ``case_seed(S, i)``) on W worker processes, prints a table and, with ``--out``, writes the
 JSON summary (totals ``runs``, ``goals_reached``, ``collisions``, ``no_enter_entries``,
 ``out_of_limit_commands``, ``standstills``, ``fallbacks`` by cause, and one record per failing run).
@@ -35,7 +35,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from kgcop import campaign
+    from kgcop.tools import campaign
 
     if args.runs < 1:
         raise InvalidInput(f"{args.runs} runs: at least one is needed", node="--runs", fix="e.g. --runs 50")

@@ -63,11 +63,11 @@ def run(args: argparse.Namespace) -> int:
     """Print the COP for the pose; return the exit code."""
     from rdflib.namespace import RDF
 
-    from kgcop.behavior_map import BehaviorMap
-    from kgcop.control.cop import build_cop
-    from kgcop.control.spec import load_control_spec, lookahead_region, robot_footprint
-    from kgcop.graph import load_application, local_name, priority_order
-    from kgcop.vocab import KG
+    from kgcop.runtime.behavior_map import BehaviorMap
+    from kgcop.runtime.cop import build_cop
+    from kgcop.runtime.spec import load_control_spec, lookahead_region, robot_footprint
+    from kgcop.knowledge.graph import load_application, local_name, priority_order
+    from kgcop.knowledge.vocab import KG
 
     x, y, theta = _pose(args.robot)
     if not (args.radius > 0 and args.v_max >= 0 and args.horizon >= 1 and args.dt > 0):

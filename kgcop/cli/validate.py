@@ -24,7 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate ``args.files``; print the report; return the exit code."""
-    from kgcop.validate import validate
+    from kgcop.knowledge.validate import validate
 
     try:
         report = validate(args.files)

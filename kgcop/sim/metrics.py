@@ -67,7 +67,7 @@ LIMITED_EB_TYPES = ("avoid", "drive")
 
 
 class AreaLike(Protocol):
-    """What metrics need of a behavior area (satisfied by :class:`kgcop.behavior_area.BehaviorArea`)."""
+    """What metrics need of a behavior area (satisfied by :class:`kgcop.runtime.behavior_area.BehaviorArea`)."""
 
     id: str
     EB_type: str

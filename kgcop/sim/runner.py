@@ -1,8 +1,8 @@
-"""Closed-loop simulation of a scenario: the adapter between :mod:`kgcop.sim` and :mod:`kgcop.loop`.
+"""Closed-loop simulation of a scenario: the adapter between :mod:`kgcop.sim` and :mod:`kgcop.runtime.loop`.
 
 This module is the only place where the simulator and the control loop meet, and it plays the role a
 ROS 2 node would play on a robot: it reads the simulated odometry, laser and human detections, passes
-them to :class:`kgcop.loop.ControlLoop` as plain values, and applies the returned command. It also plays
+them to :class:`kgcop.runtime.loop.ControlLoop` as plain values, and applies the returned command. It also plays
 the mission layer: a goal sequence (the next goal becomes the destination once the robot has stopped in
 the current one) and the scenario's scheduled events.
 """
@@ -18,12 +18,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from kgcop.behavior_area import BehaviorArea
-from kgcop.behavior_map import BehaviorMap
-from kgcop.control.mpc import MPCSettings, RobotLimits
-from kgcop.control.safety import Command, Controller, ControllerSettings
-from kgcop.graph import load_application
-from kgcop.loop import ControlLoop, DetectedHuman, Perception, RobotState, TickDiagnostics
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_map import BehaviorMap
+from kgcop.runtime.mpc import MPCSettings, RobotLimits
+from kgcop.runtime.safety import Command, Controller, ControllerSettings
+from kgcop.knowledge.graph import load_application
+from kgcop.runtime.loop import ControlLoop, DetectedHuman, Perception, RobotState, TickDiagnostics
 from kgcop.sim.metrics import RunMetrics
 from kgcop.sim.scenario import (
     AddBehaviorArea,
@@ -34,7 +34,7 @@ from kgcop.sim.scenario import (
     SetPriority,
 )
 from kgcop.sim.world import Obstacle, World
-from kgcop.vocab import KG
+from kgcop.knowledge.vocab import KG
 
 #: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide)
 PHYSICAL_CLASSES = {str(KG.Wall): "wall", str(KG.Pillar): "pillar"}

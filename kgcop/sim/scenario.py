@@ -40,7 +40,7 @@ import shapely
 import yaml
 from shapely.geometry import Polygon
 
-from kgcop.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput, UnsafeInput
 from kgcop.resources import schema_path
 from kgcop.sim.laser import LaserConfig, LaserScanner
@@ -95,7 +95,7 @@ class BehaviorAreaSpec:
     """An injected behavior area as written in the scenario (the paper's BA structure, §4.2.1).
 
     ``EB_parameter_value`` follows ``EB_parameter_type`` position by position, converted to SI as in
-    :class:`kgcop.behavior_area.BehaviorArea`: speed limits in m/s and rad/s (``"0.2 m/s"`` -> 0.2,
+    :class:`kgcop.runtime.behavior_area.BehaviorArea`: speed limits in m/s and rad/s (``"0.2 m/s"`` -> 0.2,
     ``"40 deg/s"`` -> 0.698), a direction array as a unit 2-tuple in the map frame (or the robot frame until
     :meth:`placed`), or the string ``"toward_destination"``. Coordinates are m in the map frame (or the
     robot frame until :meth:`placed`).
@@ -161,7 +161,7 @@ class AddBehaviorArea(Event):
         return self.area.placed(pose) if self.frame == "robot" else self.area
 
     def to_behavior_area(self, pose: Pose) -> BehaviorArea:
-        """The injected :class:`~kgcop.behavior_area.BehaviorArea` (map frame, SI values, ``expires_at`` set,
+        """The injected :class:`~kgcop.runtime.behavior_area.BehaviorArea` (map frame, SI values, ``expires_at`` set,
         no provenance SB), given the robot pose at the event time."""
         a = self.area_at(pose)
         return BehaviorArea(id=a.id, EB_type=a.EB_type, EB_parameter_type=a.EB_parameter_type,

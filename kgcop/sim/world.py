@@ -1,7 +1,7 @@
 """The simulated world: static obstacles, a robot with a circular footprint, scripted humans.
 
 This module is the simulator's ground truth. It knows nothing about kgcop's controller (it never imports
-``kgcop.loop``, ``kgcop.control`` or ``kgcop.behavior_map``): the control loop sees it only through the robot
+``kgcop.runtime.loop``, ``kgcop.control`` or ``kgcop.runtime.behavior_map``): the control loop sees it only through the robot
 state and the simulated laser scan, and the run metrics (:mod:`kgcop.sim.metrics`) measure collisions and
 clearances from its geometry, not from what the controller believes.
 

@@ -33,8 +33,8 @@ from typing import Any
 
 from shapely.geometry.base import BaseGeometry
 
-from kgcop.behavior_area import BehaviorArea
-from kgcop.control.spec import ControlSpec, Term, default_spec
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.spec import ControlSpec, Term, default_spec
 
 #: function_id -> merge rule: the kept constraints of one function_id and the winning intention -> merged.
 MergeRule = Callable[[list[Term]], list[Term]]

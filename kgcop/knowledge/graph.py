@@ -2,7 +2,7 @@
 
 :func:`load_application` loads the bundled ontology (``ontology/kgcop.ttl``), the bundled control
 knowledge (``ontology/control.ttl``, when present) and the application files (each through
-:func:`kgcop.io.load_file`), then runs :func:`expand`, the single inference entry point.
+:func:`kgcop.knowledge.io.load_file`), then runs :func:`expand`, the single inference entry point.
 
 Inference and its cost
 ----------------------
@@ -43,9 +43,11 @@ from rdflib import Graph, Literal, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import RDF, RDFS
 
-from kgcop import io, resources
+from kgcop.knowledge import io
+
+from kgcop import resources
 from kgcop.errors import InvalidInput
-from kgcop.vocab import APP, GEO, KG, OWL
+from kgcop.knowledge.vocab import APP, GEO, KG, OWL
 
 #: Used when neither the application files nor control.ttl give a kg:PriorityBetweenIntentions.
 FALLBACK_PRIORITY: tuple[str, ...] = ("NoDamage", "CompleteTask", "Safety", "Progress")
@@ -94,7 +96,7 @@ def bundled_parts() -> list[tuple[str, Graph]]:
 def load_parts(paths: Iterable[str | os.PathLike[str]]) -> list[tuple[str, Graph]]:
     """Bundled parts followed by each application file, loaded separately as ``(file name, graph)``.
 
-    Keeping the parts apart lets :mod:`kgcop.validate` map a node back to the file that defines it.
+    Keeping the parts apart lets :mod:`kgcop.knowledge.validate` map a node back to the file that defines it.
     """
     parts = bundled_parts()
     for p in paths:
@@ -117,7 +119,7 @@ def load_application(paths: Iterable[str | os.PathLike[str]], *, infer: bool = T
     """Ontology + control knowledge + the application files ``paths``, closed under :func:`expand`.
 
     Raises :class:`kgcop.errors.UnreadableInput` / :class:`kgcop.errors.UnsafeInput` for files that cannot
-    be read safely (see :func:`kgcop.io.load_file`).
+    be read safely (see :func:`kgcop.knowledge.io.load_file`).
     """
     graph = merge(load_parts(paths))
     if infer:

@@ -33,9 +33,9 @@ from rdflib.namespace import RDF, RDFS
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from kgcop.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.errors import InvalidInput
-from kgcop.vocab import KG
+from kgcop.knowledge.vocab import KG
 
 #: The two input types of the paper's unicycle input u = (v, ω) (labels of kg:TranslationalVelocity /
 #: kg:RotationalVelocity).

@@ -22,7 +22,7 @@ other than the one named (plus kgcop's own bundled files, such as the JSON-LD co
 * rdflib's SPARQL engine is configured when this module is imported so that no query can ``LOAD`` a
   graph, read ``FROM`` a remote graph or call a ``SERVICE``.
 
-Relative IRIs resolve against :data:`kgcop.vocab.APP`, so files loaded together share one namespace.
+Relative IRIs resolve against :data:`kgcop.knowledge.vocab.APP`, so files loaded together share one namespace.
 """
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ from rdflib.plugins.stores.memory import Memory
 
 from kgcop import resources
 from kgcop.errors import UnreadableInput, UnsafeInput
-from kgcop.vocab import APP, GEO, KG, OWL, SH
+from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
 
 #: Largest application file kgcop reads, in bytes (32 MiB). Larger files are refused unread.
 MAX_FILE_BYTES: int = 32 * 1024 * 1024
@@ -59,7 +59,7 @@ MAX_FILE_BYTES: int = 32 * 1024 * 1024
 MAX_STATEMENTS: int = 100_000
 
 #: Deepest parenthesis nesting of a WKT literal that is read (a MULTIPOLYGON has 3). Far deeper ones crash
-#: GEOS; :func:`kgcop.validate.check_wkt` reports anything deeper than a MULTIPOLYGON.
+#: GEOS; :func:`kgcop.knowledge.validate.check_wkt` reports anything deeper than a MULTIPOLYGON.
 MAX_WKT_NESTING: int = 16
 
 #: file extension -> format handled by :func:`load_file`
@@ -92,7 +92,7 @@ def _refuse_service(ctx: Any, part: Any) -> Any:
 def harden_sparql() -> None:
     """Configure rdflib's SPARQL engine so that queries cannot ``LOAD``/``FROM`` remote data or ``SERVICE``.
 
-    Idempotent; called when :mod:`kgcop.io` is imported.
+    Idempotent; called when :mod:`kgcop.knowledge.io` is imported.
     """
     _sparql.SPARQL_LOAD_GRAPHS = False
     _sparql.CUSTOM_EVALS["kgcop_refuse_service"] = _refuse_service
@@ -483,7 +483,7 @@ def geojson_to_wkt(geometry: Any) -> str:
 
     The formatting is canonical so that a GeoJSON map and the Turtle written from it give identical WKT
     literals: ``POLYGON ((0 0, 10 0, 10 6, 0 6, 0 0))``. Raises ``TypeError``/``ValueError`` on a malformed
-    geometry; validity (self-intersection, NaN, too few vertices) is checked by :mod:`kgcop.validate`.
+    geometry; validity (self-intersection, NaN, too few vertices) is checked by :mod:`kgcop.knowledge.validate`.
     """
     if geometry is None:
         raise TypeError("the feature has no geometry (it is missing or null)")

@@ -11,7 +11,7 @@ One :meth:`ControlLoop.tick` runs, in order (paper §4.2, Algorithms 2-3):
    become one ``kg:UnclassifiedLaserpoint`` SA (§5.2.4). A missing, stale or all-invalid scan (laser
    dropout) forces a safe stop: without it, unknown obstacles are invisible;
 4. **behavior map update** — only continuous SBs are re-evaluated (:meth:`BehaviorMap.tick`);
-5. **monitors → control specifications → Algorithm 3 → MPC → safety** — :class:`kgcop.control.safety.Controller`.
+5. **monitors → control specifications → Algorithm 3 → MPC → safety** — :class:`kgcop.runtime.safety.Controller`.
 
 Faults and what the loop does about them (``docs/reliability.md`` has the whole matrix):
 
@@ -53,12 +53,12 @@ import numpy as np
 import shapely
 from shapely.geometry import Point
 
-from kgcop.behavior_area import BehaviorArea
-from kgcop.behavior_map import BehaviorMap
-from kgcop.control.safety import Command, Controller
-from kgcop.control.spec import lookahead_region
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_map import BehaviorMap
+from kgcop.runtime.safety import Command, Controller
+from kgcop.runtime.spec import lookahead_region
 from kgcop.errors import InvalidInput
-from kgcop.perception import scan_surfaces
+from kgcop.runtime.perception import scan_surfaces
 
 #: Id of the displaceable SA that holds the unclassified laser points.
 LASER_SA_ID = "unclassified_laserpoints"
@@ -174,7 +174,7 @@ class ControlLoop:
     def warm_up(self) -> float:
         """Build the MPC problem before the first tick (so the first tick meets its deadline); returns
         the build time (s). COPs that fit the controller's structure floor reuse this problem."""
-        from kgcop.control.mpc import cop_from_terms
+        from kgcop.runtime.mpc import cop_from_terms
         return self.controller.mpc.prebuild(cop_from_terms([]))
 
     # --- mission-level calls (between ticks) ---------------------------------------------------------

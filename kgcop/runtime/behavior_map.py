@@ -1,11 +1,11 @@
 """The behavior map engine: Algorithms 1 and 2 of the paper (§4.2.1), incremental.
 
 A :class:`BehaviorMap` is built from an application graph (ontology + control knowledge + map + SB files,
-see :func:`kgcop.graph.load_application`). At construction it
+see :func:`kgcop.knowledge.graph.load_application`). At construction it
 
 1. reads the tables it needs on the per-tick path (SA class closure with displaceable defaults,
    parameter types, elementary behaviors, intentions) and the semantic map into a
-   :class:`kgcop.spatial.SpatialStore`;
+   :class:`kgcop.runtime.spatial.SpatialStore`;
 2. compiles every semantic behavior (SB) once into a *plan*: EB type, parameter types and SI values,
    intention, TSQ and SI parameters, the filtered-SA expression tree, and whether the SB is continuous
    (Algorithm 1). All graph access is prepared SPARQL (``kgcop/queries/*.rq``) with bound variables.
@@ -47,11 +47,15 @@ from rdflib.plugins.sparql.sparql import Query
 from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from kgcop import io, resources, spatial
-from kgcop.behavior_area import EB_TYPES, BehaviorArea
+from kgcop.knowledge import io
+
+from kgcop import resources
+
+from kgcop.runtime import spatial
+from kgcop.runtime.behavior_area import EB_TYPES, BehaviorArea
 from kgcop.errors import InvalidInput
 from kgcop.units import MAX_COORDINATE, to_si
-from kgcop.vocab import APP, KG
+from kgcop.knowledge.vocab import APP, KG
 
 __all__ = ["DEFAULT_ROBOT_ID", "BehaviorMap", "BehaviorMapWarning", "bas_to_geojson", "short_id"]
 
@@ -168,7 +172,7 @@ class _Plan:
 class BehaviorMap:
     """The behavior map of a semantic map and a set of semantic behaviors, kept current incrementally.
 
-    ``graph`` is the application graph (normally from :func:`kgcop.graph.load_application`, with OWL-RL
+    ``graph`` is the application graph (normally from :func:`kgcop.knowledge.graph.load_application`, with OWL-RL
     inference; the engine also works on a graph without inference because it follows ``rdfs:subClassOf``
     and ``owl:hasValue`` itself). The graph is read at construction and by :meth:`add_behaviors`, never
     on the per-tick path, and never modified: from construction on, :attr:`store` is the live semantic
@@ -236,8 +240,8 @@ class BehaviorMap:
 
     @classmethod
     def from_files(cls, paths: Sequence[str], *, infer: bool = True, **kwargs: Any) -> BehaviorMap:
-        """Load application files with :func:`kgcop.graph.load_application` and build the behavior map."""
-        from kgcop.graph import load_application
+        """Load application files with :func:`kgcop.knowledge.graph.load_application` and build the behavior map."""
+        from kgcop.knowledge.graph import load_application
         return cls(load_application(list(paths), infer=infer), **kwargs)
 
     # -- graph side (construction only) ---------------------------------------------------------------
@@ -302,7 +306,7 @@ class BehaviorMap:
         if not self._class_supers or not self._ptypes:
             raise InvalidInput(
                 "the graph has no kgcop ontology (no SA classes or parameter types)",
-                fix="load the application with kgcop.graph.load_application, which adds the ontology")
+                fix="load the application with kgcop.knowledge.graph.load_application, which adds the ontology")
 
     def _ptype(self, term: Any, where: str) -> _ParamType:
         p = self._ptypes.get(str(term))

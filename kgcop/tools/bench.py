@@ -4,17 +4,17 @@ Four sections, each a plain dict in the JSON report (format :data:`FORMAT`):
 
 1. ``ticks`` — the paper's experiments (the bundled ``data/scenarios/exp*.yaml``) run headless in closed loop
    with :func:`kgcop.sim.runner.run_scenario`; per tick the stage times the loop reports
-   (:class:`kgcop.loop.TickDiagnostics` ``timings``): behavior-map update, monitors, COP generation
+   (:class:`kgcop.runtime.loop.TickDiagnostics` ``timings``): behavior-map update, monitors, COP generation
    (Algorithm 3), MPC call and solver call alone, whole tick.
-2. ``scaling`` — synthetic warehouses (:func:`kgcop.synthetic.make_warehouse`) with a given number of static
-   SAs: load (:func:`kgcop.graph.load_application`) and validation (:func:`kgcop.validate.validate`),
-   building the :class:`~kgcop.behavior_map.BehaviorMap` (all SPARQL, Algorithms 1-2 graph side), a full
+2. ``scaling`` — synthetic warehouses (:func:`kgcop.tools.synthetic.make_warehouse`) with a given number of static
+   SAs: load (:func:`kgcop.knowledge.graph.load_application`) and validation (:func:`kgcop.knowledge.validate.validate`),
+   building the :class:`~kgcop.runtime.behavior_map.BehaviorMap` (all SPARQL, Algorithms 1-2 graph side), a full
    regeneration (:meth:`BehaviorMap.generate`, Algorithm 2 for every SB) against a per-tick update with
    only displaceable SAs moving (:meth:`BehaviorMap.tick`), run alternately in the same process; the whole
-   :class:`~kgcop.loop.ControlLoop` tick with the robot driving on the map (a closed-loop run); peak memory.
-3. ``mpc`` — the MPC on the same recorded COPs: the default (:meth:`kgcop.control.mpc.MPC.solve`, built once
+   :class:`~kgcop.runtime.loop.ControlLoop` tick with the robot driving on the map (a closed-loop run); peak memory.
+3. ``mpc`` — the MPC on the same recorded COPs: the default (:meth:`kgcop.runtime.mpc.MPC.solve`, built once
    per structure, warm started) against the baseline that rebuilds a ``casadi.Opti`` problem and calls
-   ``solve()`` (:meth:`~kgcop.control.mpc.MPC.solve_rebuilding`), interleaved tick by tick, for IPOPT and for
+   ``solve()`` (:meth:`~kgcop.runtime.mpc.MPC.solve_rebuilding`), interleaved tick by tick, for IPOPT and for
    sqpmethod; and IPOPT against sqpmethod.
 4. ``sparql`` — the queries a BehaviorMap runs at construction (``kgcop/queries/*.rq``, recorded with
    their bindings) replayed on rdflib's in-memory store (prepared, as the engine runs them), on rdflib with
@@ -340,7 +340,7 @@ def scenario_ticks(path: Path, *, max_ticks: int | None, warmup: int, solver: st
 # ============================================================================ (2) scaling, synthetic maps
 def _recording_behavior_map(graph: Any, **kwargs: Any) -> tuple[Any, list[tuple[str, dict[str, Any]]]]:
     """A BehaviorMap built from ``graph`` and the (query name, bindings) of every SPARQL query it ran."""
-    from kgcop.behavior_map import BehaviorMap
+    from kgcop.runtime.behavior_map import BehaviorMap
 
     calls: list[tuple[str, dict[str, Any]]] = []
 
@@ -353,7 +353,7 @@ def _recording_behavior_map(graph: Any, **kwargs: Any) -> tuple[Any, list[tuple[
 
 
 def _write_warehouse(n: int, seed: int, folder: Path) -> tuple[dict[str, Any], list[Path]]:
-    from kgcop.synthetic import WAREHOUSE_BEHAVIORS_TTL, make_warehouse
+    from kgcop.tools.synthetic import WAREHOUSE_BEHAVIORS_TTL, make_warehouse
 
     wh = make_warehouse(n, seed)
     map_path, sb_path = folder / f"warehouse_{n}.geojson", folder / "warehouse_behaviors.ttl"
@@ -367,13 +367,13 @@ def _update_vs_regen(bm: Any, start: tuple[float, float, float], rounds: int, ti
     """Full regenerations and per-tick updates, alternating (one regeneration, then ticks/rounds ticks).
 
     Moves the robot, ``N_HUMANS`` humans and ``N_LASER_POINTS`` unclassified laser points (a face of an
-    unknown object ahead, as :func:`kgcop.perception.scan_surfaces` turns them into a geometry for the loop);
+    unknown object ahead, as :func:`kgcop.runtime.perception.scan_surfaces` turns them into a geometry for the loop);
     geometries are made beforehand (what perception delivers). Returns the regeneration times, the tick
     times (s) and the number of regenerations that happened inside ticks (should be 0).
     """
     from shapely.geometry import Point
 
-    from kgcop.perception import scan_surfaces
+    from kgcop.runtime.perception import scan_surfaces
 
     x, y, th = start
     ahead = math.copysign(1.0, math.cos(th))
@@ -420,12 +420,12 @@ def _drive(wh: dict[str, Any], paths: list[Path], folder: Path, ticks: int, warm
     past a pillar; 11 s) while a person walks toward it on the neighbouring lane, behind the rack (seen by
     perception, so the continuous SBs work, but no obstacle to the robot); the loop's stage times (ms)
     after ``warmup`` ticks."""
-    from kgcop.graph import FALLBACK_PRIORITY
+    from kgcop.knowledge.graph import FALLBACK_PRIORITY
     from kgcop.sim.laser import LaserConfig
     from kgcop.sim.runner import run_scenario
     from kgcop.sim.scenario import RobotSpec, Scenario
     from kgcop.sim.world import ScriptedHuman
-    from kgcop.synthetic import BAY_WIDTH, first_goal_and_start
+    from kgcop.tools.synthetic import BAY_WIDTH, first_goal_and_start
 
     goal, (x, y, th) = first_goal_and_start(wh)
     ahead = math.copysign(1.0, math.cos(th))
@@ -453,9 +453,9 @@ def scaling_size(n: int, cfg: BenchConfig, folder: Path, log: Log = _quiet,
     increasing order, so this size's high-water mark is normally its own; ``peak_is_new`` says whether the
     high-water mark rose during this size at all (if not, the figure is an upper bound).
     """
-    from kgcop.graph import load_application
-    from kgcop.synthetic import first_goal_and_start
-    from kgcop.validate import validate
+    from kgcop.knowledge.graph import load_application
+    from kgcop.tools.synthetic import first_goal_and_start
+    from kgcop.knowledge.validate import validate
 
     gc.collect()
     rss0, maxrss0 = _rss_mib(), _maxrss_mib()
@@ -536,7 +536,7 @@ class MPCRecord:
 
 
 def _robot_limits() -> Any:
-    from kgcop.control.mpc import RobotLimits
+    from kgcop.runtime.mpc import RobotLimits
     return RobotLimits(v_max=1.0, omega_max=1.5)
 
 
@@ -545,7 +545,7 @@ def mpc_scenes() -> list[tuple[str, list[Any], tuple[float, float, float], tuple
     area and a stop area under both priorities of §5.2.1, and a U-shaped (non-convex) no-enter area."""
     from shapely.geometry import Polygon
 
-    from kgcop.behavior_area import BehaviorArea
+    from kgcop.runtime.behavior_area import BehaviorArea
 
     def rect(x0: float, y0: float, x1: float, y1: float) -> Polygon:
         return Polygon([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
@@ -576,8 +576,8 @@ def record_mpc(solver: str, fraction: float = 1.0, max_ticks: int | None = None
                ) -> tuple[list[list[MPCRecord]], list[float], int]:
     """Closed-loop runs of :func:`mpc_scenes` with the full controller (unicycle, Euler integration, no
     simulator); returns per scene the recorded ticks, the controller step times (ms) and the fallbacks."""
-    from kgcop.control.mpc import MPCSettings
-    from kgcop.control.safety import Controller, ControllerSettings, SafetySettings
+    from kgcop.runtime.mpc import MPCSettings
+    from kgcop.runtime.safety import Controller, ControllerSettings, SafetySettings
 
     robot = _robot_limits()
     out, steps, fallbacks = [], [], 0
@@ -608,7 +608,7 @@ def replay_mpc(runs: list[list[MPCRecord]], solver: str, every: int, warmup: int
     """Solve the recorded COPs with the default MPC (in order, warm started; the first ``warmup`` ticks of
     each scene untimed) and, interleaved on every ``every``-th tick, with the rebuild baseline (one untimed
     warm-up call first). Times in ms: the whole call (what the caller waits for) and the solver alone."""
-    from kgcop.control.mpc import MPC, MPCSettings
+    from kgcop.runtime.mpc import MPC, MPCSettings
 
     robot = _robot_limits()
     d_call, d_solve, b_call, b_solve = [], [], [], []
@@ -772,7 +772,7 @@ def sparql_compare(name: str, graph: Any, calls: Sequence[tuple[str, dict[str, A
     from rdflib import BNode, Graph, URIRef
 
     from kgcop import resources
-    from kgcop.behavior_map import _prepared
+    from kgcop.runtime.behavior_map import _prepared
 
     texts = {q: resources.query_path(q).read_text(encoding="utf-8") for q in {c[0] for c in calls}}
     # Oxigraph takes bindings as SEP-0007 substitutions, which must name projected variables: for it the
@@ -882,7 +882,7 @@ def sparql_compare(name: str, graph: Any, calls: Sequence[tuple[str, dict[str, A
 
 def _paper_graph_sparql(cfg: BenchConfig) -> dict[str, Any]:
     from kgcop import resources
-    from kgcop.graph import load_application
+    from kgcop.knowledge.graph import load_application
 
     data = resources.data_dir()
     graph = load_application([data / "maps" / "paper_lab.geojson", data / "behaviors" / "paper_table1.ttl"])
@@ -938,7 +938,7 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
                     sparql_rows.append(srow)
         if "scaling" in cfg.sections:
             sections["scaling"] = {
-                "behaviors": "kgcop.synthetic.WAREHOUSE_BEHAVIORS_TTL (8 non-continuous, 3 continuous SBs)",
+                "behaviors": "kgcop.tools.synthetic.WAREHOUSE_BEHAVIORS_TTL (8 non-continuous, 3 continuous SBs)",
                 "moving": f"robot + {N_HUMANS} humans + {N_LASER_POINTS} unclassified laser points",
                 "memory_method": "resource.getrusage ru_maxrss (process high-water mark of resident memory) after "
                                  "load, validation, construction, regenerations and update ticks, minus the "
@@ -975,9 +975,9 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
 def _warm_scaling(folder: Path) -> None:
     """Warm-up of the scaling section: load, validate and build a tiny warehouse once (fills the TBox
     closure cache, parses the shapes and prepares the queries), so that no size pays for it."""
-    from kgcop.behavior_map import BehaviorMap
-    from kgcop.graph import load_application
-    from kgcop.validate import validate
+    from kgcop.runtime.behavior_map import BehaviorMap
+    from kgcop.knowledge.graph import load_application
+    from kgcop.knowledge.validate import validate
 
     sub = folder / "warm"
     sub.mkdir()
@@ -987,7 +987,7 @@ def _warm_scaling(folder: Path) -> None:
 
 
 def _sparql_only(n: int, cfg: BenchConfig, folder: Path) -> dict[str, Any]:
-    from kgcop.graph import load_application
+    from kgcop.knowledge.graph import load_application
 
     _, paths = _write_warehouse(n, cfg.seed, folder)
     graph = load_application(paths)

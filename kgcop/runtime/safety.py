@@ -17,7 +17,7 @@ One :meth:`Controller.step` = monitors (§4.2.3) -> control specifications (§4.
   (so that localisation jitter at the border of the area does not let it drive off).
 
 Seams for fault injection and other platforms: the solver is any object with the
-:class:`~kgcop.control.mpc.MPC` interface (``Controller(mpc=...)``), and the deadline is measured on
+:class:`~kgcop.runtime.mpc.MPC` interface (``Controller(mpc=...)``), and the deadline is measured on
 ``Controller(clock=...)`` (default :func:`time.perf_counter`); ``tests/test_faults.py`` wraps both.
 
 Frames and units: map frame, metres, radians, seconds; commands are (v, ω) for a unicycle and
@@ -34,10 +34,10 @@ from typing import Any
 import numpy as np
 from shapely.geometry import LineString, Polygon
 
-from kgcop.behavior_area import BehaviorArea
-from kgcop.control.cop import COP, generate_cop
-from kgcop.control.mpc import MPC, ActiveLimits, MPCResult, MPCSettings, RobotLimits
-from kgcop.control.spec import ControlSpec, default_spec, lookahead_region, robot_footprint
+from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.cop import COP, generate_cop
+from kgcop.runtime.mpc import MPC, ActiveLimits, MPCResult, MPCSettings, RobotLimits
+from kgcop.runtime.spec import ControlSpec, default_spec, lookahead_region, robot_footprint
 
 
 @dataclass(frozen=True)
@@ -169,7 +169,7 @@ class Controller:
                  mpc: MPC | None = None, clock: Callable[[], float] = time.perf_counter):
         self.spec = spec or default_spec()
         self.settings = settings or ControllerSettings()
-        #: the solver: anything with the :class:`~kgcop.control.mpc.MPC` interface (``solve``,
+        #: the solver: anything with the :class:`~kgcop.runtime.mpc.MPC` interface (``solve``,
         #: ``active_limits``, ``reset``, ``prebuild``, ``settings``), e.g. a wrapper that injects faults
         self.mpc = mpc or MPC(self.settings.mpc)
         #: monotonic clock (s) that measures the per-tick deadline and the stage timings

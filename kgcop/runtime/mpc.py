@@ -44,8 +44,8 @@ import casadi as ca
 import numpy as np
 from shapely.geometry import Polygon
 
-from kgcop.control.cop import COP
-from kgcop.control.spec import Term
+from kgcop.runtime.cop import COP
+from kgcop.runtime.spec import Term
 from kgcop.errors import InvalidInput
 
 MODELS = ("unicycle", "holonomic")
@@ -383,7 +383,7 @@ def builder(function_id: str) -> TermBuilder:
         return _REGISTRY[function_id]
     except KeyError:
         raise UnsupportedFunction(f"the MPC has no builder for function_id {function_id!r}",
-                                  fix=f"register one with @kgcop.control.mpc.register({function_id!r}); "
+                                  fix=f"register one with @kgcop.runtime.mpc.register({function_id!r}); "
                                       f"known: {', '.join(registered_function_ids())}") from None
 
 

@@ -87,7 +87,7 @@ def first_goal_and_start(warehouse: dict[str, Any]) -> tuple[str, tuple[float, f
     """The first goal of a warehouse and a robot start pose (x, y, theta) in the same lane, facing the goal.
 
     The goal sits in the west half of its lane, so the lane's ``toward_destination`` direction (from the
-    lane's centre toward the goal, see :class:`kgcop.behavior_map.BehaviorMap`) points west (-x): the robot
+    lane's centre toward the goal, see :class:`kgcop.runtime.behavior_map.BehaviorMap`) points west (-x): the robot
     starts on the lane's centre line 3 m east of the goal (1 m short of the bay's east end) heading west
     (theta = pi), so that a closed-loop run drives about 3.5 m to it.
     """

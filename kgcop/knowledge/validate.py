@@ -1,7 +1,7 @@
 """``kgcop validate``: check application files before a robot ever moves.
 
-:func:`validate` loads the files safely (:mod:`kgcop.io`), adds the bundled ontology and control knowledge,
-runs inference (:func:`kgcop.graph.expand`), then
+:func:`validate` loads the files safely (:mod:`kgcop.knowledge.io`), adds the bundled ontology and control knowledge,
+runs inference (:func:`kgcop.knowledge.graph.expand`), then
 
 * the bundled SHACL shapes (``shapes/kgcop-shapes.ttl``, SHACL core only) with pySHACL, and
 * the checks SHACL core cannot express, in Python (same report): parameter lists against
@@ -37,10 +37,11 @@ import shapely.wkt
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.namespace import RDF, RDFS
 
-from kgcop import graph as kgraph
-from kgcop import io, resources, units
+from kgcop.knowledge import graph as kgraph
+from kgcop.knowledge import io
+from kgcop import resources, units
 from kgcop.errors import InvalidInput, Problem, UnreadableInput
-from kgcop.vocab import APP, GEO, KG, OWL, SH
+from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
 
 _LIST_LIMIT = 10_000
 
