@@ -57,6 +57,16 @@ class KgcopError(Exception):
         self.problem = Problem(file=file, node=node, message=message, fix=fix, line=line, column=column)
         super().__init__(str(self.problem))
 
+    def at(self, file: str | None, node: str | None = None) -> KgcopError:
+        """Name ``file`` (and ``node``, e.g. a YAML path, replacing the one given) as the place of an error
+        raised by code that did not know it; returns ``self``."""
+        pr = self.problem
+        if file is not None and pr.file is None:
+            pr.file = str(file)
+        if node is not None:
+            pr.node = node
+        self.args = (str(pr),)
+        return self
 
     def locate(self, paths: list[str] | tuple[str, ...]) -> KgcopError:
         """Fill in the file (and line) of an error raised on a merged graph, which knows only the node:

@@ -201,10 +201,9 @@ def draw_bas(ax: Axes, bas: Iterable[BehaviorArea]) -> set[str]:
             z = 5 + 0.2 * rank
             draw_geometry(ax, ba.polygon, facecolor=BA_COLORS[eb], edgecolor=BA_COLORS[eb], alpha=BA_ALPHA,
                           linewidth=0.6, zorder=z)
-            if eb == "drive":
-                d = ba.parameter("direction array") or ba.parameter("direction")
-                if d is not None and not isinstance(d, str):
-                    _arrow(ax, ba.polygon, d, "white", 5 + 0.2 * len(BA_ORDER))  # above every BA layer
+            d = ba.parameter("direction array") or ba.parameter("direction")
+            if d is not None and not isinstance(d, str):
+                _arrow(ax, ba.polygon, d, "white", 5 + 0.2 * len(BA_ORDER))  # above every BA layer
     return used
 
 

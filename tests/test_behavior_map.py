@@ -14,9 +14,10 @@ from rdflib.term import BNode
 from shapely.geometry import MultiPoint, Point, box
 
 from kgcop import resources
-from kgcop.runtime.behavior_map import BehaviorMap, _prepared, bas_to_geojson
 from kgcop.errors import InvalidInput
+from kgcop.knowledge.compiler import _prepared, add_behaviors, compile_knowledge
 from kgcop.knowledge.graph import load_application
+from kgcop.runtime.behavior_map import BehaviorMap, bas_to_geojson
 
 DATA = resources.data_dir()
 LAB = DATA / "maps" / "paper_lab.geojson"
@@ -29,10 +30,24 @@ def lab_graph() -> Graph:
     return load_application([LAB, TABLE1])
 
 
+def behavior_map(graph: Graph, **kwargs) -> BehaviorMap:
+    """The behavior map of an application graph (knowledge compiled first)."""
+    return BehaviorMap(compile_knowledge(graph), **kwargs)
+
+
+def from_files(paths, infer: bool = True, **kwargs) -> BehaviorMap:
+    return behavior_map(load_application(paths, infer=infer), **kwargs)
+
+
+@pytest.fixture(scope="module")
+def lab_knowledge(lab_graph):
+    return compile_knowledge(lab_graph)
+
+
 @pytest.fixture
-def lab(lab_graph) -> BehaviorMap:
+def lab(lab_knowledge) -> BehaviorMap:
     """Table 1 on paper_lab, destination G1, robot at S."""
-    bm = BehaviorMap(lab_graph)
+    bm = BehaviorMap(lab_knowledge)
     bm.set_destination("G1")
     bm.set_robot_pose(*S)
     return bm
@@ -141,12 +156,10 @@ def test_table1_on_paper_lab_gives_the_expected_bas(lab):
 def test_destination_change_regenerates_by_itself(lab):
     assert lab.bas
     regen = lab.stats["regenerations"]
-    queries = lab.stats["sparql_queries"]
     lab.set_robot_pose(20.5, 11.25, -math.pi / 2)  # the robot has reached G1
     lab.set_destination("G2")                     # §5.2.3: the goal moves from G1 to G2
     got = by_sb(lab)
-    assert lab.stats["regenerations"] == regen + 1
-    assert lab.stats["sparql_queries"] == queries  # plans are compiled once
+    assert lab.stats["regenerations"] == regen + 1   # plans are compiled once: no SPARQL (runtime has no graph)
     assert got["SB_1"] == [("stop", "G2")]
     assert got["SB_2"] == [("drive", "L2")]
     assert got["SB_3"] == [("avoid", "W_bottom")]  # "additional orange avoid areas at the bottom of G2"
@@ -167,7 +180,7 @@ def test_moving_a_human_moves_its_bas_and_leaves_static_bas_untouched(lab):
     static = {b.id: b for b in lab.bas if not b.remove_at_every_loop}
     before = {b.id: b.polygon.centroid.x for b in lab.bas if b.remove_at_every_loop}
     assert sorted(b.semantic_behavior for b in lab.bas if b.remove_at_every_loop) == ["SB_11", "SB_12"]
-    regen, queries, evals = (lab.stats[k] for k in ("regenerations", "sparql_queries", "continuous_evaluations"))
+    regen, evals = (lab.stats[k] for k in ("regenerations", "continuous_evaluations"))
 
     lab.update_displaceable("human_1", Point(10.0, 11.25).buffer(0.25))
     lab.tick(0.1)
@@ -180,7 +193,6 @@ def test_moving_a_human_moves_its_bas_and_leaves_static_bas_untouched(lab):
     assert now_static.keys() == static.keys()
     assert all(now_static[k] is static[k] for k in static)  # the very same objects
     assert lab.stats["regenerations"] == regen
-    assert lab.stats["sparql_queries"] == queries
     # SB_11 and SB_12 (on humans); SB_13 (on laser points, none of which moved) keeps its BAs
     assert lab.stats["continuous_evaluations"] == evals + 2
     assert lab.stats["last_tick_reevaluated_sbs"] == 2
@@ -251,7 +263,7 @@ def test_per_tick_path_runs_no_sparql(lab, monkeypatch):
     def refuse(*a, **k):
         raise AssertionError("SPARQL on the per-tick path")
     monkeypatch.setattr(Graph, "query", refuse)
-    monkeypatch.setattr("kgcop.runtime.behavior_map.prepareQuery", refuse)
+    monkeypatch.setattr("kgcop.knowledge.compiler.prepareQuery", refuse)
     for i in range(5):
         lab.set_robot_pose(3.0 + 0.1 * i, 11.25, 0.0)
         lab.update_displaceable("h", Point(8.0 - 0.1 * i, 11.25).buffer(0.25))
@@ -296,7 +308,7 @@ def test_adding_and_removing_behaviors_regenerates(lab):
             kg:description_geometry_BA [ kg:transformation_query kg:SQ_BufferArea ;
                 kg:execute_transformation_on [ kg:SA_type kg:Goal ] ; kg:transformation_parameter_value ( "20 cm" ) ] .
     """, format="turtle")
-    assert lab.add_behaviors(extra) == ["SB_goals"]
+    assert add_behaviors(lab, extra) == ["SB_goals"]
     goals = lab.bas_of("SB_goals")
     assert lab.stats["regenerations"] == regen + 1
     assert sorted(b.source_sas[0] for b in goals) == ["G1", "G2", "G3", "G4", "G5", "G6"]
@@ -318,12 +330,12 @@ def test_bad_behaviors_are_refused_with_the_node_named(lab_graph):
                 kg:execute_transformation_on [ kg:SA_type kg:Wall ] ; kg:transformation_parameter_value () ] .
     """, format="turtle")
     with pytest.raises(InvalidInput, match="SB_bad") as exc:
-        BehaviorMap(base + bad)
+        behavior_map(base + bad)
     assert "speed" in str(exc.value)
-    bm = BehaviorMap(lab_graph)
+    bm = behavior_map(lab_graph)
     before = bm.semantic_behaviors
     with pytest.raises(InvalidInput):
-        bm.add_behaviors(bad)
+        add_behaviors(bm, bad)
     assert bm.semantic_behaviors == before and bm.bas  # nothing changed
 
 
@@ -331,7 +343,7 @@ def test_bad_behaviors_are_refused_with_the_node_named(lab_graph):
 
 @pytest.mark.parametrize("variant", ["A", "B"])
 def test_figure2_the_stop_marking_decides_which_bas_exist(variant):
-    bm = BehaviorMap.from_files([DATA / "maps" / f"figure2_{variant}.geojson", DATA / "behaviors" / "figure2.ttl"])
+    bm = from_files([DATA / "maps" / f"figure2_{variant}.geojson", DATA / "behaviors" / "figure2.ttl"])
     got = by_sb(bm)
     assert got["SB_fig2_drive"] == [("drive", "L1")]
     assert got["SB_fig2_avoid_other_robot"] == [("avoid", "R2")]
@@ -342,7 +354,7 @@ def test_figure2_the_stop_marking_decides_which_bas_exist(variant):
 
 
 def test_figure2_moving_the_marking_at_runtime():
-    bm = BehaviorMap.from_files([DATA / "maps" / "figure2_A.geojson", DATA / "behaviors" / "figure2.ttl"])
+    bm = from_files([DATA / "maps" / "figure2_A.geojson", DATA / "behaviors" / "figure2.ttl"])
     assert [b.source_sas for b in bm.bas_of("SB_fig2_stop_at_marking")] == [("SM1",)]
     regen = bm.stats["regenerations"]
     bm.update_sa("SM1", "POLYGON ((0 -6, 3 -6, 3 -4.5, 0 -4.5, 0 -6))")  # where map B has it
@@ -368,7 +380,7 @@ def test_wooden_wall_is_matched_by_sbs_written_for_wall(tmp_path):
         :SA_wall kg:SA_type kg:Wall ; kg:displaceable false .
     """)
     for infer in (True, False):  # the engine follows rdfs:subClassOf itself
-        bm = BehaviorMap.from_files([tmp_path / "map.ttl", tmp_path / "sb.ttl"], infer=infer)
+        bm = from_files([tmp_path / "map.ttl", tmp_path / "sb.ttl"], infer=infer)
         assert sorted(b.source_sas[0] for b in bm.bas) == ["W1", "W2"]
         assert not bm.store.get("W1").displaceable
     # a perception-created SA of the subclass is matched too (class closure from the load-time table)

@@ -10,8 +10,8 @@ import math
 
 import pytest
 
-from kgcop.tools import bench
 from kgcop.cli import main
+from kgcop.tools import bench
 
 
 def _finite(v) -> bool:

@@ -9,42 +9,30 @@
 """
 from __future__ import annotations
 
-import functools
 import json
 import math
 
 import pytest
 from shapely.geometry import box
 
-from kgcop.tools import campaign
 from kgcop.cli import main
-from kgcop.runtime.mpc import MPCSettings
-from kgcop.runtime.safety import Command, ControllerSettings, SafetySettings
 from kgcop.resources import data_dir
+from kgcop.runtime.state import Command
 from kgcop.sim import runner
 from kgcop.sim.scenario import load_scenario
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman, World
+from kgcop.tools import campaign
 
 QUICK_RUNS = 50
 QUICK_SEED = 7
 
 
-@pytest.fixture
-def no_wall_clock(monkeypatch):
-    """Controllers built by the runner get no wall-clock limits (no deadline, no IPOPT time limit), so
-    that a run is the same on a loaded machine: for comparing two runs tick by tick."""
-    monkeypatch.setattr(runner, "MPCSettings", functools.partial(MPCSettings, max_wall_time=10.0))
-    monkeypatch.setattr(runner, "ControllerSettings",
-                        functools.partial(ControllerSettings, safety=SafetySettings(time_budget=10.0)))
-
-
-# ------------------------------------------------------------------------------------------ quick profile
-def test_quick_campaign_keeps_every_invariant(tmp_path, capsys, no_wall_clock):
+def test_quick_campaign_keeps_every_invariant(tmp_path, capsys):
     """The quick profile through the CLI. Without wall-clock limits (inherited by the forked workers) the
     figures do not depend on the machine's load; the deadline and the solver's time limit are tested in
     test_faults.py, and ``kgcop campaign`` itself runs with them."""
     out = tmp_path / "campaign.json"
-    code = main(["campaign", "--runs", str(QUICK_RUNS), "--seed", str(QUICK_SEED), "--profile", "quick",
+    code = main(["campaign", "--runs", str(QUICK_RUNS), "--seed", str(QUICK_SEED), "--profile", "quick", "--no-wall-clock",
                  "--workers", "2", "--out", str(out), "--no-progress"])
     table = capsys.readouterr().out
     s = json.loads(out.read_text())
@@ -88,8 +76,8 @@ def test_generator_covers_the_variety_the_campaign_claims():
     assert {c.scenario.robot.kinematics for c in cases} == {"unicycle", "holonomic"}
     assert len({c.scenario.priority for c in cases}) >= 6
     injected = [e for c in cases for e in c.scenario.events if isinstance(e, campaign.AddBehaviorArea)]
-    assert {e.area.EB_type for e in injected} == {"stop", "avoid", "no_enter", "drive"}
-    assert {e.area.intention_type for e in injected} == set(campaign.INTENTIONS)
+    assert {e.area["EB_type"] for e in injected} == {"stop", "avoid", "no_enter", "drive"}
+    assert {e.area["intention_type"] for e in injected} == set(campaign.paper_priority())
     assert {e.frame for e in injected} == {"map", "robot"}
     assert any(c.scenario.humans for c in cases) and any(c.scenario.obstacles for c in cases)
     assert any(isinstance(e, campaign.LaserDropout) for c in cases for e in c.scenario.events)
@@ -120,14 +108,14 @@ def test_exported_case_loads_as_a_scenario(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------ the driver
-def test_the_campaign_driver_is_the_simulate_runner_tick_for_tick(no_wall_clock):
+def test_the_campaign_driver_is_the_simulate_runner_tick_for_tick():
     import json as _json
 
     scn = load_scenario(data_dir() / "scenarios" / "exp3_goal_change.yaml")
     geojson = _json.loads((data_dir() / "maps" / "paper_lab.geojson").read_text())
     case = campaign.Case(seed=0, index=None, kind="bundled", geojson=geojson, scenario=scn)
-    ref = runner.run_scenario(scn, progress=False)
-    got, checks, stop = campaign.simulate_case(case, early_stop=False)
+    ref = runner.run_scenario(scn, progress=False, wall_clock=False)
+    got, checks, stop = campaign.simulate_case(case, early_stop=False, wall_clock=False)
     assert len(got.records) == len(ref.records)
     for a, b in zip(got.records, ref.records):
         assert (a.t, a.x, a.y, a.theta, a.v, a.omega, a.destination, a.fallback) == \
@@ -193,7 +181,8 @@ def _result(records, dest_xy=(10.0, 0.0)):
     from kgcop.runtime.spatial import SA, SpatialStore
 
     store = SpatialStore([SA("G1", frozenset(), Point(dest_xy).buffer(0.5))])
-    bm = SimpleNamespace(store=store, bas=[])
+    from kgcop.testing import bundled_control
+    bm = SimpleNamespace(store=store, bas=[], knowledge=SimpleNamespace(control=bundled_control()))
     scn = SimpleNamespace(goals=("G1",), dt=0.1, duration=len(records) * 0.1,
                           robot=campaign.RobotSpec(start=(0, 0, 0), radius=0.3, v_max=1, omega_max=1))
     return SimpleNamespace(scenario=scn, records=records, summary={"goals_reached": []}, behavior_map=bm)

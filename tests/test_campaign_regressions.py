@@ -31,29 +31,15 @@ The fixes:
 """
 from __future__ import annotations
 
-import functools
 import json
 
-import pytest
-
 from kgcop.tools import campaign
-from kgcop.runtime.mpc import MPCSettings
-from kgcop.runtime.safety import ControllerSettings, SafetySettings
-from kgcop.sim import runner
 
 assert campaign.GENERATOR_VERSION == 1, "the seeds below name cases of generator version 1: re-derive them"
 
 
-@pytest.fixture(autouse=True)
-def no_wall_clock(monkeypatch):
-    """No deadline and no IPOPT time limit: the run does not depend on the machine's load."""
-    monkeypatch.setattr(runner, "MPCSettings", functools.partial(MPCSettings, max_wall_time=10.0))
-    monkeypatch.setattr(runner, "ControllerSettings",
-                        functools.partial(ControllerSettings, safety=SafetySettings(time_budget=10.0)))
-
-
 def check(seed: int, profile: str = "full") -> dict:
-    rec = campaign.run_case(campaign.generate_case(seed, profile=profile))
+    rec = campaign.run_case(campaign.generate_case(seed, profile=profile), wall_clock=False)   # load-independent
     assert rec["outcome"] != "error", rec.get("traceback")
     what = json.dumps({k: rec.get(k) for k in ("outcome", "reason", "collisions_by_body", "no_enter_events",
                                                  "out_of_limit_details")}, default=str)

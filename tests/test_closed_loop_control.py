@@ -12,10 +12,18 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
+from kgcop.knowledge.control import default_spec
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.mpc import MPCSettings, RobotLimits
-from kgcop.runtime.safety import Command, Controller, ControllerSettings, SafetySettings
+from kgcop.runtime.safety import Controller, ControllerSettings, SafetySettings
 from kgcop.runtime.spec import robot_footprint
+from kgcop.runtime.state import Command
+
+
+def untimed(**kwargs) -> MPCSettings:
+    """MPC settings without IPOPT's wall-time limit, so that solutions do not depend on the machine's load
+    (tests that check the deadline set their own budget)."""
+    return MPCSettings(**{"max_wall_time": 10.0, **kwargs})
 
 R = 0.3
 DT = 0.1
@@ -40,7 +48,7 @@ BAS = [LANE, PILLAR, AVOID, GOAL]
 
 
 def run(priority, solver="ipopt", seconds=30.0):
-    ctl = Controller(settings=ControllerSettings(mpc=MPCSettings(solver=solver),
+    ctl = Controller(default_spec(), settings=ControllerSettings(mpc=untimed(solver=solver),
                                                  safety=SafetySettings(time_budget=1.0)))
     x = np.array([0.0, 0.0, 0.0])
     log = []

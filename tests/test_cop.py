@@ -10,18 +10,17 @@ import shapely
 from rdflib import Graph
 
 from kgcop import resources
+from kgcop.errors import InvalidInput
+from kgcop.knowledge.control import default_spec, load_control_spec
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.cop import COP, build_cop, generate_cop
 from kgcop.runtime.mpc import registered_function_ids
 from kgcop.runtime.spec import (
     STRTREE_THRESHOLD,
     Term,
-    default_spec,
-    load_control_spec,
     lookahead_region,
     robot_footprint,
 )
-from kgcop.errors import InvalidInput
 
 SPEEDS = ("translational speed limit", "rotational speed limit")
 DRIVE = (*SPEEDS, "direction array")
@@ -122,7 +121,7 @@ def test_worked_example_through_the_monitors():
            box("BA_8", "drive", -12, 0, -6, 4, "Progress", DRIVE, (5.0, 1.0, (1.0, 0.0)))]
     x, y = 3.0, 2.0
     cop = build_cop([*paper_bas(), *far], robot_footprint(x, y, 0.3), lookahead_region(x, y, 1.0, 15, 0.1, 0.3),
-                    PAPER_PRIORITY)
+                    PAPER_PRIORITY, default_spec())
     assert cop.relevant_bas == ("BA_0", "BA_1", "BA_3", "BA_4")
     assert [t.function_id for t in cop.objectives] == ["MaximizeTranslationalSpeed", "AvoidArea"]
 
@@ -303,11 +302,12 @@ def test_cli_prints_the_cop_on_paper_lab(capsys):
 
 def test_cli_refuses_bad_pose_and_priority(capsys):
     from kgcop.cli import main
-    from kgcop.cli.cop import _priority
+    from kgcop.runtime.priority import parse_priority
     assert main(["cop", "--map", "m.geojson", "--behaviors", "b.ttl", "--robot", "1,2"]) == 1
     assert "X,Y,THETA" in capsys.readouterr().err
-    known = {"NoDamage", "CompleteTask", "Safety", "Progress"}
-    assert _priority("NoDamage, Progress,Safety", known) == ("NoDamage", "Progress", "Safety")
-    for bad in ("Nonsense", "Safety,Safety", ""):
+    known = ("NoDamage", "CompleteTask", "Safety", "Progress")
+    assert parse_priority("NoDamage, Progress,Safety,CompleteTask", known) == \
+        ("NoDamage", "Progress", "Safety", "CompleteTask")
+    for bad in ("Nonsense", "Safety,Safety", "", "NoDamage,Progress,Safety"):   # the last misses one
         with pytest.raises(InvalidInput):
-            _priority(bad, known)
+            parse_priority(bad, known)

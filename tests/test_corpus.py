@@ -2,8 +2,9 @@
 
 Every case ends with exit code 1 or 2 and a message that names the place (file, line, node or YAML path):
 never a traceback, a hang or a network access. Validate cases run ``kgcop validate`` through
-:func:`kgcop.cli.main`; scenario cases run :func:`kgcop.sim.scenario.load_scenario` (``kgcop simulate`` is
-not wired yet) and check the raised :class:`~kgcop.errors.KgcopError`. Each case runs under a watchdog
+:func:`kgcop.cli.main`; scenario cases run :func:`kgcop.sim.scenario.load_scenario` and then the checks
+``kgcop simulate`` makes against the scenario's knowledge before the first tick
+(:func:`kgcop.sim.runner.build_loop`), and check the raised :class:`~kgcop.errors.KgcopError`. Each case runs under a watchdog
 (a hang fails the test) and an audit hook that blocks and reports any socket use, process start or open of
 a file other than the ones named (the Python installation and kgcop's package excepted).
 
@@ -17,14 +18,18 @@ import json
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
 from _guards import guarded
 
-from kgcop.knowledge import io
+import kgcop.knowledge.validate  # noqa: F401  (RDF libraries load their plugins before any file guard)
+from kgcop.assemble import compile_sources
 from kgcop.cli import main
 from kgcop.errors import EXIT_INVALID, EXIT_UNREADABLE, KgcopError
+from kgcop.knowledge import io
+from kgcop.sim.runner import build_loop
 from kgcop.sim.scenario import MAX_SCENARIO_BYTES, load_scenario
 
 CORPUS = Path(__file__).parent / "corpus"
@@ -191,14 +196,30 @@ def _run_validate(case: dict, path: Path, capsys) -> None:
     assert data["problems"] and all(p.get("file") in files for p in data["problems"] if p["severity"] == "error")
 
 
+_KNOWLEDGE: dict[tuple[str, ...], Any] = {}
+
+
 def _run_scenario(case: dict, path: Path) -> None:
+    """What ``kgcop simulate`` does before the first tick: load the scenario, then check what depends on its
+    knowledge (priorities, injected BAs, goals; :func:`kgcop.sim.runner.build_loop`). The knowledge of the
+    scenario's own files (named by it, so allowed) is compiled once per file set between the two guards."""
+    error: KgcopError | None = None
+    scenario = None
     with guarded([path], what=f"load_scenario {case['file']}") as violations:
         try:
             scenario = load_scenario(path)
         except KgcopError as exc:
-            error: KgcopError | None = exc
-        else:
-            error = None
+            error = exc
+    if error is None:
+        files = (str(scenario.map), *(str(b) for b in scenario.behaviors))
+        if files not in _KNOWLEDGE:
+            _KNOWLEDGE[files] = compile_sources(list(files))
+        with guarded([path], what=f"kgcop simulate's checks of {case['file']}") as more:
+            try:
+                build_loop(scenario, graph=_KNOWLEDGE[files])
+            except KgcopError as exc:
+                error = exc
+        violations = [*violations, *more]
     assert violations == [], f"network or foreign file access: {violations}"
     assert error is not None, f"{case['file']} loaded without error: {scenario}"
     text = str(error)

@@ -11,9 +11,9 @@ import json
 import pytest
 
 from kgcop.cli import main
-from kgcop.tools.experiments import EXPERIMENTS, compare_exp1
 from kgcop.sim.runner import run_scenario
 from kgcop.sim.scenario import load_scenario
+from kgcop.tools.experiments import EXPERIMENTS, compare_exp1
 
 _RUNS: dict[str, object] = {}
 

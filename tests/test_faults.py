@@ -19,13 +19,14 @@ from typing import Any
 import numpy as np
 import pytest
 
+from kgcop.assemble import compile_sources
+from kgcop.errors import InvalidInput
+from kgcop.resources import data_dir
 from kgcop.runtime.behavior_map import BehaviorMap
+from kgcop.runtime.loop import ControlLoop
 from kgcop.runtime.mpc import MPC, MPCResult, MPCSettings, RobotLimits
 from kgcop.runtime.safety import Controller, ControllerSettings
-from kgcop.errors import InvalidInput
-from kgcop.knowledge.graph import load_application
-from kgcop.runtime.loop import ControlLoop, DetectedHuman, Perception, RobotState
-from kgcop.resources import data_dir
+from kgcop.runtime.state import DetectedHuman, Perception, RobotState
 from kgcop.sim.runner import map_obstacles
 from kgcop.sim.scenario import load_scenario
 
@@ -100,12 +101,13 @@ class Rig:
     def __init__(self, clock: FakeClock | None = None):
         self.scn = load_scenario(SCENARIO)
         r = self.scn.robot
-        self.bm = BehaviorMap(load_application([self.scn.map, *self.scn.behaviors]), robot_radius=r.radius)
+        self.bm = BehaviorMap(compile_sources([self.scn.map, *self.scn.behaviors]), robot_radius=r.radius)
         self.clock = clock or FakeClock()
         settings = ControllerSettings(mpc=MPCSettings(dt=self.scn.dt, radius=r.radius, max_wall_time=5.0),
                                       robot=RobotLimits(v_max=r.v_max, omega_max=r.omega_max))
         self.solver = FaultySolver(MPC(settings.mpc), self.clock)
-        self.loop = ControlLoop(self.bm, Controller(settings=settings, mpc=self.solver, clock=self.clock),
+        self.loop = ControlLoop(self.bm, Controller(self.bm.knowledge.control, settings=settings, mpc=self.solver,
+                                                    clock=self.clock),
                                 self.scn.priority)
         self.world = self.scn.build_world(map_obstacles(self.bm))
         self.laser = self.scn.build_laser()

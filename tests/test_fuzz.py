@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import copy
+import hashlib
 import io as _io
 import json
 import math
@@ -34,11 +35,13 @@ from _guards import guarded
 from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
+import kgcop.knowledge.validate  # noqa: F401  (RDF libraries load their plugins before any file guard)
 from kgcop import resources
+from kgcop.assemble import compile_sources
 from kgcop.cli import main
 from kgcop.errors import KgcopError
-from kgcop.sim.scenario import AddBehaviorArea, load_scenario
-from kgcop.sim.world import Pose
+from kgcop.sim.runner import build_loop
+from kgcop.sim.scenario import load_scenario
 
 DATA = resources.data_dir()
 RDF_SEEDS = sorted(p for p in DATA.rglob("*") if p.suffix in (".ttl", ".jsonld", ".geojson"))
@@ -53,7 +56,7 @@ name: fuzz seed
 description: every section of the scenario schema
 map: ../maps/paper_lab.geojson
 behaviors: [../behaviors/paper_table1.ttl]
-behavior_subset: [SB1, SB2, SB3]
+behavior_subset: [SB_1, SB_2, SB_3]
 priority: [NoDamage, CompleteTask, Safety, Progress]
 robot: {start: [2.5, 11.25, 0.0], radius: 0.3, limits: [1.0, 1.5], kinematics: holonomic}
 goals: [G1, G2]
@@ -226,6 +229,9 @@ def check_validate(paths: list[Path], as_json: bool) -> int:
     return rc
 
 
+_KNOWLEDGE: dict[bytes, Any] = {}
+
+
 def check_scenario(path: Path) -> int:
     with guarded([path], what=f"load_scenario {path.name}") as violations:
         try:
@@ -236,13 +242,28 @@ def check_scenario(path: Path) -> int:
             text = str(exc)
             assert "Traceback" not in text and exc.problem.file == str(path.resolve()), text
             return exc.exit_code
-        # a loaded scenario is usable: its world, laser and injected behavior areas can be built
+        # a loaded scenario is usable: its world and laser can be built
         sc.build_world()
         sc.build_laser()
-        pose = Pose(*sc.robot.start)
-        for e in sc.events:
-            if isinstance(e, AddBehaviorArea):
-                e.to_behavior_area(pose)
+    assert violations == [], violations
+    # ... and kgcop simulate's checks against its knowledge (priorities, injected BAs, goals) end in a loop or
+    # a clean error; the knowledge of the files it names is compiled outside the guard, once per content
+    files = [sc.map, *sc.behaviors]
+    key = hashlib.sha256(b"\0".join(str(f).encode() + b"\1" + f.read_bytes() for f in files)).digest()
+    if key not in _KNOWLEDGE:
+        try:
+            _KNOWLEDGE[key] = compile_sources([str(f) for f in files])
+        except KgcopError:
+            _KNOWLEDGE[key] = None
+    if _KNOWLEDGE[key] is None:
+        return 1
+    with guarded([path], what=f"checks of {path.name}") as violations:
+        try:
+            build_loop(sc, graph=_KNOWLEDGE[key])
+        except KgcopError as exc:
+            text = str(exc)
+            assert "Traceback" not in text and exc.problem.file == str(path.resolve()), text
+            return exc.exit_code
     assert violations == [], violations
     return 0
 

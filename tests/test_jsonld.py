@@ -9,9 +9,9 @@ from rdflib.collection import Collection
 from rdflib.compare import isomorphic, to_isomorphic
 from rdflib.namespace import RDF, RDFS
 
+from kgcop import resources
 from kgcop.knowledge import graph as kgraph
 from kgcop.knowledge import io
-from kgcop import resources
 from kgcop.knowledge.validate import validate
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL
 

@@ -12,8 +12,9 @@ from rdflib import Graph
 from shapely.geometry import Point, Polygon
 
 from kgcop import resources
-from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.knowledge.control import default_spec, load_control_spec
 from kgcop.runtime import mpc as M
+from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.mpc import MPC, MPCSettings, RobotLimits, TermBuilder, cop_from_terms, register
 from kgcop.runtime.safety import (
     Command,
@@ -24,7 +25,13 @@ from kgcop.runtime.safety import (
     safe_stop,
     within_limits,
 )
-from kgcop.runtime.spec import Term, load_control_spec
+from kgcop.runtime.spec import Term
+
+
+def untimed(**kwargs) -> MPCSettings:
+    """MPC settings without IPOPT's wall-time limit, so that solutions do not depend on the machine's load
+    (tests that check the deadline set their own budget)."""
+    return MPCSettings(**{"max_wall_time": 10.0, **kwargs})
 
 ROBOT = RobotLimits(v_max=1.0, omega_max=1.5, a_max=1.5, alpha_max=3.0)
 SOLVERS = ("ipopt", "sqpmethod")
@@ -81,7 +88,7 @@ def integrate(x: np.ndarray, cmd: Command, dt: float = 0.1, substeps: int = 20) 
 # --------------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_speed_limits_bound_every_input(solver):
-    mpc = MPC(MPCSettings(solver=solver))
+    mpc = MPC(untimed(solver=solver))
     cop = cop_from_terms([speed(), align(0, 1), T("SpeedLimitTrans", ["translational speed limit"], [0.4]),
                           T("SpeedLimitRot", ["rotational speed limit"], [0.3])])
     res = mpc.solve([0, 0, 0], cop, ROBOT, u_prev=[0.4, 0.3])
@@ -94,7 +101,7 @@ def test_speed_limits_bound_every_input(solver):
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_standstill_forces_zero_input(solver):
-    mpc = MPC(MPCSettings(solver=solver))
+    mpc = MPC(untimed(solver=solver))
     res = mpc.solve([0, 0, 0], cop_from_terms([speed(), align(0, 1), T("Standstill")]), ROBOT, u_prev=[1, 1])
     assert res.accepted and res.limits.standstill
     assert np.all(res.U == 0.0)
@@ -102,21 +109,21 @@ def test_standstill_forces_zero_input(solver):
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_maximize_translational_speed(solver):
-    mpc = MPC(MPCSettings(solver=solver))
+    mpc = MPC(untimed(solver=solver))
     res = mpc.solve([0, 0, 0], cop_from_terms([speed()]), ROBOT, u_prev=[1.0, 0.0])
     assert res.accepted and res.command[0] == pytest.approx(ROBOT.v_max, abs=1e-3)
     # from standstill it accelerates (the input-rate regularisation spreads it over a few steps)
-    start = MPC(MPCSettings(solver=solver)).solve([0, 0, 0], cop_from_terms([speed()]), ROBOT)
+    start = MPC(untimed(solver=solver)).solve([0, 0, 0], cop_from_terms([speed()]), ROBOT)
     assert 0.2 < start.command[0] < 1.0 and start.U[-1, 0] == pytest.approx(1.0, abs=1e-3)
     # without any objective (no relevant drive area) the robot slows down instead of coasting
-    idle = MPC(MPCSettings(solver=solver)).solve([0, 0, 0], cop_from_terms([]), ROBOT, u_prev=[1.0, 0.0])
+    idle = MPC(untimed(solver=solver)).solve([0, 0, 0], cop_from_terms([]), ROBOT, u_prev=[1.0, 0.0])
     assert idle.accepted and idle.command[0] < 1.0 and idle.U[-1, 0] < 0.5
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
 @pytest.mark.parametrize("d, sign", [((0, 1), 1), ((0, -1), -1), ((-1, 0.2), 1)])
 def test_align_direction_turns_toward_the_direction(solver, d, sign):
-    mpc = MPC(MPCSettings(solver=solver))
+    mpc = MPC(untimed(solver=solver))
     res = mpc.solve([0, 0, 0], cop_from_terms([align(*d)]), ROBOT)
     assert res.accepted
     assert np.sign(res.command[1]) == sign
@@ -126,16 +133,16 @@ def test_align_direction_turns_toward_the_direction(solver, d, sign):
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_max_angle_diff_limits_the_heading_error(solver):
-    mpc = MPC(MPCSettings(solver=solver))
+    mpc = MPC(untimed(solver=solver))
     mad = T("MaxAngleDiff", ["angle_diff", "direction vector"], [math.radians(60), (1.0, 0.0)])
     free = mpc.solve([0, 0, 0], cop_from_terms([align(0, 1)]), ROBOT)
-    bounded = MPC(MPCSettings(solver=solver)).solve([0, 0, 0], cop_from_terms([align(0, 1), mad]), ROBOT)
+    bounded = MPC(untimed(solver=solver)).solve([0, 0, 0], cop_from_terms([align(0, 1), mad]), ROBOT)
     assert free.accepted and bounded.accepted
     assert free.X[-1, 2] > math.radians(75)
     assert np.all(np.abs(bounded.X[:, 2]) <= math.radians(60) + 1e-4)
     # relaxed from a heading outside the bound: feasible, and the bound shrinks no faster than the robot turns
     start = math.radians(120)
-    relaxed = MPC(MPCSettings(solver=solver)).solve([0, 0, start], cop_from_terms([speed(), mad]), ROBOT)
+    relaxed = MPC(untimed(solver=solver)).solve([0, 0, start], cop_from_terms([speed(), mad]), ROBOT)
     assert relaxed.accepted, relaxed.reason
     k = np.arange(1, 16)
     bound = np.maximum(math.radians(60), start - 0.95 * ROBOT.omega_max * 0.1 * k)
@@ -147,7 +154,7 @@ def test_max_angle_diff_limits_the_heading_error(solver):
 def test_no_enter_area_stops_the_robot_before_a_wall(solver):
     wall = rect(1.5, -1.0, 2.0, 1.0)
     terms = [speed(), align(1, 0), T("NoEnterArea", intention="NoDamage", area=wall)]
-    mpc = MPC(MPCSettings(solver=solver))
+    mpc = MPC(untimed(solver=solver))
     x, u = np.array([0.0, 0.0, 0.0]), None
     for _ in range(40):
         res = mpc.solve(x, cop_from_terms(terms), ROBOT, u_prev=u)
@@ -172,7 +179,7 @@ def test_avoid_area_discourages_entering(solver):
                  T("MaxAngleDiff", ["angle_diff", "direction vector"], [math.radians(60), (1.0, 0.0)])]
         if with_avoid:
             terms.append(T("AvoidArea", intention="Safety", input_type=ROT, area=avoid))
-        mpc, x, worst, u = MPC(MPCSettings(solver=solver)), np.array([0.0, 0.0, 0.0]), 0.0, None
+        mpc, x, worst, u = MPC(untimed(solver=solver)), np.array([0.0, 0.0, 0.0]), 0.0, None
         for _ in range(80):
             res = mpc.solve(x, cop_from_terms(terms), ROBOT, u_prev=u)
             u = res.command
@@ -219,16 +226,16 @@ def test_registry_refuses_duplicates_and_accepts_new_functions():
                     "StayInDisc.r": np.array([terms[0].parameter("radius")])}
     try:
         cop = cop_from_terms([speed(), T("StayInDisc", ["radius", "direction"], [0.5, (0.0, 0.0)])])
-        res = MPC().solve([0, 0, 0], cop, ROBOT)
+        res = MPC(untimed()).solve([0, 0, 0], cop, ROBOT)
         assert res.accepted and np.all(np.hypot(res.X[:, 0], res.X[:, 1]) <= 0.5 + 1e-4)
     finally:
         M.unregister("StayInDisc")
     with pytest.raises(M.UnsupportedFunction):
-        MPC().solve([0, 0, 0], cop, ROBOT)
+        MPC(untimed()).solve([0, 0, 0], cop, ROBOT)
 
 
 def test_problem_is_built_once_per_structure_and_warm_started():
-    mpc = MPC()
+    mpc = MPC(untimed())
     wall = rect(3, -1, 4, 1)
     cop = cop_from_terms([speed(), align(1, 0), T("NoEnterArea", area=wall, intention="NoDamage")])
     first = mpc.solve([0, 0, 0], cop, ROBOT)
@@ -247,13 +254,13 @@ def test_problem_is_built_once_per_structure_and_warm_started():
     mpc.solve([0.2, 0, 0], cop3, ROBOT)
     assert len(mpc._cache) == 2
     # without a floor every COP gets exactly the structure it needs
-    bare = MPC(MPCSettings(structure_floor=()))
+    bare = MPC(untimed(structure_floor=()))
     assert bare.structure(cop2) != bare.structure(cop)
 
 
 @pytest.mark.parametrize("solver", SOLVERS)
 def test_holonomic_model(solver):
-    mpc = MPC(MPCSettings(model="holonomic", solver=solver))
+    mpc = MPC(untimed(model="holonomic", solver=solver))
     cop = cop_from_terms([speed(), align(0, 1), T("SpeedLimitTrans", ["translational speed limit"], [0.5]),
                           T("NoEnterArea", area=rect(0.6, -1, 1.0, 1), intention="NoDamage")])
     res = mpc.solve([0, 0, 0], cop, ROBOT)
@@ -263,12 +270,12 @@ def test_holonomic_model(solver):
 
 
 def test_rebuilding_baseline_solves_the_same_problem():
-    mpc = MPC()
+    mpc = MPC(untimed())
     cop = cop_from_terms([speed(), align(0.5, 1), T("SpeedLimitTrans", ["translational speed limit"], [0.7]),
                           T("NoEnterArea", area=rect(1, -1, 2, 0.2), intention="NoDamage")])
     moving = [0.3, 0.0]  # a moving robot: one start each (a standing one also gets the escape start)
     a = mpc.solve([0, 0, 0], cop, ROBOT, u_prev=moving)
-    b = MPC().solve_rebuilding([0, 0, 0], cop, ROBOT, u_prev=moving)
+    b = MPC(untimed()).solve_rebuilding([0, 0, 0], cop, ROBOT, u_prev=moving)
     assert a.accepted and b.accepted
     assert np.allclose(a.command, b.command, atol=1e-3)
 
@@ -283,7 +290,7 @@ U_SHAPE = Polygon([(3, -1.5), (5, -1.5), (5, 1.5), (3, 1.5), (3, 0.8), (4.5, 0.8
 @pytest.mark.parametrize("start", [(0, 0, 0), (0, 0.5, 0.3), (6.5, 0.1, math.pi), (1.5, 1.6, 0.0)])
 def test_u_shaped_no_enter_area_is_never_entered(solver, start):
     bas = [lane(rect(-2, -4, 10, 4)), ba("U", "no_enter", U_SHAPE, "NoDamage")]
-    ctl = Controller(settings=ControllerSettings(mpc=MPCSettings(solver=solver), safety=RELAXED))
+    ctl = Controller(default_spec(), settings=ControllerSettings(mpc=untimed(solver=solver), safety=RELAXED))
     x = np.array(start, dtype=float)
     relevant = fallbacks = 0
     for k in range(60):
@@ -306,7 +313,7 @@ def test_infeasible_problem_is_detected_and_reported():
     opposed = [T("MaxAngleDiff", ["angle_diff", "direction vector"], [math.radians(5), (1.0, 0.0)]),
                T("MaxAngleDiff", ["angle_diff", "direction vector"], [math.radians(5), (-1.0, 0.0)])]
     for solver in SOLVERS:
-        res = MPC(MPCSettings(solver=solver)).solve([0, 0, 0], cop_from_terms([speed(), *opposed]), ROBOT)
+        res = MPC(untimed(solver=solver)).solve([0, 0, 0], cop_from_terms([speed(), *opposed]), ROBOT)
         assert not res.accepted and res.reason
 
 
@@ -323,7 +330,7 @@ def test_infeasible_cop_falls_back_to_a_safe_stop():
     spec = _spec_with_replacement("5 deg")
     bas = [lane(rect(-5, -3, 5, 3), (1.0, 0.0), ba_id="east"), lane(rect(-5, -3, 5, 3), (-1.0, 0.0), ba_id="west"),
            ba("avoid", "avoid", rect(1, 1, 2, 2), "Safety", DRIVE[:2], (0.8, 0.8))]
-    ctl = Controller(spec=spec, settings=ControllerSettings(safety=RELAXED))
+    ctl = Controller(spec, settings=ControllerSettings(mpc=untimed(), safety=RELAXED))
     ctl.last_command = Command(0.8, 0.5)
     cmd, diag = ctl.step((0.0, 0.0, 0.0), bas, limits=ROBOT)
     assert diag["constraints"].count("MaxAngleDiff") == 2
@@ -332,7 +339,7 @@ def test_infeasible_cop_falls_back_to_a_safe_stop():
 
 
 def test_nan_state_falls_back_to_a_safe_stop():
-    ctl = Controller(settings=ControllerSettings(safety=RELAXED))
+    ctl = Controller(default_spec(), settings=ControllerSettings(mpc=untimed(), safety=RELAXED))
     ctl.last_command = Command(1.0, -1.0)
     bas = [lane(rect(-5, -3, 5, 3))]
     for state in [(math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (0.0, 0.0)]:
@@ -342,7 +349,7 @@ def test_nan_state_falls_back_to_a_safe_stop():
 
 
 def test_zero_time_budget_is_a_missed_deadline():
-    ctl = Controller(settings=ControllerSettings(safety=SafetySettings(time_budget=0.0)))
+    ctl = Controller(default_spec(), settings=ControllerSettings(mpc=untimed(), safety=SafetySettings(time_budget=0.0)))
     ctl.last_command = Command(0.5, 0.0)
     cmd, diag = ctl.step((0.0, 0.0, 0.0), [lane(rect(-5, -3, 5, 3))], limits=ROBOT)
     assert diag["fallback"].startswith("deadline") and cmd.v == pytest.approx(0.35)
@@ -356,10 +363,10 @@ def test_pipeline_errors_and_forced_stops_fall_back():
     g.parse(resources.ontology_path(), format="turtle")
     g.parse(data=resources.control_path().read_text().replace('kg:function_id "Standstill"',
                                                               'kg:function_id "Hover"'), format="turtle")
-    ctl = Controller(spec=load_control_spec(g), settings=ControllerSettings(safety=RELAXED))
+    ctl = Controller(load_control_spec(g), settings=ControllerSettings(mpc=untimed(), safety=RELAXED))
     _, diag = ctl.step((1.0, 1.0, 0.0), [ba("stop", "stop", rect(0, 0, 2, 2), "CompleteTask")], limits=ROBOT)
     assert diag["fallback"].startswith("mpc_failed: UnsupportedFunction")
-    ctl = Controller(spec=spec, settings=ControllerSettings(safety=RELAXED))
+    ctl = Controller(spec, settings=ControllerSettings(mpc=untimed(), safety=RELAXED))
     _, diag = ctl.step((0.0, 0.0, 0.0), [lane(rect(-5, -3, 5, 3))], limits=ROBOT, force_stop="laser_dropout")
     assert diag["fallback"] == "laser_dropout"
 
@@ -373,7 +380,7 @@ def test_safe_stop_decelerates_and_never_drives_into_a_no_enter_area():
     assert near.v == 0.0   # braking from 0.85 m/s needs 0.33 m: it would reach the wall
     away = safe_stop(prev, ROBOT, 0.1, pose=(0.4, 0.0, math.pi), no_enter=[wall], radius=R)
     assert away.v == pytest.approx(0.85)   # moving away from the area may continue to brake smoothly
-    ctl = Controller(settings=ControllerSettings(safety=RELAXED))
+    ctl = Controller(default_spec(), settings=ControllerSettings(mpc=untimed(), safety=RELAXED))
     ctl.last_command = Command(1.0, 0.0)
     cmd, diag = ctl.step((0.4, 0.0, 0.0), [lane(rect(-5, -3, 5, 3)), ba("w", "no_enter", wall, "NoDamage")],
                          limits=ROBOT, force_stop="test")
@@ -383,7 +390,7 @@ def test_safe_stop_decelerates_and_never_drives_into_a_no_enter_area():
 def test_stopped_robot_stays_until_the_monitors_release_it():
     stop = ba("goal", "stop", rect(-1, -1, 1, 1), "CompleteTask")
     bas = [lane(rect(-5, -3, 5, 3)), stop]
-    ctl = Controller(settings=ControllerSettings(safety=RELAXED))
+    ctl = Controller(default_spec(), settings=ControllerSettings(mpc=untimed(), safety=RELAXED))
     cmd, diag = ctl.step((0.0, 0.0, 0.0), bas, limits=ROBOT)
     assert cmd == Command(0.0, 0.0) and "Standstill" in diag["constraints"] and diag["latched_stop"] == ["goal"]
     # localisation jitter: footprint no longer fully inside (Contains fails) but still overlapping
@@ -395,7 +402,7 @@ def test_stopped_robot_stays_until_the_monitors_release_it():
     # expired injected stop area is ignored
     timed = ba("tmp", "stop", rect(-1, -1, 1, 1), "NoDamage")
     timed.expires_at = 4.0
-    _, diag = Controller(settings=ControllerSettings(safety=RELAXED)).step((0, 0, 0), [bas[0], timed],
+    _, diag = Controller(default_spec(), settings=ControllerSettings(mpc=untimed(), safety=RELAXED)).step((0, 0, 0), [bas[0], timed],
                                                                           limits=ROBOT, now=5.0)
     assert "tmp" not in diag["relevant_bas"]
 
@@ -420,7 +427,7 @@ POOL = [lane(rect(-3, -2, 6, 2)), lane(rect(0, -4, 2, 4), (0.0, 1.0), 0.6, 0.8, 
         ba("U", "no_enter", Polygon([(4, -1), (5, -1), (5, 1), (4, 1), (4, 0.6), (4.6, 0.6), (4.6, -0.6),
                                      (4, -0.6)]), "NoDamage"),
         ba("goal", "stop", rect(-3, -2, -1, 0), "CompleteTask")]
-_CONTROLLERS = {s: Controller(settings=ControllerSettings(mpc=MPCSettings(solver=s), safety=RELAXED))
+_CONTROLLERS = {s: Controller(default_spec(), settings=ControllerSettings(mpc=untimed(solver=s), safety=RELAXED))
                 for s in SOLVERS}
 coord = st.one_of(st.floats(-3.5, 6.5), st.sampled_from([math.nan, math.inf]))
 
@@ -447,7 +454,7 @@ def test_commands_are_always_finite_and_within_limits(x, y, th, v0, w0, vmax, wm
 def test_second_start_is_rate_limited_while_the_robot_stands(monkeypatch):
     """A standing robot gets a second start (a way out of local minima); after one that did not win, the
     next is tried only ``escape_every`` ticks later, and moving again resets the wait."""
-    mpc = MPC(MPCSettings(escape_every=5))
+    mpc = MPC(untimed(escape_every=5))
     attempts = []
     real = MPC._attempt
 

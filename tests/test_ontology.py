@@ -8,10 +8,10 @@ from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import RDF, RDFS
 
-from kgcop.knowledge import graph as kgraph
-from kgcop.knowledge import io
 from kgcop import resources
 from kgcop.errors import InvalidInput
+from kgcop.knowledge import graph as kgraph
+from kgcop.knowledge import io
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL
 
 XSD_NS = "http://www.w3.org/2001/XMLSchema#"

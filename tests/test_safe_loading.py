@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 from rdflib import Graph
 
-from kgcop.knowledge import graph as kgraph
-from kgcop.knowledge import io
 from kgcop import resources
 from kgcop.cli import main
 from kgcop.errors import UnreadableInput, UnsafeInput
+from kgcop.knowledge import graph as kgraph
+from kgcop.knowledge import io
 from kgcop.knowledge.validate import validate
 
 BAD = Path(__file__).parent / "bad"

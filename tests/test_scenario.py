@@ -10,9 +10,11 @@ from pathlib import Path
 import jsonschema
 import pytest
 
+from kgcop.assemble import compile_sources
 from kgcop.errors import EXIT_INVALID, EXIT_UNREADABLE, InvalidInput, KgcopError, UnreadableInput, UnsafeInput
 from kgcop.resources import schema_path
 from kgcop.sim.metrics import RunMetrics
+from kgcop.sim.runner import build_loop
 from kgcop.sim.scenario import (
     MAX_SCENARIO_BYTES,
     AddBehaviorArea,
@@ -23,7 +25,8 @@ from kgcop.sim.scenario import (
     load_scenario,
     yaml_path,
 )
-from kgcop.sim.world import KIND_UNKNOWN, Obstacle, Pose
+from kgcop.sim.world import KIND_UNKNOWN, Obstacle
+from kgcop.testing import MapBuilder, rect
 
 BASE = """\
 name: pillar passage
@@ -90,9 +93,46 @@ def edit(old: str, new: str, text: str = BASE) -> str:
 
 
 def fails(tree: Path, text: str, kind: type[KgcopError] = InvalidInput) -> KgcopError:
+    """The error the scenario gets from ``kgcop simulate``: from loading it, or from the checks against its
+    knowledge before the first tick (the placeholder files of ``tree`` stand for :func:`knowledge`)."""
     with pytest.raises(kind) as info:
-        load_scenario(write(tree, text))
+        build_loop(load_scenario(write(tree, text)), graph=KNOWLEDGE())
     return info.value
+
+
+SBS = """\
+@prefix kg: <https://w3id.org/kgcop#> . @prefix : <https://w3id.org/kgcop/app/> .
+:SB1 kg:execute_EB kg:EB_stop ; kg:intention_type kg:CompleteTask ; kg:EB_parameter_value () ;
+    kg:description_geometry_BA [ kg:transformation_query kg:SQ_EqualArea ; kg:transformation_parameter_value () ;
+        kg:execute_transformation_on [ kg:SA_type kg:Destination ; kg:displaceable false ] ] .
+:SB2 kg:execute_EB kg:EB_drive ; kg:intention_type kg:Progress ;
+    kg:EB_parameter_value ( "0.8 m/s" "40 deg/s" "toward_destination" ) ;
+    kg:description_geometry_BA [ kg:transformation_query kg:SQ_EqualArea ; kg:transformation_parameter_value () ;
+        kg:execute_transformation_on [ kg:SA_type kg:Lane ; kg:displaceable false ] ] .
+:SB4 kg:execute_EB kg:EB_no_enter ; kg:intention_type kg:NoDamage ; kg:EB_parameter_value () ;
+    kg:description_geometry_BA [ kg:transformation_query kg:SQ_EqualArea ; kg:transformation_parameter_value () ;
+        kg:execute_transformation_on [ kg:SA_type kg:Pillar ; kg:displaceable false ] ] .
+"""
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _knowledge(tmp_path_factory: pytest.TempPathFactory):
+    """The knowledge the scenarios of these tests run on: a lane with goals G1, G2 and a pillar, SB1/2/4."""
+    d = tmp_path_factory.mktemp("knowledge")
+    m = (MapBuilder().lane("L1", rect(0, 0, 12, 2.5), direction=(1, 0)).goal("G1", rect(8, 0, 9, 2.5))
+         .goal("G2", rect(10, 0, 11, 2.5)).pillar("P1", rect(5, 2.0, 5.5, 2.5)).write(d / "lab.geojson"))
+    (d / "sb.ttl").write_text(SBS)
+    KNOWLEDGE.value = compile_sources([str(m), str(d / "sb.ttl")])
+
+
+class _Holder:
+    value = None
+
+    def __call__(self):
+        return self.value
+
+
+KNOWLEDGE = _Holder()
 
 
 # ---------------------------------------------------------------------------------------------- valid files
@@ -110,15 +150,17 @@ def test_valid_file_loads(tree: Path) -> None:
                                             RemoveBehaviorArea, SetGoal]
     avoid, stop = sc.events[1], sc.events[2]
     assert isinstance(avoid, AddBehaviorArea) and isinstance(stop, AddBehaviorArea)
-    assert avoid.area.id == "T1" and avoid.area.EB_parameter_value == (0.2, 0.35) and avoid.expires_at is None
-    assert stop.area.id == "event2_stop" and stop.expires_at == 10.0 and stop.frame == "map"
+    assert avoid.area["id"] == "T1" and avoid.area["EB_parameter_value"] == ["0.2 m/s", 0.35]
+    assert avoid.expires_at is None and avoid.frame == "robot"
+    assert stop.area["id"] == "event2_stop" and stop.expires_at == 10.0 and stop.frame == "map"
     assert [e.at for e in sc.events_between(2.95, 3.05)] == [3.0]
-    # robot-frame BA placed on the robot: a square centred on the pose, rotated with it
-    placed = avoid.area_at(Pose(2.0, 1.0, math.pi / 2))
+    # the behavior map converts it (SI) and, in the robot frame, places it on the robot, rotated with it
+    bm = build_loop(sc, graph=KNOWLEDGE()).behavior_map
+    placed = bm.check_injection(avoid.area, frame=(2.0, 1.0, math.pi / 2))
     assert placed.polygon.centroid.coords[0] == pytest.approx((2.0, 1.0))
     assert placed.coordinates_x[0] == pytest.approx(2.5) and placed.coordinates_y[0] == pytest.approx(0.5)
-    assert placed.to_dict()["EB_type"] == "avoid"
-    ba = stop.to_behavior_area(Pose(0.0, 0.0, 0.0))             # the contract's BehaviorArea, ready to inject
+    assert placed.EB_type == "avoid" and placed.EB_parameter_value == pytest.approx((0.2, 0.35))
+    ba = bm.check_injection(stop.area, lifetime=stop.duration, now=stop.at)
     assert (ba.id, ba.EB_type, ba.expires_at, ba.semantic_behavior) == ("event2_stop", "stop", 10.0, None)
     assert ba.polygon.area == pytest.approx(2.0)
     (human,) = sc.humans
@@ -276,7 +318,7 @@ def test_duplicate_intentions(tree: Path) -> None:
     err = fails(tree, edit("[NoDamage, CompleteTask, Safety, Progress]", "[NoDamage, CompleteTask, Safety, Safety]"))
     assert err.problem.node == "priority[3]" and '"Safety" appears more than once' in str(err)
     err = fails(tree, edit("[NoDamage, CompleteTask, Safety, Progress]", "[NoDamage, CompleteTask, Safety]"))
-    assert "all four intentions" in str(err) and "missing: Progress" in str(err)
+    assert "each intention exactly once" in str(err) and "missing: Progress" in str(err)
     err = fails(tree, edit("[NoDamage, CompleteTask, Safety, Progress]", "[NoDamage, CompleteTask, Safty, Progress]"))
     assert err.problem.node == "priority[2]" and "did you mean 'Safety'" in str(err)
     err = fails(tree, edit("set_priority: [NoDamage, CompleteTask, Progress, Safety]",
@@ -311,7 +353,8 @@ def test_duplicate_intentions(tree: Path) -> None:
      "events[1].add_behavior_area.EB_parameter_value[0]", "a speed is expected"),
     ("EB_parameter_value: [0.2 m/s, 0.35]", "EB_parameter_value: [0.2 m/s, 20 grad/s]",
      "events[1].add_behavior_area.EB_parameter_value[1]", "unknown unit"),
-    ("EB_parameter_type: []", "EB_parameter_type: [translational speed limit]",
+    ("EB_parameter_type: []\n      EB_parameter_value: []",
+     "EB_parameter_type: [translational speed limit]\n      EB_parameter_value: [0.2]",
      "events[2].add_behavior_area.EB_parameter_type[0]", "EB stop has no parameter"),
     ("EB_parameter_type: [translational speed limit, rotational speed limit]",
      "EB_parameter_type: [translational speed limit, rotational speedlimit]",
@@ -345,16 +388,19 @@ def test_direction_array_values(tree: Path) -> None:
         "EB_parameter_type: [translational speed limit, rotational speed limit, direction array]", edit(
             "EB_parameter_value: [0.2 m/s, 0.35]", "EB_parameter_value: [0.2 m/s, 40 deg/s, [0, 1]]")))
     sc = load_scenario(write(tree, drive))
-    ba = next(e for e in sc.events if isinstance(e, AddBehaviorArea) and e.area.id == "T1")
-    v, w, d = ba.area.EB_parameter_value
+    bm = build_loop(sc, graph=KNOWLEDGE()).behavior_map
+    ev = next(e for e in sc.events if isinstance(e, AddBehaviorArea) and e.area["id"] == "T1")
+    v, w, d = bm.check_injection(ev.area).EB_parameter_value
     assert (v, w, d) == (pytest.approx(0.2), pytest.approx(math.radians(40)), (0.0, 1.0))
     # robot frame: the direction turns with the robot
-    assert ba.area_at(Pose(0, 0, math.pi / 2)).EB_parameter_value[2] == pytest.approx((-1.0, 0.0))
+    assert bm.check_injection(ev.area, frame=(0, 0, math.pi / 2)).EB_parameter_value[2] == \
+        pytest.approx((-1.0, 0.0))
     sc = load_scenario(write(tree, drive.replace("[0, 1]]", "[3, 4]]")))
-    assert next(e for e in sc.events if e.index == 1).area.EB_parameter_value[2] == pytest.approx((0.6, 0.8))
-    load_scenario(write(tree, drive.replace("[0, 1]]", "toward_destination]")))
+    ev = next(e for e in sc.events if e.index == 1)
+    assert bm.check_injection(ev.area).EB_parameter_value[2] == pytest.approx((0.6, 0.8))
+    build_loop(load_scenario(write(tree, drive.replace("[0, 1]]", "toward_destination]"))), graph=KNOWLEDGE())
     err = fails(tree, drive.replace("[0, 1]]", "[0, 0]]"))
-    assert "no direction" in str(err)
+    assert "non-zero" in str(err) and err.problem.node == "events[1].add_behavior_area.EB_parameter_value[2]"
 
 
 # ---------------------------------------------------------------------------------------------- bodies, expect

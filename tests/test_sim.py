@@ -87,10 +87,10 @@ def test_commands_forms_limits_and_refusals() -> None:
 
     w = World(limits=(0.5, 1.0))
     s = w.step(Cmd())
-    assert (s.vx, s.omega) == (0.5, -1.0)           # saturated at the drive limits
+    assert (s.v, s.omega) == (0.5, -1.0)           # saturated at the drive limits
     h = World(kinematics="holonomic", limits=(0.5, 1.0))
     s = h.step((0.6, 0.8, 0.0))
-    assert (s.vx, s.vy) == pytest.approx((0.3, 0.4))  # |(vx, vy)| scaled to v_max, direction kept
+    assert (s.v, s.vy) == pytest.approx((0.3, 0.4))  # |(vx, vy)| scaled to v_max, direction kept
     with pytest.raises(ValueError, match="unicycle command"):
         w.step((1.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="holonomic command"):

@@ -1,6 +1,6 @@
 """``kgcop behavior-map``: the behavior map of a semantic map and SB files, as GeoJSON (and a PNG).
 
-    kgcop behavior-map --map MAP --behaviors FILE... [--robot X,Y,THETA] [--goal ID] --out BM.geojson [--png BM.png]
+    kgcop behavior-map --map MAP... --behaviors FILE... [--robot X,Y,THETA] [--goal ID] --out BM.geojson [--png BM.png]
 
 The output is a GeoJSON FeatureCollection with one Feature per behavior area: its geometry is the BA's
 polygon (metres, map frame) and its properties are the paper's BA fields (``EB_type``,
@@ -45,7 +45,8 @@ def _radius(text: str) -> float:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``kgcop behavior-map``."""
-    parser.add_argument("--map", required=True, metavar="MAP", help="semantic map (.geojson, .ttl or .jsonld)")
+    parser.add_argument("--map", dest="maps", action="extend", nargs="+", required=True, metavar="MAP",
+                        help="semantic map file(s) (.geojson, .ttl or .jsonld)")
     parser.add_argument("--behaviors", required=True, nargs="+", metavar="FILE",
                         help="semantic behavior files (.ttl or .jsonld)")
     parser.add_argument("--robot", type=_pose, metavar="X,Y,THETA",
@@ -59,19 +60,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build the behavior map and write it; returns the exit code."""
-    from kgcop.runtime.behavior_map import BehaviorMap, bas_to_geojson
+    from kgcop.assemble import build_behavior_map
+    from kgcop.runtime.behavior_map import bas_to_geojson
 
+    files = [*args.maps, *args.behaviors]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            bm = BehaviorMap.from_files([args.map, *args.behaviors], robot_radius=args.robot_radius)
-            if args.goal:
-                bm.set_destination(args.goal)
+            bm = build_behavior_map(files, robot_radius=args.robot_radius, goal=args.goal)
             if args.robot:
                 bm.set_robot_pose(*args.robot)
             bas = bm.bas
         except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
-            raise exc.locate([args.map, *args.behaviors]) from None
+            raise exc.locate(files) from None
     notes = list(dict.fromkeys(str(w.message) for w in caught))
     if bm.destination is None:
         notes.append("no Goal is the destination, so SBs on kg:Destination yield no BA (use --goal ID)")
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"kgcop behavior-map: warning: {note}", file=sys.stderr)
 
     doc = bas_to_geojson(bas)
-    doc = {"type": "FeatureCollection", "name": f"behavior map of {Path(args.map).name}",
+    doc = {"type": "FeatureCollection", "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
            "destination": bm.destination, "features": doc["features"]}
     out = Path(args.out)
     try:
@@ -89,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         if args.png:
             from kgcop.plot import save_behavior_map_png
-            title = f"{Path(args.map).name}: {len(bas)} behavior areas"
+            title = ", ".join(Path(m).name for m in args.maps) + f": {len(bas)} behavior areas"
             if bm.destination:
                 title += f", destination {bm.destination}"
             Path(args.png).parent.mkdir(parents=True, exist_ok=True)

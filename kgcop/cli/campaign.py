@@ -32,6 +32,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="case sizes: full (default) or quick (smaller maps, shorter runs)")
     p.add_argument("--solver", choices=("ipopt", "sqpmethod"), default="ipopt", help="MPC solver (default ipopt)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    p.add_argument("--no-wall-clock", action="store_true",
+                   help="no per-tick deadline and no solver time limit: totals that do not depend on the "
+                        "machine's load (to compare two versions); never how a robot runs")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,7 +69,8 @@ def run(args: argparse.Namespace) -> int:
         sys.stderr.flush()
 
     summary = campaign.run_campaign(args.runs, args.seed, workers=args.workers, profile=args.profile,
-                                    solver=args.solver, progress=progress, seeds=args.case)
+                                    solver=args.solver, progress=progress, seeds=args.case,
+                                    wall_clock=not args.no_wall_clock)
     summary["command"] = "kgcop campaign " + " ".join(sys.argv[sys.argv.index("campaign") + 1:]) \
         if "campaign" in sys.argv else "kgcop campaign"
     print(campaign.format_table(summary))

@@ -14,6 +14,7 @@ import json
 import math
 
 from kgcop.errors import EXIT_OK, InvalidInput, KgcopError
+from kgcop.runtime.cop import build_cop
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,45 +49,26 @@ def _pose(text: str) -> tuple[float, float, float]:
     return vals  # type: ignore[return-value]
 
 
-def _priority(text: str, known: set[str]) -> tuple[str, ...]:
-    names = tuple(p.strip() for p in text.split(",") if p.strip())
-    unknown = [n for n in names if n not in known]
-    if unknown or not names:
-        raise InvalidInput(f"--priority names unknown intentions {unknown}" if unknown else "--priority is empty",
-                           fix=f"use intentions from: {', '.join(sorted(known))}")
-    if len(set(names)) != len(names):
-        raise InvalidInput(f"--priority lists an intention twice: {text}", fix="name each intention once")
-    return names
-
-
 def run(args: argparse.Namespace) -> int:
     """Print the COP for the pose; return the exit code."""
-    from rdflib.namespace import RDF
-
-    from kgcop.runtime.behavior_map import BehaviorMap
-    from kgcop.runtime.cop import build_cop
-    from kgcop.runtime.spec import load_control_spec, lookahead_region, robot_footprint
-    from kgcop.knowledge.graph import load_application, local_name, priority_order
-    from kgcop.knowledge.vocab import KG
+    from kgcop.assemble import RobotDescription, assemble
 
     x, y, theta = _pose(args.robot)
     if not (args.radius > 0 and args.v_max >= 0 and args.horizon >= 1 and args.dt > 0):
         raise InvalidInput("--radius and --dt must be positive, --v-max not negative, --horizon >= 1")
-    graph = load_application([*args.maps, *args.behaviors])
-    spec = load_control_spec(graph)
-    intentions = {local_name(i) for i in graph.subjects(RDF.type, KG.Intention)}
-    priority = _priority(args.priority, intentions) if args.priority else tuple(priority_order(graph))
+    from kgcop.runtime.mpc import MPCSettings
+    loop = assemble([*args.maps, *args.behaviors], RobotDescription(radius=args.radius, v_max=max(args.v_max, 1e-9),
+                                                                    dt=args.dt),
+                    priority=args.priority, goal=args.goal, mpc=MPCSettings(horizon=args.horizon))
+    bm = loop.behavior_map
     try:
-        bm = BehaviorMap(graph, robot_radius=args.radius)
-        if args.goal:
-            bm.set_destination(args.goal)
         bm.set_robot_pose(x, y, theta, args.radius)
         bas = bm.tick(0.0)
     except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
         raise exc.locate([*args.maps, *args.behaviors]) from None
-    footprint = robot_footprint(x, y, args.radius)
-    region = lookahead_region(x, y, args.v_max, args.horizon, args.dt, args.radius)
-    cop = build_cop(bas, footprint, region, priority, spec)
+    ctl = loop.controller
+    regions = ctl.monitor_regions(x, y)
+    cop = build_cop(bas, regions.footprint, regions.lookahead, loop.priority, ctl.spec)
     if args.format == "json":
         out = {"robot": {"x": x, "y": y, "theta": theta, "radius": args.radius},
                "destination": bm.destination,

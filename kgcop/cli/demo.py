@@ -22,12 +22,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from kgcop.tools.experiments import EXPERIMENTS, compare_exp1
+    from kgcop.knowledge.validate import validate
     from kgcop.resources import data_dir
     from kgcop.sim import figures
     from kgcop.sim.runner import run_scenario, write_outputs
     from kgcop.sim.scenario import load_scenario
-    from kgcop.knowledge.validate import validate
+    from kgcop.tools.experiments import EXPERIMENTS, compare_exp1
 
     files = sorted(p for p in (data_dir() / "behaviors").iterdir() if p.suffix in (".ttl", ".jsonld")) + \
         sorted(p for p in (data_dir() / "maps").iterdir() if p.suffix in (".ttl", ".jsonld", ".geojson"))

@@ -9,22 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from kgcop.errors import EXIT_INVALID, EXIT_OK, InvalidInput, KgcopError
-
-INTENTIONS = ("Progress", "Safety", "NoDamage", "CompleteTask")
-
-
-def parse_priority(text: str | None) -> list[str] | None:
-    """``"NoDamage,CompleteTask,Safety,Progress"`` -> list, checked (each intention once)."""
-    if text is None:
-        return None
-    items = [t.strip() for t in text.split(",") if t.strip()]
-    bad = [t for t in items if t not in INTENTIONS]
-    if bad or len(set(items)) != len(items) or set(items) != set(INTENTIONS):
-        raise InvalidInput(f"{text!r} must name each of {', '.join(INTENTIONS)} exactly once, "
-                           "highest first", node="--priority",
-                           fix="e.g. --priority NoDamage,CompleteTask,Safety,Progress")
-    return items
+from kgcop.errors import EXIT_INVALID, EXIT_OK, KgcopError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -41,9 +26,8 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.sim.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
-    priority = parse_priority(args.priority)
     try:
-        result = run_scenario(scn, priority=priority, progress=None if not args.no_progress else False,
+        result = run_scenario(scn, priority=args.priority, progress=None if not args.no_progress else False,
                               frame_every=2 if args.animate else 0, solver=args.solver)
     except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
         raise exc.locate([str(scn.map), *(str(b) for b in scn.behaviors)]) from None

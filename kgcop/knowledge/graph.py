@@ -43,10 +43,10 @@ from rdflib import Graph, Literal, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import RDF, RDFS
 
-from kgcop.knowledge import io
-
 from kgcop import resources
 from kgcop.errors import InvalidInput
+from kgcop.knowledge.names import local_name
+from kgcop.knowledge import io
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL
 
 #: Used when neither the application files nor control.ttl give a kg:PriorityBetweenIntentions.
@@ -267,16 +267,6 @@ def expand(graph: Graph, *, fast: bool = True) -> Graph:
 # ------------------------------------------------------------------------------------------------------
 # Priority between intentions
 # ------------------------------------------------------------------------------------------------------
-
-def local_name(term: Any) -> str:
-    """The local name of an IRI (after ``#`` or the last ``/``); str(term) for other terms."""
-    text = str(term)
-    for sep in ("#", "/"):
-        if sep in text:
-            text = text.rsplit(sep, 1)[1] or text
-            break
-    return text
-
 
 def priority_nodes(graph: Graph) -> tuple[list[Any], list[Any]]:
     """``(user, default)``: the kg:PriorityBetweenIntentions nodes of application files and of kgcop.

@@ -48,6 +48,8 @@ from rdflib.plugins.stores.memory import Memory
 
 from kgcop import resources
 from kgcop.errors import UnreadableInput, UnsafeInput
+from kgcop.knowledge.names import display
+from kgcop.runtime.values import MAX_WKT_NESTING, wkt_nesting
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
 
 #: Largest application file kgcop reads, in bytes (32 MiB). Larger files are refused unread.
@@ -60,7 +62,6 @@ MAX_STATEMENTS: int = 100_000
 
 #: Deepest parenthesis nesting of a WKT literal that is read (a MULTIPOLYGON has 3). Far deeper ones crash
 #: GEOS; :func:`kgcop.knowledge.validate.check_wkt` reports anything deeper than a MULTIPOLYGON.
-MAX_WKT_NESTING: int = 16
 
 #: file extension -> format handled by :func:`load_file`
 FORMATS: dict[str, str] = {".ttl": "turtle", ".jsonld": "json-ld", ".json": "json-ld", ".geojson": "geojson"}
@@ -223,18 +224,6 @@ def _read_text(path: Path) -> str:
     return text
 
 
-def wkt_nesting(text: str) -> int:
-    """Deepest parenthesis nesting of a WKT string (``POLYGON ((0 0, ...))`` -> 2)."""
-    depth = deepest = 0
-    for ch in text:
-        if ch == "(":
-            depth += 1
-            deepest = max(deepest, depth)
-        elif ch == ")":
-            depth -= 1
-    return deepest
-
-
 def _check_lists(graph: Graph, name: str) -> None:
     """Refuse malformed RDF lists: a cell with several rdf:first/rdf:rest, or a cyclic rdf:rest chain."""
     rest: dict[Any, Any] = {}
@@ -297,12 +286,7 @@ def _node_name(graph: Graph, node: Any) -> str:
 
 
 def _short(term: Any) -> str:
-    text = str(term)
-    for prefix, ns in (("kg:", KG), ("", APP), ("geo:", GEO), ("owl:", OWL), ("sh:", SH), ("rdf:", rdflib.RDF),
-                       ("xsd:", rdflib.XSD)):
-        if text.startswith(str(ns)):
-            return prefix + text[len(str(ns)):]
-    return text
+    return display(term) if isinstance(term, (rdflib.URIRef, rdflib.Literal, rdflib.BNode)) else str(term)
 
 
 # ------------------------------------------------------------------------------------------------------

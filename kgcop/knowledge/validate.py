@@ -37,10 +37,11 @@ import shapely.wkt
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.namespace import RDF, RDFS
 
-from kgcop.knowledge import graph as kgraph
-from kgcop.knowledge import io
 from kgcop import resources, units
 from kgcop.errors import InvalidInput, Problem, UnreadableInput
+from kgcop.knowledge import graph as kgraph
+from kgcop.knowledge.names import display
+from kgcop.knowledge import io
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
 
 _LIST_LIMIT = 10_000
@@ -266,15 +267,8 @@ class _Where:
                        line=self.line(f, node) if node is not None else None, severity=severity, source=source)
 
 
-def short(term: Any) -> str:
-    """Readable form of an RDF term: application names bare, kgcop names as ``kg:X``."""
-    text = str(term)
-    if isinstance(term, Literal):
-        return json.dumps(term.toPython()) if isinstance(term.toPython(), str) else text
-    for prefix, ns in (("", APP), ("kg:", KG), ("geo:", GEO), ("rdf:", RDF), ("rdfs:", RDFS), ("owl:", OWL)):
-        if text.startswith(str(ns)):
-            return prefix + text[len(str(ns)):]
-    return f"<{text}>" if isinstance(term, URIRef) else text
+#: how a term is named in a report (kgcop.knowledge.names.display: application names bare, ``kg:X``, ...)
+short = display
 
 
 # ------------------------------------------------------------------------------------------------------

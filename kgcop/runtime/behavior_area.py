@@ -12,8 +12,9 @@ from typing import Any
 
 from shapely.geometry import Polygon
 
-#: EB_type values, as written in the ontology (``kgcop:EB_type``).
-EB_TYPES = ("stop", "drive", "avoid", "no_enter")
+#: The EB types of the bundled ontology (``kg:EB_type`` of kg:EB_stop, ...). The vocabulary is open: an
+#: application may define more (see :class:`kgcop.runtime.compiled.Vocabulary`); this tuple is for display order.
+PAPER_EB_TYPES = ("stop", "drive", "avoid", "no_enter")
 
 
 @dataclass(eq=False)
@@ -41,8 +42,8 @@ class BehaviorArea:
     _polygon: Polygon | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self.EB_type not in EB_TYPES:
-            raise ValueError(f"BA {self.id}: EB_type {self.EB_type!r} is not one of {EB_TYPES}")
+        if not isinstance(self.EB_type, str) or not self.EB_type:
+            raise ValueError(f"BA {self.id}: EB_type {self.EB_type!r} is not an EB type name")
         if len(self.coordinates_x) != len(self.coordinates_y) or len(self.coordinates_x) < 3:
             raise ValueError(f"BA {self.id}: coordinates_x and coordinates_y need the same length >= 3")
         if not all(math.isfinite(v) for v in (*self.coordinates_x, *self.coordinates_y)):

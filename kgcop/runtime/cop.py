@@ -34,7 +34,7 @@ from typing import Any
 from shapely.geometry.base import BaseGeometry
 
 from kgcop.runtime.behavior_area import BehaviorArea
-from kgcop.runtime.spec import ControlSpec, Term, default_spec
+from kgcop.runtime.spec import ControlSpec, Term
 
 #: function_id -> merge rule: the kept constraints of one function_id and the winning intention -> merged.
 MergeRule = Callable[[list[Term]], list[Term]]
@@ -179,13 +179,12 @@ def generate_cop(objectives: Iterable[Term], constraints: Iterable[Term], priori
 
 
 def build_cop(bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry, lookahead_region: BaseGeometry,
-              priority: Sequence[str] | None = None, spec: ControlSpec | None = None) -> COP:
+              priority: Sequence[str] | None, spec: ControlSpec) -> COP:
     """Algorithm 3 end to end: monitors (line 4), control specifications (line 5), lines 7-9.
 
     ``robot_footprint`` and ``lookahead_region`` are the monitor regions (shapely, map frame, m);
-    ``priority`` defaults to the spec's ``kg:default_priority``.
+    ``priority`` (None: the spec's ``kg:default_priority``) and ``spec`` come from the compiled knowledge.
     """
-    spec = spec or default_spec()
     relevant = spec.monitor(bas, robot_footprint, lookahead_region)
     objectives, constraints = spec.control_terms(relevant)
     return generate_cop(objectives, constraints, spec.default_priority if priority is None else priority,

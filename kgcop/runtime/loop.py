@@ -53,51 +53,15 @@ import numpy as np
 import shapely
 from shapely.geometry import Point
 
+from kgcop.errors import InvalidInput
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.behavior_map import BehaviorMap
-from kgcop.runtime.safety import Command, Controller
-from kgcop.runtime.spec import lookahead_region
-from kgcop.errors import InvalidInput
 from kgcop.runtime.perception import scan_surfaces
+from kgcop.runtime.safety import Controller
+from kgcop.runtime.state import Command, Perception, RobotState
 
 #: Id of the displaceable SA that holds the unclassified laser points.
 LASER_SA_ID = "unclassified_laserpoints"
-
-
-@dataclass(frozen=True)
-class RobotState:
-    """Localisation and odometry at time ``stamp`` (s). Pose in the map frame (m, rad); v, ω measured."""
-
-    x: float
-    y: float
-    theta: float
-    v: float = 0.0
-    omega: float = 0.0
-    stamp: float = 0.0
-    vy: float = 0.0
-
-
-@dataclass(frozen=True)
-class DetectedHuman:
-    """A person reported by perception, position in the map frame (m)."""
-
-    id: str
-    x: float
-    y: float
-    radius: float = 0.25
-
-
-@dataclass(frozen=True)
-class Perception:
-    """What the sensors report at ``stamp`` (s).
-
-    ``scan`` is an (n, 2) array of laser hit points in the map frame, or None when the laser delivered
-    nothing (dropout). ``humans`` is the list of people detected now; a person not listed has left.
-    """
-
-    stamp: float
-    scan: np.ndarray | None
-    humans: Sequence[DetectedHuman] = ()
 
 
 @dataclass
@@ -197,13 +161,14 @@ class ControlLoop:
         self._no_progress = None
         self._no_progress_key = None
 
-    def inject(self, ba: Any, lifetime: float | None = None, now: float | None = None) -> str:
+    def inject(self, ba: Any, lifetime: float | None = None, now: float | None = None, *,
+               frame: Sequence[float] | None = None) -> str:
         """Inject a BA in the paper's structure into the behavior map (:meth:`BehaviorMap.inject`) and
         return its id. An invalid BA (NaN coordinates, unknown EB, ...) raises
         :class:`~kgcop.errors.InvalidInput`, leaves the map unchanged and is named in the next tick's
         :attr:`TickDiagnostics.rejected`; the loop carries on."""
         try:
-            return self.behavior_map.inject(ba, lifetime=lifetime, now=now)
+            return self.behavior_map.inject(ba, lifetime=lifetime, now=now, frame=frame)
         except InvalidInput as exc:
             self._rejected.append(f"injected BA refused: {exc.problem.message}")
             raise
@@ -216,6 +181,7 @@ class ControlLoop:
         t0 = time.perf_counter()
         doubt = self._check_state(state, now)
         bas = self._last_good_bas
+        regions = None
         if doubt is None:
             try:
                 self.behavior_map.set_robot_pose(state.x, state.y, state.theta, self.radius)
@@ -224,7 +190,8 @@ class ControlLoop:
                 self.behavior_map.tick(now)
                 # only the BAs the robot can reach within the horizon: the monitors select among these
                 # (a superset of every monitor's selection), so the cost does not grow with the map
-                bas = self.behavior_map.bas_near(self._reach(state))
+                regions = self.controller.monitor_regions(state.x, state.y)
+                bas = self.behavior_map.bas_near(regions.lookahead)
                 self._last_good_bas = bas
                 diag.timings["behavior_map"] = (time.perf_counter() - t1) * 1e3
             except Exception as exc:  # noqa: BLE001 - any failure of the map update must end in a safe stop
@@ -235,7 +202,7 @@ class ControlLoop:
             else:
                 self._progress.clear()   # a gap in the history: start the window again
                 self._progress_last = None
-        command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt)
+        command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt, regions=regions)
         diag.relevant_bas = list(info.get("relevant_bas", []))
         diag.function_ids = list(info.get("function_ids", []))
         diag.solver_status = str(info.get("solver_status", ""))
@@ -245,11 +212,6 @@ class ControlLoop:
         diag.timings["tick"] = (time.perf_counter() - t0) * 1e3
         diag.controller = info
         return command, diag
-
-    def _reach(self, state: RobotState) -> Any:
-        """The look-ahead region of the controller's monitors at ``state``, 5 cm larger."""
-        c = self.controller.settings
-        return lookahead_region(state.x, state.y, c.robot.v_max, c.mpc.horizon, c.mpc.dt, c.mpc.radius + 0.05)
 
     def _map_key(self) -> tuple[Any, ...]:
         """What the map holds, as far as releasing a ``no_progress`` stop is concerned."""
@@ -410,7 +372,8 @@ class ControlLoop:
         key = bm.generation   # the BAs of non-continuous SBs change only when the map regenerates
         if key != self._noenter_cache_key:
             self._noenter_cache_key = key
-            static = [ba for ba in bm.bas if ba.EB_type == "no_enter" and ba.semantic_behavior is not None
+            keep_out = self.controller.spec.keep_out_types
+            static = [ba for ba in bm.bas if ba.EB_type in keep_out and ba.semantic_behavior is not None
                       and not bm.is_continuous(ba.semantic_behavior)]
             if static:
                 union = shapely.union_all([b.polygon.buffer(margin, quad_segs=2) for b in static])

@@ -44,9 +44,9 @@ import casadi as ca
 import numpy as np
 from shapely.geometry import Polygon
 
+from kgcop.errors import InvalidInput
 from kgcop.runtime.cop import COP
 from kgcop.runtime.spec import Term
-from kgcop.errors import InvalidInput
 
 MODELS = ("unicycle", "holonomic")
 SOLVERS = ("ipopt", "sqpmethod")

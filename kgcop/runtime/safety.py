@@ -37,27 +37,17 @@ from shapely.geometry import LineString, Polygon
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.cop import COP, generate_cop
 from kgcop.runtime.mpc import MPC, ActiveLimits, MPCResult, MPCSettings, RobotLimits
-from kgcop.runtime.spec import ControlSpec, default_spec, lookahead_region, robot_footprint
+from kgcop.runtime.spec import ControlSpec, lookahead_region, robot_footprint
+from kgcop.runtime.state import STOP, Command
 
 
 @dataclass(frozen=True)
-class Command:
-    """Velocity command: v (m/s, robot x axis), ω (rad/s); vy (m/s, robot y axis) for holonomic robots."""
+class MonitorRegions:
+    """The regions the monitors test BAs against (shapely polygons, map frame, m): ``footprint`` is the
+    ``SA_robot`` region, ``lookahead`` the ``LookAheadRegion``."""
 
-    v: float
-    omega: float
-    vy: float = 0.0
-
-    def is_finite(self) -> bool:
-        """All components finite."""
-        return all(math.isfinite(c) for c in (self.v, self.omega, self.vy))
-
-    def to_list(self) -> list[float]:
-        """[v, ω, vy]."""
-        return [self.v, self.omega, self.vy]
-
-
-STOP = Command(0.0, 0.0, 0.0)
+    footprint: Polygon
+    lookahead: Polygon
 
 
 @dataclass(frozen=True)
@@ -165,9 +155,14 @@ def _pose_of(state: Any) -> np.ndarray:
 class Controller:
     """Monitors -> COP -> MPC -> safety, one :meth:`step` per control period ``settings.mpc.dt``."""
 
-    def __init__(self, spec: ControlSpec | None = None, settings: ControllerSettings | None = None,
+    def __init__(self, spec: ControlSpec, settings: ControllerSettings | None = None,
                  mpc: MPC | None = None, clock: Callable[[], float] = time.perf_counter):
-        self.spec = spec or default_spec()
+        if not isinstance(spec, ControlSpec):
+            raise TypeError("Controller needs the ControlSpec of the knowledge (kgcop.knowledge.default_spec() "
+                            "or Knowledge.control), got " + type(spec).__name__)
+        self.spec = spec
+        self._keep_out = spec.keep_out_types
+        self._stops = spec.stop_types
         self.settings = settings or ControllerSettings()
         #: the solver: anything with the :class:`~kgcop.runtime.mpc.MPC` interface (``solve``,
         #: ``active_limits``, ``reset``, ``prebuild``, ``settings``), e.g. a wrapper that injects faults
@@ -181,6 +176,13 @@ class Controller:
         self.last_result: MPCResult | None = None
         self._latched: set[str] = set()
 
+    def monitor_regions(self, x: float, y: float, limits: RobotLimits | None = None) -> MonitorRegions:
+        """The monitors' regions with the robot at (x, y) (m, map frame): its footprint (``SA_robot``) and
+        what it can reach within the horizon at the platform's top speed (``LookAheadRegion``)."""
+        ms = self.settings.mpc
+        v_max = (limits or self.settings.robot).v_max
+        return MonitorRegions(robot_footprint(x, y, ms.radius), lookahead_region(x, y, v_max, ms.horizon, ms.dt, ms.radius))
+
     def reset(self) -> None:
         """Forget the previous command, warm start and stop latch."""
         self.last_command = STOP
@@ -192,7 +194,7 @@ class Controller:
     # ----------------------------------------------------------------------------------------------------
     def step(self, state: Any, behavior_areas: Iterable[BehaviorArea], priority: Sequence[str] | None = None,
              limits: RobotLimits | None = None, now: float = 0.0,
-             force_stop: str | None = None) -> tuple[Command, dict[str, Any]]:
+             force_stop: str | None = None, regions: MonitorRegions | None = None) -> tuple[Command, dict[str, Any]]:
         """One control tick at time ``now`` (s).
 
         ``state``: an object with ``x, y, theta`` (other attributes are ignored; the safe stop decelerates
@@ -200,6 +202,8 @@ class Controller:
         ``expires_at <= now``, are ignored). ``priority``: intention names, highest first (default: the
         spec's default priority). ``limits``: platform limits (default: ``settings.robot``).
         ``force_stop``: a reason from the caller (stale odometry, laser dropout...) that forces a safe stop.
+        ``regions``: the monitor regions at ``state`` if the caller computed them already
+        (:meth:`monitor_regions`; the control loop does, once per tick).
 
         Returns the command and plain-value diagnostics: ``relevant_bas``, ``function_ids``,
         ``objectives``, ``constraints``, ``solver_status``, ``fallback`` (None or the reason),
@@ -249,17 +253,17 @@ class Controller:
         t0 = self.clock()
         try:
             bas = [b for b in behavior_areas if b.expires_at is None or b.expires_at > now]
-            x, y = float(pose[0]), float(pose[1])
-            footprint = robot_footprint(x, y, ms.radius)
-            region = lookahead_region(x, y, robot.v_max, ms.horizon, ms.dt, ms.radius)
-            relevant = self.spec.monitor(bas, footprint, region)
+            if regions is None:
+                regions = self.monitor_regions(float(pose[0]), float(pose[1]), robot)
+            footprint = regions.footprint
+            relevant = self.spec.monitor(bas, footprint, regions.lookahead)
             relevant = self._apply_latch(bas, relevant, footprint)
         except Exception as exc:  # noqa: BLE001 - any failure ends in a safe stop
             timings["monitor"] = (self.clock() - t0) * 1e3
             return finish(STOP, f"monitor_failed: {type(exc).__name__}: {exc}")
         timings["monitor"] = (self.clock() - t0) * 1e3
         diag["relevant_bas"] = [b.id for b in relevant]
-        no_enter = [b.polygon for b in relevant if b.EB_type == "no_enter"]
+        no_enter = [b.polygon for b in relevant if b.EB_type in self._keep_out]
 
         # -- control specifications and Algorithm 3 (lines 5-9)
         t0 = self.clock()
@@ -326,7 +330,7 @@ class Controller:
         """Keep latched stop areas relevant while they exist and still overlap the footprint."""
         if not self._latched:
             return relevant
-        present = {b.id: b for b in bas if b.EB_type == "stop"}
+        present = {b.id: b for b in bas if b.EB_type in self._stops}
         rel_ids = {b.id for b in relevant}
         out = list(relevant)
         for ba_id in list(self._latched):
@@ -340,4 +344,4 @@ class Controller:
     def _update_latch(self, relevant: list[BehaviorArea], active: ActiveLimits, cmd: Command) -> None:
         stop = self.settings.safety.stop_speed
         if active.standstill and abs(cmd.v) < stop and abs(cmd.vy) < stop and abs(cmd.omega) < stop:
-            self._latched.update(b.id for b in relevant if b.EB_type == "stop")
+            self._latched.update(b.id for b in relevant if b.EB_type in self._stops)

@@ -1,10 +1,19 @@
-"""Control specifications and monitors (paper §4.2.3-4.2.4), read from ``ontology/control.ttl``.
+"""Control specifications and monitors (paper §4.2.3-4.2.4) as plain values, and their per-tick use.
 
 The knowledge is data: EB controls (which objectives and constraints each elementary behavior
 contributes), the templates of those control functions, the monitors and the default priority between
-intentions. :func:`load_control_spec` reads it once from an rdflib graph (rdflib API, at load time only)
-into plain frozen dataclasses; the per-tick functions :meth:`ControlSpec.monitor` and
-:meth:`ControlSpec.control_terms` use nothing but shapely and Python.
+intentions. :func:`kgcop.knowledge.control.load_control_spec` reads it once from the application graph
+(the bundled ``ontology/control.ttl`` plus what application files add) into the frozen dataclasses of
+this module; the per-tick functions :meth:`ControlSpec.monitor` and :meth:`ControlSpec.control_terms`
+use nothing but shapely and Python.
+
+What a behavior area *does* is known from the functions its EB control contributes, not from the EB's
+name: :attr:`ControlSpec.keep_out_types` (EBs with the hard ``NoEnterArea`` constraint: the safety layer
+never brakes into them, the laser classification explains points by them, the simulator counts entries),
+:attr:`ControlSpec.stop_types` (``Standstill``: the stop latch), :attr:`ControlSpec.drive_types`
+(``AlignDirection``: areas that say which way to go) and :attr:`ControlSpec.speed_limited_types`
+(``SpeedLimitTrans``). A user's EB whose control reuses these functions behaves accordingly with no
+Python change.
 
 Vocabulary (all ``kg:`` = ``https://w3id.org/kgcop#``): ``kg:EBControl`` with ``kg:controls`` (the EB),
 ``kg:objectives`` / ``kg:constraints`` (RDF lists of ``kg:Objective`` / ``kg:Constraint``); a control
@@ -27,15 +36,11 @@ from typing import Any
 
 import numpy as np
 import shapely
-from rdflib import Graph, Literal, URIRef
-from rdflib.collection import Collection
-from rdflib.namespace import RDF, RDFS
 from shapely.geometry import Polygon
 from shapely.geometry.base import BaseGeometry
 
-from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.errors import InvalidInput
-from kgcop.knowledge.vocab import KG
+from kgcop.runtime.behavior_area import BehaviorArea
 
 #: The two input types of the paper's unicycle input u = (v, ω) (labels of kg:TranslationalVelocity /
 #: kg:RotationalVelocity).
@@ -47,7 +52,7 @@ REGIONS = ("SA_robot", "LookAheadRegion")
 
 #: Filtering spatial queries usable in monitors: name -> (predicate(BA polygon, region), STRtree
 #: predicate name). STRtree.query(region, predicate=p) tests ``p(region, tree_geometry)``.
-_FSQ: dict[str, tuple[Any, str]] = {
+MONITOR_FSQS: dict[str, tuple[Any, str]] = {
     "Intersects": (shapely.intersects, "intersects"),
     "Contains": (shapely.contains, "within"),      # BA contains region  <=> region within BA
     "ContainedIn": (shapely.within, "contains"),   # BA within region    <=> region contains BA
@@ -193,6 +198,38 @@ class ControlSpec:
     functions: Mapping[str, FunctionSpec] = field(default_factory=dict)
     parameter_kinds: Mapping[str, str] = field(default_factory=dict)
 
+    # --- roles: what BAs of an EB type do, from the functions their EB control contributes -------------
+    def eb_types_with(self, function_id: str) -> frozenset[str]:
+        """The EB types whose EB control contributes an objective or constraint ``function_id``."""
+        return frozenset(eb for eb, c in self.controls.items()
+                         if any(f.function_id == function_id for f in (*c.objectives, *c.constraints)))
+
+    @property
+    def keep_out_types(self) -> frozenset[str]:
+        """EB types whose BAs are hard no-enter areas (``NoEnterArea``)."""
+        return self._role("NoEnterArea")
+
+    @property
+    def stop_types(self) -> frozenset[str]:
+        """EB types whose BAs stop the robot (``Standstill``)."""
+        return self._role("Standstill")
+
+    @property
+    def drive_types(self) -> frozenset[str]:
+        """EB types whose BAs give a driving direction (``AlignDirection``)."""
+        return self._role("AlignDirection")
+
+    @property
+    def speed_limited_types(self) -> frozenset[str]:
+        """EB types whose BAs limit the translational speed (``SpeedLimitTrans``)."""
+        return self._role("SpeedLimitTrans")
+
+    def _role(self, function_id: str) -> frozenset[str]:
+        cache = self.__dict__.setdefault("_roles", {})
+        if function_id not in cache:
+            cache[function_id] = self.eb_types_with(function_id)
+        return cache[function_id]
+
     # --- §4.2.3 monitors --------------------------------------------------------------------------------
     def monitor(self, bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry,
                 lookahead_region: BaseGeometry) -> list[BehaviorArea]:
@@ -252,7 +289,7 @@ class ControlSpec:
                     f"{fs.function_id} needs a parameter of type {ptype!r}, which BA {ba.id} "
                     f"(EB {ba.EB_type}, parameters {list(ba.EB_parameter_type)}) does not give",
                     node=ba.id, fix="give the parameter in the semantic behavior's EB_parameter_value")
-            values.append(_check_value(value, self.parameter_kinds.get(ptype), ptype, ba.id))
+            values.append(check_value(value, self.parameter_kinds.get(ptype), ptype, ba.id))
         return Term(
             function_id=fs.function_id,
             parameter_type=fs.parameter_type,
@@ -273,32 +310,6 @@ class ControlSpec:
             if other in ba.EB_parameter_type:
                 return ba.parameter(other)
         return None
-
-
-# --------------------------------------------------------------------------------------------------------
-# Module-level conveniences (default spec, loaded once)
-# --------------------------------------------------------------------------------------------------------
-_DEFAULT: ControlSpec | None = None
-
-
-def default_spec() -> ControlSpec:
-    """The bundled control knowledge (``kgcop.ttl`` + ``control.ttl``), parsed once and cached."""
-    global _DEFAULT
-    if _DEFAULT is None:
-        _DEFAULT = load_control_spec()
-    return _DEFAULT
-
-
-def monitor(bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry, lookahead_region: BaseGeometry,
-            spec: ControlSpec | None = None) -> list[BehaviorArea]:
-    """Relevant BAs by the monitors of ``spec`` (default: the bundled ones). See :meth:`ControlSpec.monitor`."""
-    return (spec or default_spec()).monitor(bas, robot_footprint, lookahead_region)
-
-
-def control_terms(relevant_bas: Iterable[BehaviorArea],
-                  spec: ControlSpec | None = None) -> tuple[list[Term], list[Term]]:
-    """(objectives, constraints) of the relevant BAs. See :meth:`ControlSpec.control_terms`."""
-    return (spec or default_spec()).control_terms(relevant_bas)
 
 
 def _disc(x: float, y: float, radius: float, quad_segs: int) -> Polygon:
@@ -323,202 +334,11 @@ def robot_footprint(x: float, y: float, radius: float, quad_segs: int = 8) -> Po
 
 
 # --------------------------------------------------------------------------------------------------------
-# Loading (rdflib, once)
-# --------------------------------------------------------------------------------------------------------
-def load_control_spec(graph: Graph | None = None) -> ControlSpec:
-    """Read the control knowledge from ``graph`` (an rdflib graph holding ``kgcop.ttl`` and
-    ``control.ttl``; a ``KGraph``-like object with a ``.graph`` attribute is accepted too). Without a
-    graph the bundled files are parsed. Raises :class:`~kgcop.errors.InvalidInput` for inconsistent data
-    (unknown FSQ or region, missing function_id, parameter type without label, ...)."""
-    if graph is None:
-        from kgcop import resources
-        graph = Graph()
-        graph.parse(resources.ontology_path(), format="turtle")
-        graph.parse(resources.control_path(), format="turtle")
-    elif not isinstance(graph, Graph) and hasattr(graph, "graph"):
-        graph = graph.graph
-    return _Loader(graph).load()
-
-
-class _Loader:
-    def __init__(self, g: Graph):
-        self.g = g
-
-    def name(self, node: Any) -> str:
-        return str(node).rsplit("#", 1)[-1].rsplit("/", 1)[-1]
-
-    def label(self, node: Any) -> str:
-        lab = self.g.value(node, RDFS.label)
-        return str(lab) if lab is not None else self.name(node)
-
-    def items(self, node: Any, prop: URIRef) -> list[Any]:
-        head = self.g.value(node, prop)
-        if head is None:
-            return []
-        if head != RDF.nil and self.g.value(head, RDF.first) is None:
-            raise InvalidInput(f"{self.name(node)}: {self.name(prop)} must be an RDF list", node=str(node),
-                               fix="write the value as a Turtle list ( ... )")
-        return list(Collection(self.g, head))
-
-    def ptype_label(self, node: Any) -> str:
-        lab = self.g.value(node, RDFS.label)
-        if lab is None:
-            raise InvalidInput(f"parameter type {self.name(node)} has no rdfs:label", node=str(node),
-                               fix="load kgcop.ttl together with control.ttl, or label the parameter type")
-        return str(lab)
-
-    def kind(self, node: Any) -> str | None:
-        k = self.g.value(node, KG.quantity_kind)
-        return None if k is None else str(k)
-
-    def value(self, raw: Any, ptype: Any, where: str) -> Any:
-        kind = self.kind(ptype)
-        if isinstance(raw, Literal):
-            py = raw.toPython()
-        elif (raw, RDF.first, None) in self.g or raw == RDF.nil:
-            py = [x.toPython() for x in Collection(self.g, raw)]
-        else:
-            py = raw
-        if kind == "vector2" or isinstance(py, list):
-            return _check_value(py, "vector2", self.ptype_label(ptype), where)
-        if kind is None:
-            return py
-        from kgcop.units import to_si
-        try:
-            return to_si(py, kind)
-        except InvalidInput as exc:
-            raise InvalidInput(f"{where}: value for {self.ptype_label(ptype)!r}: {exc.problem.message}",
-                               node=where, fix=exc.problem.fix) from None
-
-    def function(self, node: Any, kind: str) -> FunctionSpec:
-        fid = self.g.value(node, KG.function_id)
-        if fid is None:
-            raise InvalidInput(f"control function {self.name(node)} has no kg:function_id", node=str(node),
-                               fix="add kg:function_id \"...\" naming the MPC builder")
-        ptypes = self.items(node, KG.parameter_type)
-        fixed_raw = self.items(node, KG.parameter_value)
-        if len(fixed_raw) > len(ptypes):
-            raise InvalidInput(f"{fid}: more parameter values than parameter types", node=str(node))
-        fixed = [self.value(v, t, str(fid)) for v, t in zip(fixed_raw, ptypes)]
-        fixed += [None] * (len(ptypes) - len(fixed))
-        rfid = self.g.value(node, KG.constraint_replacement_fid)
-        rtypes = self.items(node, KG.constraint_replacement_par_type)
-        rvals_raw = self.items(node, KG.constraint_replacement_par_value)
-        if len(rtypes) != len(rvals_raw):
-            raise InvalidInput(f"{fid}: constraint_replacement_par_type and _par_value differ in length",
-                               node=str(node), fix="give one replacement value per replacement parameter type")
-        rvals = tuple(self.value(v, t, f"{fid} replacement") for v, t in zip(rvals_raw, rtypes))
-        itype = self.g.value(node, KG.input_type)
-        if kind == "objective" and itype is None:
-            raise InvalidInput(f"objective {fid} has no kg:input_type", node=str(node),
-                               fix="add kg:input_type kg:TranslationalVelocity or kg:RotationalVelocity")
-        return FunctionSpec(
-            iri=str(node), kind=kind, function_id=str(fid),
-            parameter_type=tuple(self.ptype_label(t) for t in ptypes), fixed_value=tuple(fixed),
-            constraint_replacement_fid=None if rfid is None or str(rfid).lower() == "none" else str(rfid),
-            constraint_replacement_par_type=tuple(self.ptype_label(t) for t in rtypes),
-            constraint_replacement_par_value=rvals,
-            input_type=None if itype is None else self.label(itype),
-        )
-
-    def eb_type_of_ba_type(self, ba_type: Any) -> str:
-        eb = self.g.value(ba_type, KG.of_EB)
-        lit = self.g.value(eb, KG.EB_type) if eb is not None else None
-        if lit is None:
-            raise InvalidInput(f"monitor argument {self.name(ba_type)} is not a behavior area type with "
-                               f"kg:of_EB and an EB_type", node=str(ba_type),
-                               fix="use kg:BA_stop, kg:BA_drive, kg:BA_avoid or kg:BA_no_enter")
-        return str(lit)
-
-    def load(self) -> ControlSpec:
-        g = self.g
-        functions: dict[str, FunctionSpec] = {}
-        for cls, kind in ((KG.Objective, "objective"), (KG.Constraint, "constraint")):
-            for node in sorted(set(g.subjects(RDF.type, cls)), key=str):
-                fs = self.function(node, kind)
-                if fs.function_id in functions and functions[fs.function_id] != fs:
-                    raise InvalidInput(f"function_id {fs.function_id} is defined twice", node=str(node))
-                functions[fs.function_id] = fs
-        controls: dict[str, EBControlSpec] = {}
-        for node in sorted(set(g.subjects(RDF.type, KG.EBControl)), key=str):
-            eb = g.value(node, KG.controls)
-            lit = g.value(eb, KG.EB_type) if eb is not None else None
-            if lit is None:
-                raise InvalidInput(f"EB control {self.name(node)} does not name an EB with an EB_type",
-                                   node=str(node), fix="add kg:controls kg:EB_...")
-            objs = tuple(self._ref(f, functions, "objective") for f in self.items(node, KG.objectives))
-            cons = tuple(self._ref(f, functions, "constraint") for f in self.items(node, KG.constraints))
-            if str(lit) in controls:
-                raise InvalidInput(f"two EB controls for EB type {lit}", node=str(node))
-            controls[str(lit)] = EBControlSpec(str(node), str(lit), objs, cons)
-        monitors = []
-        for node in sorted(set(g.subjects(RDF.type, KG.Monitor)), key=str):
-            fsq = g.value(node, KG.FSQ)
-            first = g.value(node, KG.first_argument)
-            second = g.value(node, KG.second_argument)
-            if fsq is None or first is None or second is None:
-                raise InvalidInput(f"monitor {self.name(node)} needs kg:FSQ, kg:first_argument and "
-                                   f"kg:second_argument", node=str(node))
-            fsq_name, region = self.name(fsq), self.name(second)
-            if fsq_name not in _FSQ:
-                raise InvalidInput(f"monitor {self.name(node)}: unknown FSQ {fsq_name}", node=str(node),
-                                   fix=f"use one of {', '.join(_FSQ)}")
-            if region not in REGIONS:
-                raise InvalidInput(f"monitor {self.name(node)}: unknown region {region}", node=str(node),
-                                   fix=f"use one of {', '.join('kg:' + r for r in REGIONS)}")
-            monitors.append(MonitorSpec(str(node), fsq_name, self.eb_type_of_ba_type(first), region))
-        prio_node = KG.default_priority
-        order = tuple(self.label(i) for i in self.items(prio_node, KG.priority_order))
-        if not order:
-            raise InvalidInput("control knowledge has no kg:default_priority with a kg:priority_order",
-                               fix="add kg:default_priority kg:priority_order ( kg:NoDamage ... )")
-        binds: dict[str, tuple[str, ...]] = {}
-        for s, o in g.subject_objects(KG.binds_from):
-            binds.setdefault(self.ptype_label(s), ())
-            binds[self.ptype_label(s)] += (self.ptype_label(o),)
-        binds = {k: tuple(sorted(v)) for k, v in binds.items()}
-        kinds = {}
-        for pt in set(g.subjects(RDF.type, KG.ParameterType)):
-            lab, k = g.value(pt, RDFS.label), self.kind(pt)
-            if lab is not None and k is not None:
-                kinds[str(lab)] = k
-        spec = ControlSpec(controls=controls, monitors=tuple(monitors), default_priority=order,
-                           binds_from=binds, functions=functions, parameter_kinds=kinds)
-        _check_replacements(spec)
-        return spec
-
-    def _ref(self, node: Any, functions: dict[str, FunctionSpec], kind: str) -> FunctionSpec:
-        fid = self.g.value(node, KG.function_id)
-        fs = functions.get(str(fid)) if fid is not None else None
-        if fs is None or fs.kind != kind:
-            raise InvalidInput(f"{self.name(node)} is listed as an {kind} but is no kg:"
-                               f"{kind.capitalize()} with a kg:function_id", node=str(node))
-        return fs
-
-
-def _check_replacements(spec: ControlSpec) -> None:
-    """A replacement constraint's template parameters must all be obtainable from the replacement values
-    and the dismissed objective's own parameters."""
-    for fs in spec.functions.values():
-        if fs.kind != "objective" or not fs.constraint_replacement_fid:
-            continue
-        target = spec.functions.get(fs.constraint_replacement_fid)
-        if target is None:
-            continue
-        have = set(fs.constraint_replacement_par_type) | set(fs.parameter_type)
-        missing = [t for t in target.parameter_type if t not in have]
-        if missing:
-            raise InvalidInput(f"{fs.function_id}: its replacement {target.function_id} needs {missing}, which "
-                               f"neither the replacement values nor the objective's parameters give",
-                               node=fs.iri)
-
-
-# --------------------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------------------
 def _evaluate_fsq(fsq: str, polys: Sequence[Polygon], region: BaseGeometry) -> np.ndarray:
     """Boolean mask: ``fsq(poly, region)`` for each polygon (vectorised, or an STRtree for many)."""
-    pred, tree_pred = _FSQ[fsq]
+    pred, tree_pred = MONITOR_FSQS[fsq]
     if len(polys) > STRTREE_THRESHOLD:
         tree = shapely.STRtree(polys)
         mask = np.zeros(len(polys), dtype=bool)
@@ -527,7 +347,7 @@ def _evaluate_fsq(fsq: str, polys: Sequence[Polygon], region: BaseGeometry) -> n
     return np.asarray(pred(np.asarray(polys, dtype=object), region), dtype=bool)
 
 
-def _check_value(value: Any, kind: str | None, ptype: str, where: str) -> Any:
+def check_value(value: Any, kind: str | None, ptype: str, where: str) -> Any:
     """SI number or unit 2-tuple (vector2), finite; raises InvalidInput otherwise."""
     if kind == "vector2" or isinstance(value, (list, tuple)):
         try:

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from shapely.geometry import MultiPolygon, Polygon
 
-from kgcop.sim.world import Obstacle, Pose, World
+from kgcop.runtime.state import Pose
+from kgcop.sim.world import Obstacle, World
 
 # Beams whose angular interval is widened by this many beam spacings on each side when pairing beams with
 # edges, so that rounding never drops a true hit (the exact intersection test decides).

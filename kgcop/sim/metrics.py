@@ -62,7 +62,9 @@ FORMAT = "kgcop-run-metrics/1"
 
 TRANSLATIONAL_LIMIT = "translational speed limit"
 ROTATIONAL_LIMIT = "rotational speed limit"
-#: EB types whose speed limits are checked.
+#: the bundled knowledge's roles (kgcop.runtime.spec.ControlSpec): EB types whose areas must not be entered,
+#: and those whose speed limits are checked; the runner passes the roles of the knowledge it runs
+KEEP_OUT_EB_TYPES = ("no_enter",)
 LIMITED_EB_TYPES = ("avoid", "drive")
 
 
@@ -138,7 +140,11 @@ class RunMetrics:
     """
 
     def __init__(self, *, contact_tolerance: float = 1e-3, speed_tolerance: float = 1e-3,
-                 omega_tolerance: float = 1e-3, max_events: int = 100) -> None:
+                 omega_tolerance: float = 1e-3, max_events: int = 100,
+                 keep_out_types: Iterable[str] = KEEP_OUT_EB_TYPES,
+                 limited_types: Iterable[str] = LIMITED_EB_TYPES) -> None:
+        self.keep_out_types = frozenset(keep_out_types)
+        self.limited_types = tuple(sorted(set(limited_types) - self.keep_out_types))
         self.contact_tolerance = contact_tolerance
         self.speed_tolerance = speed_tolerance
         self.omega_tolerance = omega_tolerance
@@ -162,7 +168,7 @@ class RunMetrics:
         self.no_enter_events: list[dict[str, Any]] = []
         self._inside_ids: set[str] = set()
         # speed limits
-        self.excess = {eb: _Excess() for eb in LIMITED_EB_TYPES}
+        self.excess = {eb: _Excess() for eb in self.limited_types}
         # clearance
         self.min_clearance: dict[str, float] = {}
         self.min_clearance_time: dict[str, float] = {}
@@ -193,7 +199,7 @@ class RunMetrics:
         tick); ``fallback``: the cause if the safety layer replaced the command (None = no fallback).
         """
         s, prev = world.state, world.previous_state
-        t = s.t
+        t = s.stamp
         self.ticks += 1
         self.sim_time = t
         if self._last_xy is None and prev is not None:
@@ -239,7 +245,7 @@ class RunMetrics:
         types_exceeded: set[str] = set()
         for ba in behavior_areas:
             poly = ba.polygon
-            if ba.EB_type == "no_enter":
+            if ba.EB_type in self.keep_out_types:
                 if _penetration(poly, s.x, s.y, r) <= tol:
                     continue
                 inside_now.add(ba.id)
@@ -256,7 +262,7 @@ class RunMetrics:
                     self.appeared += 1
                 if len(self.no_enter_events) < self.max_events:
                     self.no_enter_events.append({"t": t, "id": ba.id, "what": what})
-            elif ba.EB_type in LIMITED_EB_TYPES and poly.covers(centre):
+            elif ba.EB_type in self.excess and poly.covers(centre):
                 lv = _num(ba.parameter(TRANSLATIONAL_LIMIT))
                 lw = _num(ba.parameter(ROTATIONAL_LIMIT))
                 ev = speed - lv if lv is not None else -math.inf

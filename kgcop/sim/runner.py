@@ -18,12 +18,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from kgcop.assemble import RobotDescription, assemble, compile_sources
+from kgcop.errors import InvalidInput, KgcopError
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.behavior_map import BehaviorMap
-from kgcop.runtime.mpc import MPCSettings, RobotLimits
-from kgcop.runtime.safety import Command, Controller, ControllerSettings
-from kgcop.knowledge.graph import load_application
-from kgcop.runtime.loop import ControlLoop, DetectedHuman, Perception, RobotState, TickDiagnostics
+from kgcop.runtime.compiled import KG
+from kgcop.runtime.loop import ControlLoop, TickDiagnostics
+from kgcop.runtime.priority import parse_priority
+from kgcop.runtime.state import Command, DetectedHuman, Perception, RobotState
 from kgcop.sim.metrics import RunMetrics
 from kgcop.sim.scenario import (
     AddBehaviorArea,
@@ -34,10 +36,9 @@ from kgcop.sim.scenario import (
     SetPriority,
 )
 from kgcop.sim.world import Obstacle, World
-from kgcop.knowledge.vocab import KG
 
 #: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide)
-PHYSICAL_CLASSES = {str(KG.Wall): "wall", str(KG.Pillar): "pillar"}
+PHYSICAL_CLASSES = {KG + "Wall": "wall", KG + "Pillar": "pillar"}
 #: the robot counts as stopped in its goal below these speeds (m/s, rad/s)
 STOPPED_V, STOPPED_OMEGA = 0.02, 0.05
 
@@ -110,27 +111,69 @@ def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
     return out
 
 
-def build_loop(scn: Scenario, priority: Sequence[str] | None = None, *, solver: str = "ipopt",
-               graph: Any = None) -> ControlLoop:
-    """The control loop for a scenario: behavior map of its map and SBs, controller for its robot."""
-    graph = load_application([scn.map, *scn.behaviors]) if graph is None else graph
-    bm = BehaviorMap(graph, robot_radius=scn.robot.radius)
-    if scn.behavior_subset is not None:
-        keep = set(scn.behavior_subset)
-        unknown = keep - set(bm.semantic_behaviors)
-        if unknown:
-            from kgcop.errors import InvalidInput
-            raise InvalidInput(f"behavior_subset names SBs that the behaviors files do not define: "
-                               f"{', '.join(sorted(unknown))}", file=str(scn.path), node="behavior_subset",
-                               fix=f"use ids among {', '.join(bm.semantic_behaviors)}")
-        for sb in list(bm.semantic_behaviors):
-            if sb not in keep:
-                bm.remove_behavior(sb)
-    settings = ControllerSettings(
-        mpc=MPCSettings(dt=scn.dt, model=scn.robot.kinematics, radius=scn.robot.radius, solver=solver),
-        robot=RobotLimits(v_max=scn.robot.v_max, omega_max=scn.robot.omega_max))
-    controller = Controller(settings=settings)
-    return ControlLoop(bm, controller, priority or scn.priority)
+def robot_description(scn: Scenario) -> RobotDescription:
+    """The :class:`~kgcop.assemble.RobotDescription` of a scenario's robot."""
+    r = scn.robot
+    return RobotDescription(radius=r.radius, v_max=r.v_max, omega_max=r.omega_max, kinematics=r.kinematics,
+                            dt=scn.dt)
+
+
+def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, solver: str = "ipopt",
+               graph: Any = None, wall_clock: bool = True) -> ControlLoop:
+    """The control loop for a scenario, through :func:`kgcop.assemble.assemble`: the knowledge of its map and
+    SB files (``graph``: an application graph or compiled knowledge to use instead), its robot, its SB
+    subset, its priority (``priority`` overrides it). Everything the scenario names that depends on the
+    knowledge — the priorities, the injected BAs of its events, the goals — is checked here, before the
+    first tick, and an error names the scenario file and the YAML path."""
+    files = [str(scn.map), *(str(b) for b in scn.behaviors)]
+    knowledge = compile_sources(files if graph is None else graph)
+    intentions = knowledge.intentions
+    try:
+        order = parse_priority(scn.priority, intentions, where="priority", example=knowledge.priority)
+    except KgcopError as exc:
+        raise scn.located(exc, ("priority", *getattr(exc, "field", ()))) from None
+    if priority is not None:
+        order = parse_priority(priority, intentions, where="--priority", example=knowledge.priority)
+    for ev in scn.events:
+        if isinstance(ev, SetPriority):
+            try:
+                parse_priority(ev.priority, intentions, where=f"events[{ev.index}].set_priority",
+                               example=knowledge.priority)
+            except KgcopError as exc:
+                raise scn.located(exc, ("events", ev.index, "set_priority", *getattr(exc, "field", ()))) from None
+    try:
+        loop = assemble(knowledge, robot_description(scn), priority=order, behaviors=scn.behavior_subset,
+                        solver=solver, wall_clock=wall_clock)
+    except KgcopError as exc:
+        raise scn.located(exc, ("behavior_subset",)) if exc.problem.node == "behaviors" else exc from None
+    bm = loop.behavior_map
+    for ev in scn.events:
+        if isinstance(ev, AddBehaviorArea):
+            path = ("events", ev.index, "add_behavior_area")
+            try:
+                bm.check_injection(ev.area, lifetime=ev.duration, now=0.0,
+                                   frame=(0.0, 0.0, 0.0) if ev.frame == "robot" else None, where="",
+                                   resolve=False)
+            except KgcopError as exc:
+                raise scn.located(exc, (*path, *getattr(exc, "field", ()))) from None
+    for i, g in enumerate(scn.goals):
+        _check_goal(scn, bm, g, ("goals", i))
+    for ev in scn.events:
+        if isinstance(ev, SetGoal):
+            _check_goal(scn, bm, ev.goal, ("events", ev.index, "set_goal"))
+    return loop
+
+
+def _check_goal(scn: Scenario, bm: BehaviorMap, goal: str, path: tuple[Any, ...]) -> None:
+    if goal in bm.store and bm.vocabulary.closure(KG + "Goal") & bm.store.get(goal).classes:
+        return
+    goals = sorted(s.id for s in bm.store.by_class(KG + "Goal"))
+    import difflib
+    near = difflib.get_close_matches(goal, goals, n=1, cutoff=0.5)
+    what = "is not in the map" if goal not in bm.store else "is not a Goal SA"
+    raise scn.located(InvalidInput(f"goal {goal!r} {what} {Path(str(scn.map)).name}", fix=(
+        f"did you mean {near[0]!r}? " if near else "") + (f"the map's goals are {', '.join(goals)}" if goals
+                                                         else "the map has no Goal SA")), path)
 
 
 def _progress(i: int, n: int, t: float, started: float) -> None:
@@ -143,10 +186,10 @@ def _progress(i: int, n: int, t: float, started: float) -> None:
     sys.stderr.flush()
 
 
-def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progress: bool | None = None,
+def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, progress: bool | None = None,
                  frame_every: int = 0, solver: str = "ipopt", stop_when_done: bool = True,
                  on_tick: Callable[[TickDiagnostics], None] | None = None, graph: Any = None,
-                 observer: Callable[[Step], str | None] | None = None) -> RunResult:
+                 observer: Callable[[Step], str | None] | None = None, wall_clock: bool = True) -> RunResult:
     """Simulate ``scn`` in closed loop and measure it.
 
     ``priority`` overrides the scenario's priority; ``progress`` shows a progress bar (default: when
@@ -154,13 +197,16 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
     ``stop_when_done`` ends the run one second after the last goal is reached. ``on_tick(diag)`` is
     called with each tick's diagnostics; ``graph`` is the application graph to use instead of loading
     the scenario's files; ``observer(step)`` is called after each step (:class:`Step`) and may end the run
-    by returning the reason (recorded in :attr:`RunResult.ended`).
+    by returning the reason (recorded in :attr:`RunResult.ended`). ``wall_clock=False`` lifts the per-tick
+    deadline and the solver's time limit (:func:`kgcop.assemble.assemble`), so that outcomes do not depend
+    on the machine's load.
     """
-    loop = build_loop(scn, priority, solver=solver, graph=graph)
+    loop = build_loop(scn, priority, solver=solver, graph=graph, wall_clock=wall_clock)
     bm = loop.behavior_map
     world = scn.build_world(map_obstacles(bm))
     laser = scn.build_laser()
-    metrics = RunMetrics()
+    spec = loop.controller.spec
+    metrics = RunMetrics(keep_out_types=spec.keep_out_types, limited_types=spec.speed_limited_types)
     goals = list(scn.goals)
     goal_index = 0
     if goals:
@@ -180,8 +226,9 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
         # scheduled events, fired on the nearest tick
         for ev in scn.events_between(t - dt / 2, t + dt / 2):
             if isinstance(ev, AddBehaviorArea):
-                ba = ev.to_behavior_area(world.state.pose)
-                injected[ba.id] = bm.inject(_paper_structure(ba), lifetime=ev.duration, now=t)
+                s0 = world.state
+                frame = (s0.x, s0.y, s0.theta) if ev.frame == "robot" else None
+                injected[ev.area["id"]] = loop.inject(ev.area, lifetime=ev.duration, now=t, frame=frame)
             elif isinstance(ev, RemoveBehaviorArea):
                 if ev.area_id in injected:
                     bm.remove_injected(injected.pop(ev.area_id))
@@ -205,7 +252,7 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
         bas = bm.bas
         before = world.state
         world.step(command, dt)
-        binding = _binding_bas(bas, loop.controller.last_cop if diag.function_ids else None)
+        binding = _binding_bas(bas, loop.controller.last_cop if diag.function_ids else None, spec)
         measured = metrics.record_tick(world, behavior_areas=binding, command=_command_tuple(command, scn.robot.kinematics),
                             tick_time=diag.timings.get("tick", 0.0) / 1e3,
                             stage_times={k: v / 1e3 for k, v in diag.timings.items() if k != "tick"},
@@ -256,22 +303,17 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
                      behavior_map=bm, world=world, frames=frames, failures=failures, ended=ended)
 
 
-def _paper_structure(ba: BehaviorArea) -> dict[str, Any]:
-    d = ba.to_dict()
-    return {k: d[k] for k in ("id", "EB_type", "EB_parameter_type", "EB_parameter_value", "intention_type",
-                              "coordinates_x", "coordinates_y", "remove_at_every_loop")}
-
-
 def _command_tuple(cmd: Command, kinematics: str) -> tuple[float, ...]:
     return (cmd.v, cmd.vy, cmd.omega) if kinematics == "holonomic" else (cmd.v, cmd.omega)
 
 
-def _binding_bas(bas: list[BehaviorArea], cop: Any) -> list[BehaviorArea]:
+def _binding_bas(bas: list[BehaviorArea], cop: Any, spec: Any) -> list[BehaviorArea]:
     """The BAs whose limits bind this tick: every no-enter BA (entries are measured against all of them)
     and the avoid/drive BAs whose speed-limit constraints survived Algorithm 3 in this tick's COP."""
     sources = set() if cop is None else {c.source_ba for c in cop.constraints
                                          if c.function_id in ("SpeedLimitTrans", "SpeedLimitRot")}
-    return [b for b in bas if b.EB_type == "no_enter" or (b.EB_type in ("avoid", "drive") and b.id in sources)]
+    keep_out, limited = spec.keep_out_types, spec.speed_limited_types
+    return [b for b in bas if b.EB_type in keep_out or (b.EB_type in limited and b.id in sources)]
 
 
 # ------------------------------------------------------------------------------------------------ output

@@ -30,7 +30,7 @@ import json
 import math
 import re
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -40,12 +40,11 @@ import shapely
 import yaml
 from shapely.geometry import Polygon
 
-from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput, UnsafeInput
 from kgcop.resources import schema_path
 from kgcop.sim.laser import LaserConfig, LaserScanner
-from kgcop.sim.world import KIND_UNKNOWN, Obstacle, Pose, ScriptedHuman, World
-from kgcop.units import MAX_COORDINATE, to_si
+from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman, World
+from kgcop.units import MAX_COORDINATE
 
 #: Largest scenario file read (bytes).
 MAX_SCENARIO_BYTES = 1 << 20
@@ -54,24 +53,9 @@ MAX_SCENARIO_BYTES = 1 << 20
 #: digits, and 100 characters keep every integer within the float range.
 _MAX_INT_CHARS = 100
 _INT_TAG = "tag:yaml.org,2002:int"
-INTENTIONS = ("Progress", "Safety", "NoDamage", "CompleteTask")
 MAP_SUFFIXES = (".ttl", ".jsonld", ".json", ".geojson")
 BEHAVIOR_SUFFIXES = (".ttl", ".jsonld", ".json")
 EVENT_ACTIONS = ("add_behavior_area", "set_priority", "set_goal", "remove_behavior_area", "laser_dropout")
-TRANSLATIONAL_LIMIT = "translational speed limit"
-ROTATIONAL_LIMIT = "rotational speed limit"
-DIRECTION_ARRAY = "direction array"
-#: quantity kind (kgcop.units) of each speed-limit parameter
-PARAMETER_KINDS = {TRANSLATIONAL_LIMIT: "speed", ROTATIONAL_LIMIT: "angular_speed"}
-#: EB parameter labels each EB type accepts in an injected BA (design.md, "Vocabulary").
-EB_PARAMETERS: dict[str, tuple[str, ...]] = {
-    "stop": (),
-    "no_enter": (),
-    "avoid": (TRANSLATIONAL_LIMIT, ROTATIONAL_LIMIT),
-    "drive": (TRANSLATIONAL_LIMIT, ROTATIONAL_LIMIT, DIRECTION_ARRAY),
-}
-
-
 # ---------------------------------------------------------------------------------------------- dataclasses
 @dataclass(frozen=True)
 class RobotSpec:
@@ -91,50 +75,6 @@ class RobotSpec:
 
 
 @dataclass(frozen=True)
-class BehaviorAreaSpec:
-    """An injected behavior area as written in the scenario (the paper's BA structure, §4.2.1).
-
-    ``EB_parameter_value`` follows ``EB_parameter_type`` position by position, converted to SI as in
-    :class:`kgcop.runtime.behavior_area.BehaviorArea`: speed limits in m/s and rad/s (``"0.2 m/s"`` -> 0.2,
-    ``"40 deg/s"`` -> 0.698), a direction array as a unit 2-tuple in the map frame (or the robot frame until
-    :meth:`placed`), or the string ``"toward_destination"``. Coordinates are m in the map frame (or the
-    robot frame until :meth:`placed`).
-    """
-
-    id: str
-    EB_type: str
-    EB_parameter_type: tuple[str, ...]
-    EB_parameter_value: tuple[Any, ...]
-    intention_type: str
-    coordinates_x: tuple[float, ...]
-    coordinates_y: tuple[float, ...]
-    remove_at_every_loop: bool = False
-
-    @property
-    def polygon(self) -> Polygon:
-        """The area's polygon (in the frame of its coordinates)."""
-        return Polygon(list(zip(self.coordinates_x, self.coordinates_y)))
-
-    def placed(self, pose: Pose) -> BehaviorAreaSpec:
-        """This BA with its coordinates taken in the frame of ``pose`` (x forward, y left) and expressed in
-        the map frame; a direction array given as a vector is rotated too."""
-        pts = [pose.to_map(x, y) for x, y in zip(self.coordinates_x, self.coordinates_y)]
-        c, s = math.cos(pose.theta), math.sin(pose.theta)
-        values = tuple(
-            (c * v[0] - s * v[1], s * v[0] + c * v[1]) if t == DIRECTION_ARRAY and isinstance(v, tuple) else v
-            for t, v in zip(self.EB_parameter_type, self.EB_parameter_value))
-        return replace(self, coordinates_x=tuple(p[0] for p in pts), coordinates_y=tuple(p[1] for p in pts),
-                       EB_parameter_value=values)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The paper's BA structure with the id, JSON-serialisable."""
-        return {"id": self.id, "EB_type": self.EB_type, "EB_parameter_type": list(self.EB_parameter_type),
-                "EB_parameter_value": [list(v) if isinstance(v, tuple) else v for v in self.EB_parameter_value],
-                "intention_type": self.intention_type, "coordinates_x": list(self.coordinates_x),
-                "coordinates_y": list(self.coordinates_y), "remove_at_every_loop": self.remove_at_every_loop}
-
-
-@dataclass(frozen=True)
 class Event:
     """A scheduled event: applies at time ``at`` (s); ``index`` is its position in the file's ``events``."""
 
@@ -144,10 +84,13 @@ class Event:
 
 @dataclass(frozen=True)
 class AddBehaviorArea(Event):
-    """Inject ``area`` into the behavior map; it disappears after ``duration`` s if given (else permanent).
-    ``frame == "robot"``: the coordinates are in the robot frame at time ``at`` (use :meth:`area_at`)."""
+    """Inject ``area`` — a BA in the paper's structure (§4.2.1, §5.2.2) as written in the file, with its
+    ``id`` filled in — into the behavior map; it disappears after ``duration`` s if given (else permanent).
+    ``frame == "robot"``: the coordinates and direction vectors are in the robot frame at time ``at``.
+    The behavior map checks and converts it (:meth:`kgcop.runtime.behavior_map.BehaviorMap.inject`); the
+    simulator runner checks every event's BA against the knowledge before the first tick."""
 
-    area: BehaviorAreaSpec
+    area: Mapping[str, Any]
     duration: float | None = None
     frame: str = "map"
 
@@ -155,20 +98,6 @@ class AddBehaviorArea(Event):
     def expires_at(self) -> float | None:
         """Time (s) at which the injected BA disappears, or None if permanent."""
         return None if self.duration is None else self.at + self.duration
-
-    def area_at(self, pose: Pose) -> BehaviorAreaSpec:
-        """The BA in the map frame, given the robot pose at the event time (ignored for ``frame == "map"``)."""
-        return self.area.placed(pose) if self.frame == "robot" else self.area
-
-    def to_behavior_area(self, pose: Pose) -> BehaviorArea:
-        """The injected :class:`~kgcop.runtime.behavior_area.BehaviorArea` (map frame, SI values, ``expires_at`` set,
-        no provenance SB), given the robot pose at the event time."""
-        a = self.area_at(pose)
-        return BehaviorArea(id=a.id, EB_type=a.EB_type, EB_parameter_type=a.EB_parameter_type,
-                            EB_parameter_value=a.EB_parameter_value, intention_type=a.intention_type,
-                            coordinates_x=a.coordinates_x, coordinates_y=a.coordinates_y,
-                            remove_at_every_loop=a.remove_at_every_loop, semantic_behavior=None, source_sas=(),
-                            expires_at=self.expires_at)
 
 
 @dataclass(frozen=True)
@@ -279,6 +208,22 @@ class Scenario:
     description: str = ""
     #: ids of the SBs that are active (``behavior_subset:``); None = every SB of the behaviors files.
     behavior_subset: tuple[str, ...] | None = None
+    #: line and column (1-based) of every value in the file, by YAML path
+    marks: Mapping[tuple[Any, ...], tuple[int, int]] = field(default_factory=dict, repr=False, compare=False)
+
+    def located(self, exc: KgcopError, path: Sequence[Any]) -> KgcopError:
+        """``exc`` placed at YAML ``path`` of this file (file, path, line and column); returns it."""
+        pr = exc.problem
+        pr.file, pr.node = str(self.path), yaml_path(path)
+        pos, up = None, tuple(path)
+        while pos is None:
+            pos = self.marks.get(up)
+            if not up:
+                break
+            up = up[:-1]
+        pr.line, pr.column = pos if pos else (None, None)
+        exc.args = (str(pr),)
+        return exc
 
     @property
     def n_ticks(self) -> int:
@@ -606,9 +551,7 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
     if v in ("minItems", "maxItems"):
         lo, hi = sch.get("minItems"), sch.get("maxItems")
         if last in ("priority", "set_priority"):
-            missing = [i for i in INTENTIONS if i not in inst]
-            out.add(path, "the priority must name all four intentions once each, highest first"
-                    + (f"; missing: {', '.join(missing)}" if missing else ""),
+            out.add(path, "the priority must name every intention once, highest first",
                     "e.g. [NoDamage, CompleteTask, Safety, Progress]")
             return
         n = len(inst)
@@ -745,33 +688,10 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
             elif _in_range([(bp + (k, j), v) for k in ("coordinates_x", "coordinates_y")
                             for j, v in enumerate(ba[k])], out):
                 _check_ring(xs, ys, bp + ("coordinates_x",), out)
-            types, values = ba["EB_parameter_type"], ba["EB_parameter_value"]
-            allowed = EB_PARAMETERS[ba["EB_type"]]
-            for j, t in enumerate(types):
-                if t not in allowed:
-                    out.add(bp + ("EB_parameter_type", j), f"EB {ba['EB_type']} has no parameter '{t}'",
-                            f"{ba['EB_type']} takes " + (", ".join(f"'{a}'" for a in allowed) or "no parameters"))
-            if len(types) != len(values):
-                out.add(bp + ("EB_parameter_value",), f"{len(values)} value(s) for {len(types)} parameter "
-                        "type(s)", "give one value per entry of EB_parameter_type, in the same order")
-            for j, (t, val) in enumerate(zip(types, values)):
-                vp = bp + ("EB_parameter_value", j)
-                if t == DIRECTION_ARRAY:
-                    if not (val == "toward_destination" or isinstance(val, list)):
-                        out.add(vp, f"a direction array is [dx, dy] or \"toward_destination\", got {_describe(val)}")
-                    elif isinstance(val, list) and math.hypot(*val) == 0.0:
-                        out.add(vp, "the direction [0, 0] has no direction", "give a non-zero [dx, dy]")
-                elif isinstance(val, list) or val == "toward_destination":
-                    out.add(vp, f"'{t}' is a speed, got {_describe(val)}",
-                            'write a number (SI) or a number with a unit, e.g. "0.2 m/s"')
-                else:
-                    try:
-                        si = to_si(val, PARAMETER_KINDS[t])
-                    except InvalidInput as exc:
-                        out.add(vp, exc.problem.message, exc.problem.fix)
-                        continue
-                    if si < 0:
-                        out.add(vp, f"a speed limit cannot be negative ({val})", "write a value >= 0")
+            if len(ba["EB_parameter_type"]) != len(ba["EB_parameter_value"]):
+                out.add(bp + ("EB_parameter_value",), f"{len(ba['EB_parameter_value'])} value(s) for "
+                        f"{len(ba['EB_parameter_type'])} parameter type(s)",
+                        "give one value per entry of EB_parameter_type, in the same order")
         if "remove_behavior_area" in ev:
             rid = ev["remove_behavior_area"]
             if rid not in known_ids or known_ids[rid] > ev["at"]:
@@ -861,17 +781,7 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
     return resolved
 
 
-def _si_value(ptype: str, value: Any) -> Any:
-    """An EB parameter value in SI: speed limits as floats, a direction array as a unit 2-tuple."""
-    if ptype == DIRECTION_ARRAY:
-        if isinstance(value, list):
-            n = math.hypot(value[0], value[1])
-            return (value[0] / n, value[1] / n)
-        return value
-    return to_si(value, PARAMETER_KINDS[ptype])
-
-
-def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path]) -> Scenario:
+def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path], marks: Marks) -> Scenario:
     rob = d["robot"]
     robot = RobotSpec(start=tuple(float(v) for v in rob["start"]), radius=float(rob["radius"]),  # type: ignore
                       v_max=float(rob["limits"][0]), omega_max=float(rob["limits"][1]),
@@ -880,17 +790,9 @@ def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path])
     for i, ev in enumerate(d.get("events", [])):
         at = float(ev["at"])
         if "add_behavior_area" in ev:
-            ba = ev["add_behavior_area"]
-            spec = BehaviorAreaSpec(
-                id=ba.get("id", f"event{i}_{ba['EB_type']}"), EB_type=ba["EB_type"],
-                EB_parameter_type=tuple(ba["EB_parameter_type"]),
-                EB_parameter_value=tuple(_si_value(t, v) for t, v in zip(ba["EB_parameter_type"],
-                                                                         ba["EB_parameter_value"])),
-                intention_type=ba["intention_type"],
-                coordinates_x=tuple(float(v) for v in ba["coordinates_x"]),
-                coordinates_y=tuple(float(v) for v in ba["coordinates_y"]),
-                remove_at_every_loop=bool(ba.get("remove_at_every_loop", False)))
-            events.append(AddBehaviorArea(at, i, spec, float(ev["duration"]) if "duration" in ev else None,
+            ba = dict(ev["add_behavior_area"])
+            ba.setdefault("id", f"event{i}_{ba['EB_type']}")
+            events.append(AddBehaviorArea(at, i, ba, float(ev["duration"]) if "duration" in ev else None,
                                           ev.get("frame", "map")))
         elif "set_priority" in ev:
             events.append(SetPriority(at, i, tuple(ev["set_priority"])))
@@ -929,7 +831,8 @@ def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path])
                     priority=tuple(d["priority"]), robot=robot, goals=tuple(d["goals"]),
                     duration=float(d["duration"]), dt=float(d["dt"]), events=tuple(events), humans=humans,
                     obstacles=obstacles, laser=laser, expect=expect, description=d.get("description", ""),
-                    behavior_subset=tuple(d["behavior_subset"]) if "behavior_subset" in d else None)
+                    behavior_subset=tuple(d["behavior_subset"]) if "behavior_subset" in d else None,
+                    marks=marks)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -962,4 +865,4 @@ def load_scenario(path: str | Path) -> Scenario:
                  for i, b in enumerate(data["behaviors"])]
     out.raise_if_any()
     assert map_path is not None and all(b is not None for b in behaviors)
-    return _build(data, file, map_path, [b for b in behaviors if b is not None])
+    return _build(data, file, map_path, [b for b in behaviors if b is not None], marks)

@@ -1,7 +1,7 @@
 """The simulated world: static obstacles, a robot with a circular footprint, scripted humans.
 
-This module is the simulator's ground truth. It knows nothing about kgcop's controller (it never imports
-``kgcop.runtime.loop``, ``kgcop.control`` or ``kgcop.runtime.behavior_map``): the control loop sees it only through the robot
+This module is the simulator's ground truth. It knows nothing about kgcop's controller (it imports only the value
+types of :mod:`kgcop.runtime.state`, never the loop, the controller or the behavior map): the control loop sees it only through the robot
 state and the simulated laser scan, and the run metrics (:mod:`kgcop.sim.metrics`) measure collisions and
 clearances from its geometry, not from what the controller believes.
 
@@ -29,6 +29,8 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPolygon, Point, Polygon
 from shapely.geometry.base import BaseGeometry
+
+from kgcop.runtime.state import RobotState
 
 #: Conventional obstacle kinds. ``kind`` is a free lower-case string; these are the ones kgcop's scenarios use.
 KIND_WALL = "wall"
@@ -70,49 +72,6 @@ def integrate_pose(x: float, y: float, theta: float, vx: float, vy: float, omega
     k = dt * _sinc(half)
     c, s = math.cos(theta + half), math.sin(theta + half)
     return (x + k * (c * vx - s * vy), y + k * (s * vx + c * vy), wrap_angle(theta + omega * dt))
-
-
-@dataclass(frozen=True)
-class Pose:
-    """A planar pose: ``x, y`` (m, map frame), ``theta`` (rad, heading from +x, counter-clockwise)."""
-
-    x: float
-    y: float
-    theta: float
-
-    def to_map(self, px: float, py: float) -> tuple[float, float]:
-        """A point given in this pose's frame (x forward, y left; m), expressed in the map frame."""
-        c, s = math.cos(self.theta), math.sin(self.theta)
-        return (self.x + c * px - s * py, self.y + s * px + c * py)
-
-
-@dataclass(frozen=True)
-class RobotState:
-    """The robot at time ``t`` (s): pose in the map frame and the robot-frame velocity applied during the step
-    that led here (``vx`` forward m/s, ``vy`` left m/s, always 0 for a unicycle, ``omega`` rad/s)."""
-
-    t: float
-    x: float
-    y: float
-    theta: float
-    vx: float = 0.0
-    vy: float = 0.0
-    omega: float = 0.0
-
-    @property
-    def pose(self) -> Pose:
-        """The pose part of the state."""
-        return Pose(self.x, self.y, self.theta)
-
-    @property
-    def v(self) -> float:
-        """Forward speed (m/s, robot frame x); equals the unicycle input ``v``."""
-        return self.vx
-
-    @property
-    def speed(self) -> float:
-        """Magnitude of the translational velocity (m/s); ``|v|`` for a unicycle."""
-        return math.hypot(self.vx, self.vy)
 
 
 @dataclass(frozen=True)
@@ -352,7 +311,7 @@ class World:
         self._t_base = float(t0)
         self._k = 0
         x, y, th = (float(v) for v in start)
-        self._state = RobotState(self._t_base, x, y, wrap_angle(th))
+        self._state = RobotState(x, y, wrap_angle(th), stamp=self._t_base)
         self._previous: RobotState | None = None
         self._cache: tuple[int, np.ndarray, np.ndarray, list[Obstacle]] | None = None
         for o in obstacles:
@@ -408,7 +367,7 @@ class World:
     @property
     def t(self) -> float:
         """Current simulated time (s)."""
-        return self._state.t
+        return self._state.stamp
 
     @property
     def state(self) -> RobotState:
@@ -423,7 +382,7 @@ class World:
     def set_pose(self, x: float, y: float, theta: float) -> None:
         """Teleport the robot (m, m, rad; map frame) without advancing time; velocities are reset to 0 and
         :attr:`previous_state` is cleared (a teleport is not a motion)."""
-        self._state = RobotState(self.t, float(x), float(y), wrap_angle(float(theta)))
+        self._state = RobotState(float(x), float(y), wrap_angle(float(theta)), stamp=self.t)
         self._previous = None
 
     def saturate(self, vx: float, vy: float, omega: float) -> tuple[float, float, float]:
@@ -457,10 +416,10 @@ class World:
         if dt == self.dt:
             self._k += 1
         else:
-            self._t_base, self._k = s.t + dt, 0
+            self._t_base, self._k = s.stamp + dt, 0
         t = self._t_base + self._k * self.dt
         self._previous = s
-        self._state = RobotState(t, x, y, th, vx, vy, omega)
+        self._state = RobotState(x, y, th, v=vx, omega=omega, stamp=t, vy=vy)
         return self._state
 
     # ------------------------------------------------------------------ geometry truth

@@ -339,17 +339,19 @@ def scenario_ticks(path: Path, *, max_ticks: int | None, warmup: int, solver: st
 
 # ============================================================================ (2) scaling, synthetic maps
 def _recording_behavior_map(graph: Any, **kwargs: Any) -> tuple[Any, list[tuple[str, dict[str, Any]]]]:
-    """A BehaviorMap built from ``graph`` and the (query name, bindings) of every SPARQL query it ran."""
+    """A BehaviorMap built from ``graph`` (knowledge compiled, then the map) and the (query name, bindings)
+    of every SPARQL query the compilation ran."""
+    from kgcop.knowledge.compiler import Compiler, compile_knowledge
     from kgcop.runtime.behavior_map import BehaviorMap
 
     calls: list[tuple[str, dict[str, Any]]] = []
 
-    class _Recording(BehaviorMap):
+    class _Recording(Compiler):
         def _query(self, name: str, **bindings: Any) -> list[Any]:
             calls.append((name, dict(bindings)))
             return super()._query(name, **bindings)
 
-    return _Recording(graph, **kwargs), calls
+    return BehaviorMap(compile_knowledge(graph, compiler=_Recording), **kwargs), calls
 
 
 def _write_warehouse(n: int, seed: int, folder: Path) -> tuple[dict[str, Any], list[Path]]:
@@ -454,8 +456,8 @@ def scaling_size(n: int, cfg: BenchConfig, folder: Path, log: Log = _quiet,
     high-water mark rose during this size at all (if not, the figure is an upper bound).
     """
     from kgcop.knowledge.graph import load_application
-    from kgcop.tools.synthetic import first_goal_and_start
     from kgcop.knowledge.validate import validate
+    from kgcop.tools.synthetic import first_goal_and_start
 
     gc.collect()
     rss0, maxrss0 = _rss_mib(), _maxrss_mib()
@@ -545,16 +547,8 @@ def mpc_scenes() -> list[tuple[str, list[Any], tuple[float, float, float], tuple
     area and a stop area under both priorities of §5.2.1, and a U-shaped (non-convex) no-enter area."""
     from shapely.geometry import Polygon
 
-    from kgcop.runtime.behavior_area import BehaviorArea
-
-    def rect(x0: float, y0: float, x1: float, y1: float) -> Polygon:
-        return Polygon([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
-
-    def ba(ba_id: str, eb: str, poly: Polygon, intention: str, ptypes: Sequence[str] = (),
-           values: Sequence[Any] = ()) -> BehaviorArea:
-        return BehaviorArea.from_polygon(ba_id, poly, EB_type=eb, EB_parameter_type=tuple(ptypes),
-                                         EB_parameter_value=tuple(values), intention_type=intention,
-                                         remove_at_every_loop=False)
+    from kgcop.testing import behavior_area as ba
+    from kgcop.testing import rect
 
     lane = ba("lane", "drive", rect(-1, -3, 22, 3), "Progress", _DRIVE_PARAMS, (1.0, 1.5, (1.0, 0.0)))
     corridor = [lane, ba("pillar", "no_enter", rect(3, 0.5, 4, 2), "NoDamage"),
@@ -576,8 +570,9 @@ def record_mpc(solver: str, fraction: float = 1.0, max_ticks: int | None = None
                ) -> tuple[list[list[MPCRecord]], list[float], int]:
     """Closed-loop runs of :func:`mpc_scenes` with the full controller (unicycle, Euler integration, no
     simulator); returns per scene the recorded ticks, the controller step times (ms) and the fallbacks."""
-    from kgcop.runtime.mpc import MPCSettings
-    from kgcop.runtime.safety import Controller, ControllerSettings, SafetySettings
+    from kgcop.assemble import build_controller
+    from kgcop.knowledge.control import default_spec
+    from kgcop.runtime.safety import SafetySettings
 
     robot = _robot_limits()
     out, steps, fallbacks = [], [], 0
@@ -585,8 +580,7 @@ def record_mpc(solver: str, fraction: float = 1.0, max_ticks: int | None = None
         n = max(1, round(ticks * fraction))
         if max_ticks is not None:
             n = min(n, max_ticks)
-        ctl = Controller(settings=ControllerSettings(mpc=MPCSettings(solver=solver),
-                                                     safety=SafetySettings(time_budget=1.0)))
+        ctl = build_controller(default_spec(), solver=solver, safety=SafetySettings(time_budget=1.0))
         x = np.array(start, dtype=float)
         recs = []
         for k in range(n):
@@ -772,7 +766,7 @@ def sparql_compare(name: str, graph: Any, calls: Sequence[tuple[str, dict[str, A
     from rdflib import BNode, Graph, URIRef
 
     from kgcop import resources
-    from kgcop.runtime.behavior_map import _prepared
+    from kgcop.knowledge.compiler import _prepared
 
     texts = {q: resources.query_path(q).read_text(encoding="utf-8") for q in {c[0] for c in calls}}
     # Oxigraph takes bindings as SEP-0007 substitutions, which must name projected variables: for it the
@@ -975,14 +969,13 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
 def _warm_scaling(folder: Path) -> None:
     """Warm-up of the scaling section: load, validate and build a tiny warehouse once (fills the TBox
     closure cache, parses the shapes and prepares the queries), so that no size pays for it."""
-    from kgcop.runtime.behavior_map import BehaviorMap
-    from kgcop.knowledge.graph import load_application
+    from kgcop.assemble import build_behavior_map
     from kgcop.knowledge.validate import validate
 
     sub = folder / "warm"
     sub.mkdir()
     _, paths = _write_warehouse(20, 0, sub)
-    BehaviorMap(load_application(paths)).generate()
+    build_behavior_map(paths).generate()
     validate(paths)
 
 

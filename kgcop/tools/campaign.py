@@ -65,7 +65,6 @@ from kgcop.resources import data_dir
 from kgcop.sim.laser import LaserConfig
 from kgcop.sim.scenario import (
     AddBehaviorArea,
-    BehaviorAreaSpec,
     Event,
     LaserDropout,
     RobotSpec,
@@ -78,9 +77,14 @@ FORMAT = "kgcop-campaign/1"
 #: version of :func:`generate_case`: a case seed names the same case only for the same version (bump it
 #: whenever the generator changes, and re-derive the regression seeds of tests/test_campaign_regressions.py)
 GENERATOR_VERSION = 1
-INTENTIONS = ("NoDamage", "CompleteTask", "Safety", "Progress")
-#: the paper's default priority (highest first)
-PAPER_PRIORITY = ("NoDamage", "CompleteTask", "Safety", "Progress")
+
+
+def paper_priority() -> tuple[str, ...]:
+    """The bundled control knowledge's default priority (highest first): the paper's four intentions,
+    which the generated worlds' Table-1 SBs use."""
+    from kgcop.knowledge.control import default_spec
+    return tuple(default_spec().default_priority)
+
 MAP_KINDS = ("corridor", "l_corridor", "room")
 TRANSLATIONAL = "translational speed limit"
 ROTATIONAL = "rotational speed limit"
@@ -411,9 +415,10 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
 
     # --- injected BAs, laser dropouts, priority changes ---------------------------------------------------
     events_local: list[dict[str, Any]] = []
+    intentions = paper_priority()
     for i in range(rng.choice([0, 1, 1, 2, 2, 3])):
         eb = rng.choice(["stop", "avoid", "avoid", "no_enter", "no_enter", "drive"])
-        intention = rng.choice(INTENTIONS)
+        intention = rng.choice(intentions)
         if eb == "stop":
             types: tuple[str, ...] = ()
             values: tuple[Any, ...] = ()
@@ -451,10 +456,10 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
                              "remove_at_every_loop": g.chance(0.05)})
     if g.chance(0.2):
         events_local.append({"kind": "dropout", "at": round(g.u(1.0, 20.0) * tscale, 1), "duration": round(g.u(0.2, 2.0), 1)})
-    priority = PAPER_PRIORITY if g.chance(0.4) else tuple(rng.sample(INTENTIONS, 4))
+    priority = intentions if g.chance(0.4) else tuple(rng.sample(intentions, 4))
     if g.chance(0.15):
         events_local.append({"kind": "priority", "at": round(g.u(2.0, 20.0) * tscale, 1),
-                             "priority": tuple(rng.sample(INTENTIONS, 4))})
+                             "priority": tuple(rng.sample(intentions, 4))})
 
     # --- to the map frame ---------------------------------------------------------------------------------
     phi = 0.0 if g.chance(0.4) else g.u(-math.pi, math.pi)
@@ -487,12 +492,12 @@ def generate_case(seed: int, index: int | None = None, profile: str = "full") ->
                 vals = tuple(frame.vector(*v) if isinstance(v, tuple) else v for v in e["values"])
             else:
                 pts, vals = e["points"], e["values"]
-            spec = BehaviorAreaSpec(id=e["id"], EB_type=e["EB_type"], EB_parameter_type=e["types"],
-                                    EB_parameter_value=vals, intention_type=e["intention"],
-                                    coordinates_x=tuple(round(p[0], 6) for p in pts),
-                                    coordinates_y=tuple(round(p[1], 6) for p in pts),
-                                    remove_at_every_loop=e["remove_at_every_loop"])
-            events.append(AddBehaviorArea(e["at"], k, spec, e["duration"], e["frame"]))
+            area = {"id": e["id"], "EB_type": e["EB_type"], "EB_parameter_type": list(e["types"]),
+                    "EB_parameter_value": [list(v) if isinstance(v, tuple) else v for v in vals],
+                    "intention_type": e["intention"],
+                    "coordinates_x": [round(p[0], 6) for p in pts], "coordinates_y": [round(p[1], 6) for p in pts],
+                    "remove_at_every_loop": e["remove_at_every_loop"]}
+            events.append(AddBehaviorArea(e["at"], k, area, e["duration"], e["frame"]))
         elif e["kind"] == "dropout":
             events.append(LaserDropout(e["at"], k, e["duration"]))
         else:
@@ -630,7 +635,8 @@ def fallback_cause(reason: str) -> str:
 QUIESCENT_TIME = 6.0
 
 
-def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True) -> tuple[Any, _Checks, str | None]:
+def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True,
+                  wall_clock: bool = True) -> tuple[Any, _Checks, str | None]:
     """Run a case in closed loop with :func:`kgcop.sim.runner.run_scenario` — exactly what ``kgcop
     simulate`` runs, with the map's graph built in memory (no file is written) — and check the invariants
     after every step (an observer of the run).
@@ -638,7 +644,8 @@ def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True)
     Returns ``(RunResult, checks, stop)``; ``stop`` says why the run ended before its duration (None: it
     did not). With ``early_stop`` the run also ends once the robot has stood still for
     ``QUIESCENT_TIME`` s in a world where nothing will change any more (every human at the end of its
-    path, no event, dropout or BA expiry to come): the standstill is then permanent.
+    path, no event, dropout or BA expiry to come): the standstill is then permanent. ``wall_clock=False``
+    runs without the per-tick deadline and the solver's time limit (outcomes independent of the load).
     """
     from kgcop.sim import runner as R
 
@@ -677,7 +684,8 @@ def simulate_case(case: Case, *, solver: str = "ipopt", early_stop: bool = True)
             return f"standing still for {QUIESCENT_TIME:g} s in a world that no longer changes"
         return None
 
-    result = R.run_scenario(scn, progress=False, solver=solver, graph=_application_graph(case), observer=observe)
+    result = R.run_scenario(scn, progress=False, solver=solver, graph=_application_graph(case), observer=observe,
+                            wall_clock=wall_clock)
     return result, checks, result.ended
 
 
@@ -749,19 +757,22 @@ def standstill_reason(result: Any) -> str:
         return f"safe stop: {last.fallback}"
     fids = set(last.function_ids)
     rel = list(last.relevant_bas)
-    bas = {b.id: b for b in result.behavior_map.bas}
+    bm = result.behavior_map
+    spec = bm.knowledge.control
+    bas = {b.id: b for b in bm.bas}
     if "Standstill" in fids:
-        stop = [b for b in rel if b in bas and bas[b].EB_type == "stop"]
+        stop = [b for b in rel if b in bas and bas[b].EB_type in spec.stop_types]
         return f"stop area {', '.join(stop) or '?'}"
     if "MaximizeTranslationalSpeed" not in fids and "AlignDirection" not in fids:
         return (f"no drive area: the robot is not on a lane to its destination {last.destination}"
                 if last.destination else "no destination")
     here = Point(last.x, last.y).buffer(result.scenario.robot.radius + BLOCKING_DISTANCE)
-    against = [b for b in rel if b in bas and bas[b].EB_type == "no_enter" and bas[b].polygon.intersects(here)]
+    against = [b for b in rel if b in bas and bas[b].EB_type in spec.keep_out_types
+               and bas[b].polygon.intersects(here)]
     if against:
         kinds = sorted({_ba_source(bas[b]) for b in against})
         return f"against no-enter areas ({', '.join(kinds)}): {', '.join(against[:4])}"
-    avoid = [b for b in rel if b in bas and bas[b].EB_type == "avoid"]
+    avoid = [b for b in rel if b in bas and "AvoidArea" in _functions(spec, bas[b].EB_type)]
     if avoid:
         kinds = sorted({_ba_source(bas[b]) for b in avoid})
         return f"stalled at avoid areas ({', '.join(kinds)}): {', '.join(avoid[:4])} (local minimum)"
@@ -774,6 +785,11 @@ BLOCKING_DISTANCE = 0.15
 _SOURCES = {"SB_3": "wall", "SB_4": "pillar", "SB_5": "functional area", "SB_6": "pillar", "SB_7": "functional area",
             "SB_8": "lane border", "SB_9": "wall", "SB_10": "pillar", "SB_11": "human", "SB_12": "human",
             "SB_13": "unknown laser points"}
+
+
+def _functions(spec: Any, eb_type: str) -> set[str]:
+    c = spec.controls.get(eb_type)
+    return set() if c is None else {f.function_id for f in (*c.objectives, *c.constraints)}
 
 
 def _ba_source(ba: Any) -> str:
@@ -795,7 +811,8 @@ def path_exists(result: Any) -> bool:
     lanes = [sa.geometry for sa in bm.store.static if any(c.endswith("#Lane") for c in sa.classes)]
     if not lanes or not scn.goals:
         return False
-    blocked = [ba.polygon for ba in bm.bas if ba.EB_type == "no_enter" and ba.semantic_behavior is not None
+    keep_out = bm.knowledge.control.keep_out_types
+    blocked = [ba.polygon for ba in bm.bas if ba.EB_type in keep_out and ba.semantic_behavior is not None
                and not bm.is_continuous(ba.semantic_behavior)]
     blocked += [o.polygon for o in map_obstacles(bm)]
     blocked += [o.polygon.buffer(0.1, quad_segs=4) for o in scn.obstacles]
@@ -811,13 +828,14 @@ def path_exists(result: Any) -> bool:
 
 
 # ------------------------------------------------------------------------------------------------ running
-def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_stop: bool = True) -> dict[str, Any]:
+def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_stop: bool = True,
+             wall_clock: bool = True) -> dict[str, Any]:
     """Run one case in closed loop and check it; returns its record (``keep``: also the RunResult under
     ``"_result"``, not JSON-serialisable). A crash is a failing run with outcome ``error``."""
     t0 = time.perf_counter()
     rec: dict[str, Any] = {"index": case.index, "seed": case.seed, "kind": case.kind, "info": case.info}
     try:
-        result, checks, stop = simulate_case(case, solver=solver, early_stop=early_stop)
+        result, checks, stop = simulate_case(case, solver=solver, early_stop=early_stop, wall_clock=wall_clock)
         outcome, reason, details = outcome_of(result, stop)
         sm = result.summary
         tt = sm.get("tick_time_ms", {})
@@ -850,10 +868,10 @@ def is_failure(rec: dict[str, Any]) -> bool:
                 or rec.get("outcome") in ("oscillation", "error") or stuck_in_goal)
 
 
-def _work(args: tuple[int, int | None, str, str]) -> dict[str, Any]:
-    seed, index, profile, solver = args
+def _work(args: tuple[int, int | None, str, str, bool]) -> dict[str, Any]:
+    seed, index, profile, solver, wall_clock = args
     case = generate_case(seed, index, profile)
-    return run_case(case, solver=solver)
+    return run_case(case, solver=solver, wall_clock=wall_clock)
 
 
 def _init_worker() -> None:
@@ -864,15 +882,17 @@ def _init_worker() -> None:
 
 def run_campaign(runs: int, seed: int, *, workers: int | None = None, profile: str = "full",
                  solver: str = "ipopt", progress: Callable[[int, int, dict[str, Any]], None] | None = None,
-                 seeds: Sequence[int] | None = None) -> dict[str, Any]:
+                 seeds: Sequence[int] | None = None, wall_clock: bool = True) -> dict[str, Any]:
     """Run ``runs`` cases of campaign ``seed`` on ``workers`` processes (default: the CPU count, at most
     ``runs``) and return the summary (:func:`summarize`). ``seeds`` runs exactly these case seeds instead
-    (reproducing failing runs). ``progress(done, total, record)`` is called after each run."""
-    jobs: list[tuple[int, int | None, str, str]]
+    (reproducing failing runs). ``progress(done, total, record)`` is called after each run.
+    ``wall_clock=False`` runs every case without the per-tick deadline and the solver's time limit, so that
+    the totals do not depend on the machine's load (for comparing two versions)."""
+    jobs: list[tuple[int, int | None, str, str, bool]]
     if seeds is not None:
-        jobs = [(int(s), None, profile, solver) for s in seeds]
+        jobs = [(int(s), None, profile, solver, wall_clock) for s in seeds]
     else:
-        jobs = [(case_seed(seed, i), i, profile, solver) for i in range(runs)]
+        jobs = [(case_seed(seed, i), i, profile, solver, wall_clock) for i in range(runs)]
     total = len(jobs)
     workers = max(1, min(workers or os.cpu_count() or 1, total or 1))
     t0 = time.perf_counter()
@@ -892,8 +912,10 @@ def run_campaign(runs: int, seed: int, *, workers: int | None = None, profile: s
                     progress(len(records), total, rec)
     wall = time.perf_counter() - t0
     records.sort(key=lambda r: (r["index"] if r["index"] is not None else -1, r["seed"]))
-    return summarize(records, seed=seed, wall_time=wall, workers=workers, profile=profile, solver=solver,
-                     seeds=seeds)
+    out = summarize(records, seed=seed, wall_time=wall, workers=workers, profile=profile, solver=solver,
+                    seeds=seeds)
+    out["wall_clock"] = wall_clock
+    return out
 
 
 def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float, workers: int,
@@ -1052,12 +1074,7 @@ def export_case(case: Case, folder: Path) -> Path:
     events = []
     for ev in scn.events:
         if isinstance(ev, AddBehaviorArea):
-            a = ev.area
-            e: dict[str, Any] = {"at": ev.at, "frame": ev.frame, "add_behavior_area": {
-                "id": a.id, "EB_type": a.EB_type, "EB_parameter_type": list(a.EB_parameter_type),
-                "EB_parameter_value": [list(v) if isinstance(v, tuple) else v for v in a.EB_parameter_value],
-                "intention_type": a.intention_type, "coordinates_x": list(a.coordinates_x),
-                "coordinates_y": list(a.coordinates_y), "remove_at_every_loop": a.remove_at_every_loop}}
+            e: dict[str, Any] = {"at": ev.at, "frame": ev.frame, "add_behavior_area": dict(ev.area)}
             if ev.duration is not None:
                 e["duration"] = ev.duration
             events.append(e)

@@ -97,7 +97,7 @@ def _exp2(result: RunResult) -> list[Claim]:
 def _exp3(result: RunResult) -> list[Claim]:
     out = reached(result, ["G1", "G2"]) + safe_run_claims(result)
     bm = result.behavior_map
-    drive = [b for b in bm.bas if b.EB_type == "drive"]
+    drive = [b for b in bm.bas if b.EB_type in bm.knowledge.control.drive_types]
     on_l2 = bool(drive) and all("L2" in b.source_sas for b in drive)
     out.append(Claim("after G1 the drive area moves to lane L2", on_l2,
                      ", ".join(f"{b.id} on {'+'.join(b.source_sas)}" for b in drive) or "no drive area"))

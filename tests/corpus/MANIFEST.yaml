@@ -1193,7 +1193,7 @@ cases:
   - file: scenarios/ba_unknown_eb.yaml
     run: scenario
     exit: 1
-    words: ["node events[0].add_behavior_area.EB_type", "'hover'", "not one of"]
+    words: ["node events[0].add_behavior_area.EB_type", "'hover'", "is unknown"]
     covers: [unknown-eb]
     what: "an unknown EB type"
   - file: scenarios/ba_unknown_intention.yaml
