@@ -26,8 +26,8 @@ except PackageNotFoundError:  # running from a source tree that was never instal
     __version__ = "0+unknown"
 
 _EXPORTS = {
-    "assemble": "kgcop.assemble",
-    "RobotDescription": "kgcop.assemble",
+    "assemble": "kgcop.assembly",
+    "RobotDescription": "kgcop.assembly",
     "validate": "kgcop.knowledge.validate",
     "Report": "kgcop.knowledge.validate",
     "load_application": "kgcop.knowledge.graph",

@@ -87,15 +87,15 @@ def paper_files() -> list[Path]:
 @cache
 def paper_knowledge() -> Any:
     """The compiled knowledge of :func:`paper_files`, once per process (do not mutate it)."""
-    from kgcop.assemble import compile_sources
+    from kgcop.assembly import compile_sources
     return compile_sources([str(p) for p in paper_files()])
 
 
 def controller(spec: Any = None, **kwargs: Any) -> Any:
-    """A controller stage (:func:`kgcop.assemble.build_controller`) with the bundled control specification
+    """A controller stage (:func:`kgcop.assembly.build_controller`) with the bundled control specification
     unless ``spec`` is given; ``kwargs`` as for build_controller (``robot``, ``solver``, ``mpc``, ``safety``,
     ``wall_clock``)."""
-    from kgcop.assemble import build_controller
+    from kgcop.assembly import build_controller
     return build_controller(spec if spec is not None else bundled_control(), **kwargs)
 
 

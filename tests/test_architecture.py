@@ -1,7 +1,7 @@
 """The seam between knowledge and runtime, and the one way to assemble a controller.
 
 * ``kgcop.runtime`` never imports an RDF library (checked in a fresh interpreter, every runtime module);
-* only :mod:`kgcop.assemble` constructs a :class:`~kgcop.runtime.safety.Controller` inside the package;
+* only :mod:`kgcop.assembly` constructs a :class:`~kgcop.runtime.safety.Controller` inside the package;
 * control knowledge and intentions written in an application file reach every command: a new elementary
   behavior with its EB control changes what ``kgcop cop`` prints and how ``kgcop simulate`` drives; a new
   intention is accepted in a priority on the command line.
@@ -58,7 +58,7 @@ def test_only_assemble_constructs_a_controller():
         for node in ast.walk(tree):
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "Controller":
                 makers.append(str(path.relative_to(PACKAGE)))
-    assert makers == ["assemble.py"], makers
+    assert makers == ["assembly.py"], makers
 
 
 # ------------------------------------------------------------------------- control knowledge from a file
@@ -148,3 +148,14 @@ def test_an_intention_declared_in_a_file_is_used_in_a_priority_through_the_cli(c
     # and a priority that leaves it out is refused like any incomplete priority
     assert main([*base, "--priority", "NoDamage,CompleteTask,Safety,Progress"]) == 1
     assert "missing: Careful" in capsys.readouterr().err
+
+
+def test_the_readme_python_example_runs(monkeypatch, capsys):
+    """The README's Python example, run as written (from the repository root, where data/ is)."""
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    block = readme.split("```python\n", 1)[1].split("```", 1)[0]
+    monkeypatch.chdir(root)
+    exec(compile(block, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "Command(" in out and "MaximizeTranslationalSpeed" in out

@@ -13,6 +13,8 @@ import pytest
 from kgcop.cli import main
 from kgcop.tools import bench
 
+pytestmark = pytest.mark.slow
+
 
 def _finite(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)

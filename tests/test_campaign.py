@@ -27,6 +27,7 @@ QUICK_RUNS = 50
 QUICK_SEED = 7
 
 
+@pytest.mark.slow
 def test_quick_campaign_keeps_every_invariant(tmp_path, capsys):
     """The quick profile through the CLI. Without wall-clock limits (inherited by the forked workers) the
     figures do not depend on the machine's load; the deadline and the solver's time limit are tested in
@@ -108,6 +109,7 @@ def test_exported_case_loads_as_a_scenario(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------ the driver
+@pytest.mark.slow
 def test_the_campaign_driver_is_the_simulate_runner_tick_for_tick():
     import json as _json
 

@@ -33,7 +33,11 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from kgcop.tools import campaign
+
+pytestmark = pytest.mark.slow
 
 assert campaign.GENERATOR_VERSION == 1, "the seeds below name cases of generator version 1: re-derive them"
 

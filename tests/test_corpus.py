@@ -25,7 +25,7 @@ import yaml
 from _guards import guarded
 
 import kgcop.knowledge.validate  # noqa: F401  (RDF libraries load their plugins before any file guard)
-from kgcop.assemble import compile_sources
+from kgcop.assembly import compile_sources
 from kgcop.cli import main
 from kgcop.errors import EXIT_INVALID, EXIT_UNREADABLE, KgcopError
 from kgcop.knowledge import io

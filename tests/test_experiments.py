@@ -15,6 +15,8 @@ from kgcop.sim.runner import run_scenario
 from kgcop.sim.scenario import load_scenario
 from kgcop.tools.experiments import EXPERIMENTS, compare_exp1
 
+pytestmark = pytest.mark.slow
+
 _RUNS: dict[str, object] = {}
 
 

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from kgcop.assemble import compile_sources
+from kgcop.assembly import compile_sources
 from kgcop.errors import InvalidInput
 from kgcop.resources import data_dir
 from kgcop.runtime.behavior_map import BehaviorMap

@@ -37,11 +37,13 @@ from hypothesis import strategies as st
 
 import kgcop.knowledge.validate  # noqa: F401  (RDF libraries load their plugins before any file guard)
 from kgcop import resources
-from kgcop.assemble import compile_sources
+from kgcop.assembly import compile_sources
 from kgcop.cli import main
 from kgcop.errors import KgcopError
 from kgcop.sim.runner import build_loop
 from kgcop.sim.scenario import load_scenario
+
+pytestmark = pytest.mark.slow
 
 DATA = resources.data_dir()
 RDF_SEEDS = sorted(p for p in DATA.rglob("*") if p.suffix in (".ttl", ".jsonld", ".geojson"))

@@ -10,7 +10,7 @@ from pathlib import Path
 import jsonschema
 import pytest
 
-from kgcop.assemble import compile_sources
+from kgcop.assembly import compile_sources
 from kgcop.errors import EXIT_INVALID, EXIT_UNREADABLE, InvalidInput, KgcopError, UnreadableInput, UnsafeInput
 from kgcop.resources import schema_path
 from kgcop.sim.metrics import RunMetrics

@@ -60,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Build the behavior map and write it; returns the exit code."""
-    from kgcop.assemble import build_behavior_map
+    from kgcop.assembly import build_behavior_map
     from kgcop.runtime.behavior_map import bas_to_geojson
 
     files = [*args.maps, *args.behaviors]

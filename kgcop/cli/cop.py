@@ -51,7 +51,7 @@ def _pose(text: str) -> tuple[float, float, float]:
 
 def run(args: argparse.Namespace) -> int:
     """Print the COP for the pose; return the exit code."""
-    from kgcop.assemble import RobotDescription, assemble
+    from kgcop.assembly import RobotDescription, assemble
 
     x, y, theta = _pose(args.robot)
     if not (args.radius > 0 and args.v_max >= 0 and args.horizon >= 1 and args.dt > 0):

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from kgcop.assemble import RobotDescription, assemble, compile_sources
+from kgcop.assembly import RobotDescription, assemble, compile_sources
 from kgcop.errors import InvalidInput, KgcopError
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.behavior_map import BehaviorMap
@@ -112,7 +112,7 @@ def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
 
 
 def robot_description(scn: Scenario) -> RobotDescription:
-    """The :class:`~kgcop.assemble.RobotDescription` of a scenario's robot."""
+    """The :class:`~kgcop.assembly.RobotDescription` of a scenario's robot."""
     r = scn.robot
     return RobotDescription(radius=r.radius, v_max=r.v_max, omega_max=r.omega_max, kinematics=r.kinematics,
                             dt=scn.dt)
@@ -120,7 +120,7 @@ def robot_description(scn: Scenario) -> RobotDescription:
 
 def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, solver: str = "ipopt",
                graph: Any = None, wall_clock: bool = True) -> ControlLoop:
-    """The control loop for a scenario, through :func:`kgcop.assemble.assemble`: the knowledge of its map and
+    """The control loop for a scenario, through :func:`kgcop.assembly.assemble`: the knowledge of its map and
     SB files (``graph``: an application graph or compiled knowledge to use instead), its robot, its SB
     subset, its priority (``priority`` overrides it). Everything the scenario names that depends on the
     knowledge — the priorities, the injected BAs of its events, the goals — is checked here, before the
@@ -198,7 +198,7 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
     called with each tick's diagnostics; ``graph`` is the application graph to use instead of loading
     the scenario's files; ``observer(step)`` is called after each step (:class:`Step`) and may end the run
     by returning the reason (recorded in :attr:`RunResult.ended`). ``wall_clock=False`` lifts the per-tick
-    deadline and the solver's time limit (:func:`kgcop.assemble.assemble`), so that outcomes do not depend
+    deadline and the solver's time limit (:func:`kgcop.assembly.assemble`), so that outcomes do not depend
     on the machine's load.
     """
     loop = build_loop(scn, priority, solver=solver, graph=graph, wall_clock=wall_clock)

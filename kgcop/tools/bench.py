@@ -570,7 +570,7 @@ def record_mpc(solver: str, fraction: float = 1.0, max_ticks: int | None = None
                ) -> tuple[list[list[MPCRecord]], list[float], int]:
     """Closed-loop runs of :func:`mpc_scenes` with the full controller (unicycle, Euler integration, no
     simulator); returns per scene the recorded ticks, the controller step times (ms) and the fallbacks."""
-    from kgcop.assemble import build_controller
+    from kgcop.assembly import build_controller
     from kgcop.knowledge.control import default_spec
     from kgcop.runtime.safety import SafetySettings
 
@@ -969,7 +969,7 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
 def _warm_scaling(folder: Path) -> None:
     """Warm-up of the scaling section: load, validate and build a tiny warehouse once (fills the TBox
     closure cache, parses the shapes and prepares the queries), so that no size pays for it."""
-    from kgcop.assemble import build_behavior_map
+    from kgcop.assembly import build_behavior_map
     from kgcop.knowledge.validate import validate
 
     sub = folder / "warm"
