@@ -156,6 +156,6 @@ def test_the_readme_python_example_runs(monkeypatch, capsys):
     readme = (root / "README.md").read_text(encoding="utf-8")
     block = readme.split("```python\n", 1)[1].split("```", 1)[0]
     monkeypatch.chdir(root)
-    exec(compile(block, "README.md", "exec"), {})
+    exec(compile(block, "README.md", "exec"), {})  # noqa: S102 - the README, our own file
     out = capsys.readouterr().out
     assert "Command(" in out and "MaximizeTranslationalSpeed" in out

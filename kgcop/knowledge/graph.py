@@ -45,8 +45,8 @@ from rdflib.namespace import RDF, RDFS
 
 from kgcop import resources
 from kgcop.errors import InvalidInput
-from kgcop.knowledge.names import local_name
 from kgcop.knowledge import io
+from kgcop.knowledge.names import local_name
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL
 
 #: Used when neither the application files nor control.ttl give a kg:PriorityBetweenIntentions.

@@ -49,8 +49,8 @@ from rdflib.plugins.stores.memory import Memory
 from kgcop import resources
 from kgcop.errors import UnreadableInput, UnsafeInput
 from kgcop.knowledge.names import display
+from kgcop.knowledge.vocab import APP, GEO, OWL, SH
 from kgcop.runtime.values import MAX_WKT_NESTING, wkt_nesting
-from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
 
 #: Largest application file kgcop reads, in bytes (32 MiB). Larger files are refused unread.
 MAX_FILE_BYTES: int = 32 * 1024 * 1024

@@ -40,8 +40,8 @@ from rdflib.namespace import RDF, RDFS
 from kgcop import resources, units
 from kgcop.errors import InvalidInput, Problem, UnreadableInput
 from kgcop.knowledge import graph as kgraph
-from kgcop.knowledge.names import display
 from kgcop.knowledge import io
+from kgcop.knowledge.names import display
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
 
 _LIST_LIMIT = 10_000
