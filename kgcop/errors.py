@@ -111,6 +111,13 @@ class UnsafeInput(KgcopError):
     exit_code = EXIT_UNREADABLE
 
 
+class UsageError(KgcopError):
+    """A command line that cannot be carried out as given (an unknown key for an option, ...): exit 2 like
+    argparse's own usage errors."""
+
+    exit_code = EXIT_UNREADABLE
+
+
 class InvalidInput(KgcopError):
     """A file was read but its content is wrong (e.g. unknown EB, bad parameters)."""
 

@@ -97,8 +97,8 @@ def test_targets_and_markdown(report):
     assert at_10k and all(t["status"] == "NOT RUN" for t in at_10k)  # only size 100 ran
     assert len(r["misses"]) == sum(t["status"] == "MISS" for t in r["targets"])
     assert md.startswith("Produced by `kgcop bench --quick")
-    assert "**(1) Tick breakdown" in md and "**Targets (issue 6)**" in md and "|---|" in md
-    assert bench.render_markdown(r) == md and "Targets (issue 6)" in bench.render_text(r)
+    assert "**(1) Tick breakdown" in md and "**Targets**" in md and "|---|" in md
+    assert bench.render_markdown(r) == md and "Targets" in bench.render_text(r)
 
 
 def test_projection_rewrite_for_oxigraph():

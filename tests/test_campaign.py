@@ -51,6 +51,8 @@ def test_quick_campaign_keeps_every_invariant(tmp_path, capsys):
     assert s["goals_reached"] >= QUICK_RUNS // 10, "the robots should reach goals, not only stand"
     for f in s["failing_runs"]:
         assert {"seed", "outcome", "reason"} <= set(f)
+    # every run is listed with its case seed, so a stuck one can be exported with --case SEED
+    assert [r["seed"] for r in s["run_list"]] == [campaign.case_seed(QUICK_SEED, i) for i in range(QUICK_RUNS)]
     assert "goals reached" in table and "collisions" in table
     assert code == (0 if not s["failing_runs"] else 1)
 

@@ -27,3 +27,32 @@ def test_unknown_command_is_a_usage_error(capsys):
         main(["frobnicate"])
     assert exc.value.code == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+def test_demo_only_takes_keys_and_prefixes_and_refuses_unknown_ones(capsys):
+    from kgcop.cli.demo import select_experiments
+    from kgcop.tools.experiments import EXPERIMENTS
+
+    assert [e.key for e in select_experiments("exp1", EXPERIMENTS)] == ["exp1_progress_first", "exp1_safety_first"]
+    assert [e.key for e in select_experiments("exp3_goal_change,exp2", EXPERIMENTS)] == \
+        ["exp2_injected_areas", "exp3_goal_change"]
+    assert main(["demo", "--only", "exp9"]) == 2
+    err = capsys.readouterr().err
+    assert "exp9" in err and "exp1_progress_first" in err and "Traceback" not in err
+
+
+def test_help_texts_carry_no_rest_markup(capsys):
+    from kgcop.cli import COMMANDS
+    for name in COMMANDS:
+        with pytest.raises(SystemExit):
+            main([name, "--help"])
+        out = capsys.readouterr().out
+        assert "``" not in out and ":func:" not in out and ":class:" not in out, name
+
+
+def test_format_json_answers_in_json_on_errors_too(tmp_path, capsys):
+    import json
+    assert main(["cop", "--map", str(tmp_path / "missing.geojson"), "--behaviors", str(tmp_path / "b.ttl"),
+                 "--robot", "1,2,0", "--format", "json"]) == 2
+    out = json.loads(capsys.readouterr().out)
+    assert out["exit_code"] == 2 and "missing.geojson" in out["error"]["file"] and out["error"]["message"]

@@ -26,6 +26,14 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+def plain_text(doc: str) -> str:
+    """A module docstring as help text: reST roles and literals (``x``, :func:`x`) shown as plain text."""
+    import re
+    doc = re.sub(r":[a-z]+:`~?([^`]+)`", lambda m: m.group(1).rsplit(".", 1)[-1] if "~" in m.group(0)
+                 else m.group(1), doc)
+    return doc.replace("``", "")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="kgcop", description="Program how a mobile robot moves by annotating a map.")
     parser.add_argument("--version", action="version", version=f"kgcop {__version__}")
@@ -46,13 +54,17 @@ def main(argv: list[str] | None = None) -> int:
     command = argv[0]
     module_name, help_text = COMMANDS[command]
     module = importlib.import_module(module_name)
-    sub = argparse.ArgumentParser(prog=f"kgcop {command}", description=module.__doc__ or help_text,
+    sub = argparse.ArgumentParser(prog=f"kgcop {command}", description=plain_text(module.__doc__ or help_text),
                                   formatter_class=argparse.RawDescriptionHelpFormatter)
     module.add_arguments(sub)
     args = sub.parse_args(argv[1:])
     try:
         return int(module.run(args) or 0)
     except KgcopError as exc:
+        if getattr(args, "format", None) == "json":   # a machine reads the output: the error in JSON too
+            import json
+            print(json.dumps({"command": command, "exit_code": exc.exit_code,
+                              "error": exc.problem.to_dict()}, indent=2))
         print(f"kgcop {command}: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:

@@ -11,14 +11,31 @@ import argparse
 import time
 from pathlib import Path
 
-from kgcop.errors import EXIT_INVALID, EXIT_OK
+from kgcop.errors import EXIT_INVALID, EXIT_OK, UsageError
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("kgcop-demo"),
                    help="folder for the figures and run files (default ./kgcop-demo)")
-    p.add_argument("--only", help="comma-separated experiment keys (default: all)")
+    p.add_argument("--only", help="comma-separated experiment keys or unique prefixes of them, e.g. exp1,exp3 "
+                                  "(default: all)")
     p.add_argument("--animate", action="store_true", help="also write animation.gif per experiment")
+
+
+def select_experiments(only: str | None, experiments: list) -> list:
+    """The experiments named by ``--only`` (keys, or prefixes matching one or more keys), in their order;
+    all without ``--only``. An item that matches no key is a usage error listing the keys."""
+    if not only:
+        return list(experiments)
+    keys = [e.key for e in experiments]
+    wanted: set[str] = set()
+    for item in (s.strip() for s in only.split(",")):
+        hits = [k for k in keys if k == item] or [k for k in keys if item and k.startswith(item)]
+        if not hits:
+            raise UsageError(f"--only {item!r} names no experiment", node="--only",
+                             fix=f"use keys or prefixes of: {', '.join(keys)}")
+        wanted.update(hits)
+    return [e for e in experiments if e.key in wanted]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.sim.scenario import load_scenario
     from kgcop.tools.experiments import EXPERIMENTS, compare_exp1
 
+    chosen = select_experiments(args.only, EXPERIMENTS)
     files = sorted(p for p in (data_dir() / "behaviors").iterdir() if p.suffix in (".ttl", ".jsonld")) + \
         sorted(p for p in (data_dir() / "maps").iterdir() if p.suffix in (".ttl", ".jsonld", ".geojson"))
     for f in files:  # each file on its own: the maps reuse ids (L1, G1) and the SB files are alternatives
@@ -38,7 +56,6 @@ def run(args: argparse.Namespace) -> int:
             print(report.to_text())
             return EXIT_INVALID
 
-    chosen = [e for e in EXPERIMENTS if not args.only or e.key in args.only.split(",")]
     results = {}
     rows = []
     ok = True

@@ -23,7 +23,7 @@ Four sections, each a plain dict in the JSON report (format :data:`FORMAT`):
 
 Every figure is a median and a p95 (numpy's linear-interpolation percentile) over repeated runs after a
 warm-up; times are wall-clock (``time.perf_counter``) in ms unless the key says ``_s``. The targets of
-issue 6 (:data:`TARGETS`) are evaluated with PASS / MISS / NOT RUN and a plain sentence for every miss.
+the project (:data:`TARGETS`) are evaluated with PASS / MISS / NOT RUN and a plain sentence for every miss.
 The report records the machine (CPU model, cores, load average before and after: the figures are only
 comparable on an otherwise idle machine) and the versions of Python and of the libraries that do the work.
 :func:`render_text` and :func:`render_markdown` turn a report into tables.
@@ -246,7 +246,7 @@ def machine_info() -> dict[str, Any]:
 # ------------------------------------------------------------------------------------------------ targets
 @dataclass(frozen=True)
 class Target:
-    """A target of issue 6: ``value <op> threshold``."""
+    """A benchmark target: ``value <op> threshold``."""
 
     id: str
     description: str
@@ -912,12 +912,12 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
     sparql_rows: list[dict[str, Any]] = []
     if "sparql" in cfg.sections:
         t0, c0 = time.perf_counter(), time.process_time()
-        log("(4) SPARQL engines on the paper application graph")
+        log("(2) SPARQL engines on the paper application graph")
         sparql_rows.append(_paper_graph_sparql(cfg))
         done("sparql_paper", t0, c0)
     if "scaling" in cfg.sections or "sparql" in cfg.sections:
         t0, c0 = time.perf_counter(), time.process_time()
-        log("(2) scaling on synthetic warehouses" if "scaling" in cfg.sections else
+        log("(3) scaling on synthetic warehouses" if "scaling" in cfg.sections else
             "(4) SPARQL engines on synthetic warehouses")
         rows = []
         with tempfile.TemporaryDirectory(prefix="kgcop-bench-") as d:
@@ -941,7 +941,7 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
         done("scaling", t0, c0)
     if "mpc" in cfg.sections:
         t0, c0 = time.perf_counter(), time.process_time()
-        log("(3) MPC solvers on recorded COPs")
+        log("(4) MPC solvers on recorded COPs")
         sections["mpc"] = mpc_section(cfg, log)
         done("mpc", t0, c0)
     if "sparql" in cfg.sections:
@@ -1060,6 +1060,24 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
                      "target applies to the default solver (ipopt); sqpmethod rows are for comparison."
                      + ("" if sec["ticks"]["max_ticks"] is None else
                         f" '(cut)': the run was limited to {sec['ticks']['max_ticks']} ticks.")]))
+    if "sparql" in sec:
+        head = ["graph", "triples", "queries", "rdflib (memory), ms", "oxrdflib, ms", "pyoxigraph, ms",
+                "rdflib / oxrdflib", "rdflib / pyoxigraph", "results"]
+        rows = []
+        for g in sec["sparql"]["graphs"]:
+            e = g["engines"]
+            rows.append([g["graph"], str(g["triples"]), str(g["queries"]), _mp(e.get("rdflib")),
+                         _mp(e.get("oxrdflib")), _mp(e.get("pyoxigraph")), _x(g["ratios"].get("oxrdflib")),
+                         _x(g["ratios"].get("pyoxigraph")),
+                         "equal" if g["equal"] else f"MISMATCH ({g['mismatch_count']}) {g['errors'] or ''}".strip()])
+        notes = [("All queries a BehaviorMap runs at construction (Algorithms 1-2, tables, map), replayed with "
+                 "the same bindings; times are the whole set of queries per pass.")]
+        if sec["sparql"]["graphs"]:
+            big = max(sec["sparql"]["graphs"], key=lambda g: g["triples"])
+            worst = sorted(big["per_query"].items(), key=lambda kv: -(kv[1].get("rdflib") or 0))[:4]
+            notes.append(f"Slowest queries on {big['graph']} (rdflib ms -> pyoxigraph ms): " + ", ".join(
+                f"{q} x{v['calls']} {_f(v.get('rdflib'))} -> {_f(v.get('pyoxigraph'))}" for q, v in worst) + ".")
+        out.append(("(2) SPARQL engines, Algorithm 1-2 queries, median / p95", head, rows, notes))
     if "scaling" in sec:
         head = ["static SAs", "BAs", "load + validate, s", "build (SPARQL), ms", "full regeneration, ms",
                 "per-tick update, ms", "regen / update", "whole tick, ms", "peak RSS delta, MiB"]
@@ -1081,12 +1099,12 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
             notes.append(f"Growth {g['from']} -> {g['to']} static SAs (t ~ n^k): build k={_f(g['build_exponent'])}, "
                          f"regeneration k={_f(g['regen_exponent'])}, update k={_f(g['update_exponent'])}, "
                          f"whole tick k={_f(g['whole_tick_exponent'])}.")
-        out.append(("(2) Scaling on synthetic warehouse maps, median / p95", head, rows, notes))
+        out.append(("(3) Scaling on synthetic warehouse maps, median / p95", head, rows, notes))
         head = ["static SAs"] + [label for _, label in STAGES] + ["goal reached", "fallbacks"]
         rows = [[str(r["static_sas"])] + [_mp(r["whole_tick"]["stages"][k]) for k, _ in STAGES] +
                 ["yes" if r["whole_tick"]["goal_reached"] else "no", str(r["whole_tick"]["fallbacks"])]
                 for r in sec["scaling"]["sizes"]]
-        out.append(("(2b) Whole tick on the synthetic maps by stage, ms, median / p95", head, rows, []))
+        out.append(("(3b) Whole tick on the synthetic maps by stage, ms, median / p95", head, rows, []))
     if "mpc" in sec:
         m = sec["mpc"]
         head = ["solver", "default call, ms", "default solver only, ms", "baseline call, ms",
@@ -1098,31 +1116,13 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
                 for r in m["solvers"]]
         step = "; ".join(f"{k} {_mp(v['step_ms'])} ms ({v['fallbacks']} fallbacks)"
                          for k, v in m["controller_step"].items())
-        out.append(("(3) MPC on the same recorded COPs, median / p95", head, rows,
+        out.append(("(4) MPC on the same recorded COPs, median / p95", head, rows,
                     [(f"{m['recorded_cops']} COPs recorded in closed loop ({'; '.join(m['scenes'])}); the baseline "
                      f"rebuilds a casadi.Opti problem and calls solve() on one COP in {m['baseline_every']}, "
                      "interleaved with the default."),
                      (f"IPOPT / sqpmethod (default call, median): {_x(m['ratio_ipopt_over_sqpmethod'])} "
                      f"(p95 {_x(m['ratio_ipopt_over_sqpmethod_p95'])})."),
                      f"Whole controller step in closed loop (monitors + Algorithm 3 + MPC + safety): {step}."]))
-    if "sparql" in sec:
-        head = ["graph", "triples", "queries", "rdflib (memory), ms", "oxrdflib, ms", "pyoxigraph, ms",
-                "rdflib / oxrdflib", "rdflib / pyoxigraph", "results"]
-        rows = []
-        for g in sec["sparql"]["graphs"]:
-            e = g["engines"]
-            rows.append([g["graph"], str(g["triples"]), str(g["queries"]), _mp(e.get("rdflib")),
-                         _mp(e.get("oxrdflib")), _mp(e.get("pyoxigraph")), _x(g["ratios"].get("oxrdflib")),
-                         _x(g["ratios"].get("pyoxigraph")),
-                         "equal" if g["equal"] else f"MISMATCH ({g['mismatch_count']}) {g['errors'] or ''}".strip()])
-        notes = [("All queries a BehaviorMap runs at construction (Algorithms 1-2, tables, map), replayed with "
-                 "the same bindings; times are the whole set of queries per pass.")]
-        if sec["sparql"]["graphs"]:
-            big = max(sec["sparql"]["graphs"], key=lambda g: g["triples"])
-            worst = sorted(big["per_query"].items(), key=lambda kv: -(kv[1].get("rdflib") or 0))[:4]
-            notes.append(f"Slowest queries on {big['graph']} (rdflib ms -> pyoxigraph ms): " + ", ".join(
-                f"{q} x{v['calls']} {_f(v.get('rdflib'))} -> {_f(v.get('pyoxigraph'))}" for q, v in worst) + ".")
-        out.append(("(4) SPARQL engines, Algorithm 1-2 queries, median / p95", head, rows, notes))
     return out
 
 
@@ -1158,7 +1158,7 @@ def render_text(report: dict[str, Any]) -> str:
         out.extend("  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows)
         out.extend(notes)
         out.append("")
-    out.append("Targets (issue 6)")
+    out.append("Targets")
     out.extend(_target_lines(report))
     if report["misses"]:
         out.append("")
@@ -1188,7 +1188,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         out.extend(f"{n}" for n in notes)
         if notes:
             out.append("")
-    out.append("**Targets (issue 6)**")
+    out.append("**Targets**")
     out.append("")
     out.extend(f"- {line}" for line in _target_lines(report))
     if report["misses"]:

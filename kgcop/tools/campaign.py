@@ -975,6 +975,9 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         "wall_time_s": round(wall_time, 1),
         "workers": workers,
         "failing_runs": failing,
+        #: every run with its case seed, so that any of them can be rerun or exported with --case SEED
+        "run_list": [{"index": r["index"], "seed": r["seed"], "kind": r["kind"], "outcome": r["outcome"],
+                      "reason": r.get("reason", "")} for r in records],
     }
 
 
