@@ -439,3 +439,10 @@ def test_yaml_path_formatting() -> None:
     assert yaml_path(("robot", "limits", 1)) == "robot.limits[1]"
     assert yaml_path(()) == "(top level)"
     assert yaml_path(("expect", "min_clearance", "a b")) == 'expect.min_clearance["a b"]'
+
+
+def test_a_goal_typo_is_reported_at_the_goal_not_at_the_correct_expectation(tree: Path) -> None:
+    err = fails(tree, edit("goals: [G1, G2]", "goals: [G1, Gg2]"))
+    assert err.problem.node == "goals[1]", str(err)
+    assert "'Gg2' is not in the map" in str(err) and "did you mean 'G2'" in str(err)
+    assert "G1, G2" in err.problem.fix            # the map's own goals, not an example from elsewhere

@@ -161,6 +161,17 @@ def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, so
     for ev in scn.events:
         if isinstance(ev, SetGoal):
             _check_goal(scn, bm, ev.goal, ("events", ev.index, "set_goal"))
+    targets = [*scn.goals, *(ev.goal for ev in scn.events if isinstance(ev, SetGoal))]
+    if scn.expect is not None:
+        import difflib
+        for key in ("goals_reached", "goals_not_reached"):
+            for j, g in enumerate(getattr(scn.expect, key)):
+                if g not in targets:
+                    near = difflib.get_close_matches(g, sorted(set(targets)), n=1, cutoff=0.5)
+                    raise scn.located(InvalidInput(
+                        f"'{g}' is not among the goals or set_goal events" + (f"; did you mean '{near[0]}'?"
+                                                                               if near else ""),
+                        fix=f"use one of: {', '.join(sorted(set(targets)))}"), ("expect", key, j))
     return loop
 
 

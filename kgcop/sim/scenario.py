@@ -720,13 +720,8 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
                     _check_ring([q[0] for q in ring], [q[1] for q in ring], (section, i, "polygon"), out)
 
     exp = d.get("expect", {})
-    for key in ("goals_reached", "goals_not_reached"):
-        for j, g in enumerate(exp.get(key, [])):
-            if g not in goal_targets:
-                near = difflib.get_close_matches(g, sorted(goal_targets), n=1, cutoff=0.5)
-                out.add(("expect", key, j), f"'{g}' is not among the goals or set_goal events"
-                        + (f"; did you mean '{near[0]}'?" if near else ""),
-                        f"use one of: {', '.join(sorted(goal_targets))}")
+    # the goals that expect names are checked against the goals by kgcop.sim.runner.build_loop, after the
+    # goals themselves are checked against the map (a typo in goals: must not be suggested for expect:)
     if "max_time" in exp and exp["max_time"] > duration:
         out.add(("expect", "max_time"), f"max_time {exp['max_time']} s is after the end of the run ({duration} s)",
                 "lower max_time or extend duration")
