@@ -42,6 +42,14 @@ REQUIRED = {
     "bom", "crlf", "empty-file", "binary-garbage", "deep-nesting", "long-list", "geojson-feature-incomplete",
 }
 
+#: issue 13 (hardening v2): each class of hostile input it lists needs several cases
+ISSUE13 = {
+    "jsonld-dropped-statements",
+}
+REQUIRED |= ISSUE13
+#: cases each issue-13 class needs at least
+ISSUE13_MIN_CASES = 3
+
 CTX = "https://w3id.org/kgcop/context.jsonld"
 TTL_HEAD = "@prefix : <https://w3id.org/kgcop/app/> .\n@prefix kg: <https://w3id.org/kgcop#> .\n" \
            "@prefix geo: <http://www.opengis.net/ont/geosparql#> .\n"
@@ -138,6 +146,9 @@ def test_manifest_entries_are_complete_and_cover_the_issue_list():
         assert (c["run"] == "scenario") == c["file"].startswith("scenarios/"), c
     covered = {tag for c in CASES for tag in c["covers"]}
     assert REQUIRED <= covered, f"not covered: {sorted(REQUIRED - covered)}"
+    for tag in sorted(ISSUE13):
+        n = sum(tag in c["covers"] for c in CASES)
+        assert n >= ISSUE13_MIN_CASES, f"issue 13 class {tag} has {n} case(s), needs {ISSUE13_MIN_CASES}"
     for tag in sorted(t for t in REQUIRED if t.startswith("geometry-")):  # each in WKT and in GeoJSON
         suffixes = {Path(c["file"]).suffix for c in CASES if tag in c["covers"] and c["file"].startswith("geometry/")}
         assert {".ttl", ".geojson"} <= suffixes, (tag, suffixes)

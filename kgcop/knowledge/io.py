@@ -14,6 +14,14 @@ other than the one named (plus kgcop's own bundled files, such as the JSON-LD co
   ``null`` or an inline object without ``@import``. The bundled IRI is replaced by the bundled context
   document, so rdflib receives a self-contained document and has nothing to fetch. Remote or relative
   contexts are refused.
+* Nothing written in a JSON-LD file may vanish on the way into the graph. Named graphs (a nested
+  ``{"@id": ..., "@graph": [...]}``, a top-level ``@id`` next to ``@graph``, ``@container: @graph`` terms)
+  are merged into the one knowledge graph. What JSON-LD processing would drop without a word is refused,
+  naming the node: ``null`` values (and ``@context: null``), keys of keyword form that are no keyword
+  (``@comment``), blank-node keys, value objects with other keys or a ``@language`` on a number, ``@nest``
+  keys (``properties``, ``relations``) that are not objects, inline contexts that map a term to null or
+  change ``@vocab`` / ``@base``; and a node with properties that still yields no statement.
+* Lone surrogates (``\ud800`` escapes) in any name or text are refused: they are not characters.
 * ``owl:imports`` anywhere is refused (kgcop never follows imports; loading all files yourself is explicit).
 * SHACL statements (``sh:`` vocabulary, e.g. ``sh:sparql``) in application files are refused: kgcop
   validates with its bundled shapes only.
@@ -346,32 +354,68 @@ def _json_loads(text: str, name: str) -> Any:
         raise UnreadableInput("JSON nesting is too deep", file=name, fix="flatten the document") from None
 
 
-def _resolve_context(ctx: Any, name: str) -> Any:
-    """Return a self-contained copy of the context value ``ctx``; refuse anything that would be fetched."""
+def _resolve_context(ctx: Any, name: str, node: str | None = None) -> Any:
+    """Return a self-contained copy of the context value ``ctx``; refuse anything that would be fetched, and
+    anything that would make keys lose their meaning (see :func:`_check_term_definitions`)."""
     if ctx is None:
-        return None
+        raise UnreadableInput(
+            "\"@context\": null resets the context, so the keys of this node would lose their meaning and "
+            "JSON-LD would silently drop them", file=name, node=node, fix=_FIX_CONTEXT)
     if isinstance(ctx, str):
         if ctx == resources.CONTEXT_IRI:
             return copy.deepcopy(_bundled_context())
         kind = "remote" if "://" in ctx or ctx.startswith("//") else "relative (another file)"
         raise UnsafeInput(f"@context {ctx!r} is {kind}; kgcop never fetches contexts", file=name, fix=_FIX_CONTEXT)
     if isinstance(ctx, list):
-        return [_resolve_context(c, name) for c in ctx]
+        return [_resolve_context(c, name, node) for c in ctx]
     if isinstance(ctx, dict):
         if "@import" in ctx:
             raise UnsafeInput(f"@import {ctx['@import']!r} in a @context is refused; kgcop never fetches contexts",
                               file=name, fix=_FIX_CONTEXT + " instead of @import")
+        _check_term_definitions(ctx, name, node)
         out: dict[str, Any] = {}
         for key, value in ctx.items():
             if key == "@context":  # not JSON-LD 1.1, but rdflib's context processing follows it (and fetches)
-                out[key] = _resolve_context(value, name)
+                out[key] = _resolve_context(value, name, node)
             elif isinstance(value, dict) and "@context" in value:  # scoped context of a term definition
                 value = dict(value)
-                value["@context"] = _resolve_context(value["@context"], name)
+                value["@context"] = _resolve_context(value["@context"], name, node)
             out[key] = value
         return out
     raise UnreadableInput(f"@context must be a string, object or list, not {type(ctx).__name__}", file=name,
                           fix=_FIX_CONTEXT)
+
+
+def _check_term_definitions(ctx: dict[str, Any], name: str, node: str | None) -> None:
+    """Refuse inline-context entries after which JSON-LD silently drops statements: a term mapped to null
+    (``"execute_EB": null`` or ``{"@id": null}``), a term mapped to a blank node (a blank-node predicate),
+    a changed ``@vocab`` (keys no longer expand to the kgcop vocabulary) and ``@base`` (relative names no
+    longer resolve to the application namespace, or, with null, not at all)."""
+    bundled_vocab = _bundled_context().get("@vocab")
+    for key, value in ctx.items():
+        if key == "@vocab" and value != bundled_vocab:
+            raise UnreadableInput(
+                f"\"@vocab\": {json.dumps(value)[:80]} in an inline @context: keys would no longer mean kgcop terms, "
+                "and JSON-LD drops keys that expand to nothing", file=name, node=node,
+                fix="remove @vocab from the inline context; the bundled context already sets it")
+        if key == "@base":
+            raise UnreadableInput(
+                "\"@base\" in an inline @context is refused: relative names would no longer resolve to the "
+                "application namespace (with null JSON-LD drops every node they name)", file=name, node=node,
+                fix="remove @base; kgcop resolves relative names against its application namespace")
+        if key.startswith("@"):
+            continue
+        target = value.get("@id", value.get("@reverse", "")) if isinstance(value, dict) else value
+        if value is None or target is None:
+            raise UnreadableInput(
+                f"the inline @context maps the term {key!r} to null, so JSON-LD would silently drop every "
+                f"statement written with {key!r}", file=name, node=node,
+                fix=f"remove the {key!r} entry from the context (or map it to an IRI)")
+        if isinstance(target, str) and target.startswith("_:"):
+            raise UnreadableInput(
+                f"the inline @context maps the term {key!r} to the blank node {target!r}; JSON-LD drops "
+                "statements whose property is a blank node", file=name, node=node,
+                fix=f"map {key!r} to an IRI such as \"kg:{key}\"")
 
 
 def _check_id(value: Any, name: str) -> None:
@@ -380,6 +424,7 @@ def _check_id(value: Any, name: str) -> None:
             f"@id {json.dumps(value)} is not a name: an @id is a non-empty string, so JSON-LD would silently drop "
             "it or name the document itself", file=name,
             fix='write the name as a string, e.g. "@id": "SB_stop_at_goal"')
+    _check_text(value, name, None)
     if _BAD_IRI_CHARS.search(value):
         raise UnreadableInput(
             f"@id {value!r} is not a valid IRI (it contains spaces or one of <>\"{{}}|\\^`), so JSON-LD would "
@@ -387,25 +432,90 @@ def _check_id(value: Any, name: str) -> None:
             fix="use letters, digits, '_', '-' and '.' in names, e.g. SB_stop_at_goal")
 
 
-def _make_self_contained(doc: Any, name: str) -> Any:
-    """Walk the whole JSON value, resolve every ``@context`` (see :func:`_resolve_context`) and refuse
-    ``@id`` values that are not IRIs (rdflib would drop them without a word)."""
+#: JSON-LD 1.1 keywords. Other keys of the form ``@`` + letters are ignored by JSON-LD processors.
+_KEYWORDS = frozenset({
+    "@base", "@container", "@context", "@direction", "@graph", "@id", "@import", "@included", "@index", "@json",
+    "@language", "@list", "@nest", "@none", "@prefix", "@propagate", "@protected", "@reverse", "@set", "@type",
+    "@value", "@version", "@vocab"})
+_KEYWORD_FORM = re.compile(r"@[A-Za-z]+")
+#: keys a value object may have besides ``@value`` (anything else is dropped)
+_VALUE_KEYS = frozenset({"@value", "@language", "@type", "@direction", "@index", "@context"})
+_LANGUAGE_TAG = re.compile(r"[A-Za-z]{1,8}(?:-[A-Za-z0-9]{1,8})*")
+_SURROGATES = re.compile("[\ud800-\udfff]")
+
+
+def _check_text(text: str, name: str, node: str | None) -> None:
+    """Refuse a lone surrogate (an unpaired ``\\ud800`` escape): it is not a character and cannot be
+    written to a terminal or a file."""
+    m = _SURROGATES.search(text)
+    if m:
+        raise UnreadableInput(
+            f"the text {text[:60]!r} contains a lone surrogate "
+            f"(\\u{ord(m.group()):04x}), which is not a character", file=name,
+            node=None if node is None else node.encode("utf-8", "backslashreplace").decode(),
+            fix="remove the \\ud800-\\udfff escape or write the character it was meant to be")
+
+
+@lru_cache(maxsize=1)
+def _nest_keys() -> frozenset[str]:
+    """Terms of the bundled context that are aliases of ``@nest`` (``properties``, ``relations``)."""
+    return frozenset(k for k, v in _bundled_context().items() if v == "@nest")
+
+
+def _dropped(name: str, node: str | None, what: str, fix: str) -> UnreadableInput:
+    return UnreadableInput(f"{what}, so JSON-LD would silently drop it", file=name, node=node, fix=fix)
+
+
+def _make_self_contained(doc: Any, name: str, node: str | None = None) -> Any:
+    """Walk the whole JSON value, resolve every ``@context`` (see :func:`_resolve_context`) and refuse what
+    rdflib's JSON-LD processing would drop without a word: ``@id`` values that are not IRIs, ``null``
+    values, keys of keyword form that are no keyword (``@comment``), blank-node keys (``_:p``), value
+    objects with other keys or a language tag on a non-string or a malformed tag, and ``properties`` /
+    ``relations`` (``@nest``) that are not objects. ``node`` is the ``@id`` of the enclosing node object,
+    for messages."""
+    if isinstance(doc, str):
+        _check_text(doc, name, node)
+        return doc
     if isinstance(doc, list):
-        return [_make_self_contained(x, name) for x in doc]
+        for x in doc:
+            if x is None:
+                raise _dropped(name, node, "an array holds null", "remove the null item (JSON-LD has no null values)")
+        return [_make_self_contained(x, name, node) for x in doc]
     if isinstance(doc, dict):
+        if isinstance(doc.get("@id"), str):
+            node = doc["@id"]
         out: dict[str, Any] = {}
+        if "@value" in doc:
+            _check_value_object(doc, name, node)
         for key, value in doc.items():
+            _check_text(key, name, node)
             if key == "@context":
-                out[key] = _resolve_context(value, name)
-            elif key == "@id":
+                out[key] = _resolve_context(value, name, node)
+                continue
+            if value is None:
+                raise _dropped(name, node, f"key {key!r} is null",
+                               f"remove {key!r} or give it a value (JSON-LD has no null values)")
+            if _KEYWORD_FORM.fullmatch(key) and key not in _KEYWORDS:
+                raise _dropped(name, node, f"key {key!r} has the form of a JSON-LD keyword but is none",
+                               "rename the key (keys starting with @ are reserved for JSON-LD keywords)")
+            if key.startswith("_:"):
+                raise _dropped(name, node, f"key {key!r} is a blank-node name, not a property",
+                               "use a property of the kgcop vocabulary as key")
+            if key in _nest_keys() and not (isinstance(value, dict) or (
+                    isinstance(value, list) and all(isinstance(v, dict) for v in value))):
+                raise _dropped(name, node, f"{key!r} holds {type(value).__name__} {json.dumps(value)[:60]} instead "
+                               "of an object of keys", f'write "{key}": {{"key": value, ...}}')
+            if key == "@id":
                 _check_id(value, name)
                 out[key] = value
             elif key == "@type" and not (isinstance(value, str) or (
                     isinstance(value, list) and all(isinstance(v, str) for v in value))):
                 raise UnreadableInput(
                     f"@type {json.dumps(value)[:80]} is not a class name; JSON-LD would silently drop it",
-                    file=name, node=doc.get("@id") if isinstance(doc.get("@id"), str) else None,
-                    fix='write a class name or a list of them, e.g. "@type": "Lane"')
+                    file=name, node=node, fix='write a class name or a list of them, e.g. "@type": "Lane"')
+            elif key == "@reverse" and not isinstance(value, dict):
+                raise _dropped(name, node, "@reverse does not hold an object of properties",
+                               '"@reverse": {"first_argument": "SA_x"} (or write the statement forwards)')
             else:
                 if (isinstance(value, list) and key not in _list_keys() and not key.startswith("@")
                         and any(isinstance(v, list) for v in value)):
@@ -413,9 +523,28 @@ def _make_self_contained(doc: Any, name: str) -> Any:
                         f"key {key!r} holds an array of arrays, but it is not a list-valued key",
                         file=name, fix=f"give {key!r} one value or a flat array of values "
                                        "(only keys such as EB_parameter_value hold nested lists)")
-                out[key] = _make_self_contained(value, name)
+                out[key] = _make_self_contained(value, name, node)
         return out
     return doc
+
+
+def _check_value_object(doc: dict[str, Any], name: str, node: str | None) -> None:
+    extra = sorted(k for k in doc if k not in _VALUE_KEYS)
+    if extra:
+        raise _dropped(name, node, f"a value object (with @value) also has the key {extra[0]!r}",
+                       "a value object holds only @value and optionally @type or @language")
+    lang = doc.get("@language")
+    if lang is not None:
+        if not isinstance(doc["@value"], str):
+            raise _dropped(name, node, f"@language {json.dumps(lang)[:40]} is given for the non-text value "
+                                       f"{json.dumps(doc['@value'])[:40]}",
+                           "remove @language (it applies to text only; numbers are written plain)")
+        if "@type" in doc:
+            raise _dropped(name, node, "a value object has both @language and @type",
+                           "keep one of them")
+        if not isinstance(lang, str) or not _LANGUAGE_TAG.fullmatch(lang):
+            raise _dropped(name, node, f"@language {json.dumps(lang)[:40]} is not a language tag",
+                           'write a tag such as "en" or "de-CH"')
 
 
 def _has_context(doc: Any) -> bool:
@@ -449,7 +578,58 @@ def _parse_jsonld(doc: Any, name: str, base: str) -> Graph:
     except Exception as exc:  # noqa: BLE001 - untrusted input; rdflib's JSON-LD parser raises assorted types
         raise UnreadableInput(f"invalid JSON-LD: {exc}", file=name,
                               fix="check the document against the JSON-LD 1.1 syntax") from None
-    return _unbound(graph)
+    _unbound(graph)
+    _merge_named_graphs(graph)
+    _check_nodes_kept(doc, graph, name, base)
+    return graph
+
+
+def _merge_named_graphs(graph: Graph) -> None:
+    """Move the statements of JSON-LD named graphs (``{"@id": "g", "@graph": [...]}`` inside a document,
+    ``@container: @graph`` terms) into ``graph``: kgcop has one knowledge graph, and rdflib's JSON-LD
+    parser files named graphs under their own name in the store, where a plain graph never sees them."""
+    store = graph.store
+    for ctx in list(store.contexts()):
+        if ctx.identifier == graph.identifier:
+            continue
+        for t, _ in list(store.triples((None, None, None), context=ctx)):
+            graph.add(t)
+        store.remove_graph(ctx)
+
+
+def _check_nodes_kept(doc: Any, graph: Graph, name: str, base: str) -> None:
+    """The last line of defence against statements that JSON-LD processing drops without a word: every
+    node object with an ``@id`` and at least one property must appear in the graph. Ids are resolved with
+    the document's top-level context; subtrees with a context of their own are not checked."""
+    from rdflib.plugins.shared.jsonld.context import Context
+
+    top = doc.get("@context") if isinstance(doc, dict) else None
+    ctx = Context(base=base, version=1.1)
+    try:
+        if top is not None:
+            ctx.load(top, base)
+    except Exception:  # noqa: BLE001 - the parser accepted it; a context we cannot load here is not checked
+        return
+    terms = set(graph.subjects()) | {o for o in graph.objects() if not isinstance(o, rdflib.Literal)}
+    stack: list[Any] = [doc.get("@graph", doc) if isinstance(doc, dict) and "@context" in doc else doc]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, list):
+            stack.extend(item)
+            continue
+        if not isinstance(item, dict) or ("@context" in item and item is not doc):
+            continue
+        nid = item.get("@id")
+        props = [k for k, v in item.items() if not k.startswith("@") and v not in ([], {})]
+        if isinstance(nid, str) and props and not nid.startswith("_:"):
+            iri = ctx.resolve(nid)
+            if rdflib.URIRef(iri) not in terms:
+                raise UnreadableInput(
+                    f"the node {nid!r} has properties ({', '.join(sorted(props)[:4])}), but JSON-LD processing "
+                    "produced no statement about it: they would be silently ignored", file=name, node=nid,
+                    fix="check the keys against the kgcop context (https://w3id.org/kgcop/context.jsonld) and "
+                        "remove any inline @context that redefines them")
+        stack.extend(v for k, v in item.items() if k != "@context" and isinstance(v, (dict, list)))
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -572,6 +752,9 @@ def _geojson_to_jsonld(doc: Any, name: str) -> dict[str, Any]:
             if key.startswith("@"):
                 raise UnsafeInput(f'{where}: property key {key!r} is a JSON-LD keyword and is refused', file=name,
                                   node=fid, fix="rename the property")
+            if value is None:
+                raise UnreadableInput(f"{where}: property {key!r} is null, which would silently drop it",
+                                      file=name, node=fid, fix=f"remove {key!r} or give it a value")
             node[key] = value
         geometry = feat.get("geometry")
         try:
@@ -640,7 +823,14 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
         graph = _parse_jsonld(doc, name, base)
     _check_graph(graph, name)
     for s, p, o in graph:
+        if isinstance(s, rdflib.Literal):
+            raise UnreadableInput(
+                f"the value {str(s)[:60]!r} is used as the subject of {_short(p)} (e.g. through @reverse)",
+                file=name, node=_node_name(graph, o),
+                fix="@reverse and reverse terms need a node (an @id), not a text or number")
         for term in (s, p, o):
+            if _SURROGATES.search(term):
+                _check_text(str(term), name, None if term is s else _node_name(graph, s))
             if isinstance(term, rdflib.URIRef) and _BAD_IRI_CHARS.search(term):
                 # rdflib keeps such IRIs; SHACL reports and serialisation then fail on them
                 raise UnreadableInput(

@@ -1232,3 +1232,114 @@ cases:
     words: ["node events[0].add_behavior_area.coordinates_x[0]", "nan is not a finite number"]
     covers: [geometry-nan]
     what: "an injected BA whose first vertex is NaN (crashed: GEOSException closing the ring)"
+
+  # ---- issue 13 (hardening v2) --------------------------------------------------------------------
+  # JSON-LD constructs after which rdflib's parser silently drops statements: merged or refused
+  - file: rdf/jsonld_named_graph_unknown_eb.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_ng", "unknown elementary behavior (found: kg:EB_teleport", "unknown intention (found: kg:Hurry"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "an SB inside a nested named graph ({\"@id\": ..., \"@graph\": [...]}): was dropped (validate said OK), now merged and checked"
+  - file: rdf/jsonld_top_level_named_graph.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_tn", "unknown elementary behavior (found: kg:EB_nope"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "the whole document as a named graph (top-level @id next to @graph): every statement was dropped"
+  - file: rdf/jsonld_graph_container_unknown_eb.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_gc", "unknown elementary behavior (found: kg:EB_nope"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "SBs in a named graph made by a term with @container [@graph, @id]: merged and checked"
+  - file: rdf/jsonld_included_unknown_eb.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_inc", "unknown elementary behavior (found: kg:EB_nope"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "an SB inside @included: read and checked like any other node"
+  - file: rdf/jsonld_term_mapped_to_null.jsonld
+    run: validate
+    exit: 2
+    words: ["maps the term 'execute_EB' to null", "silently drop"]
+    covers: [jsonld-dropped-statements]
+    what: "an inline context maps execute_EB to null: every EB of the file would vanish"
+  - file: rdf/jsonld_term_id_null.jsonld
+    run: validate
+    exit: 2
+    words: ["maps the term 'intention_type' to null"]
+    covers: [jsonld-dropped-statements]
+    what: "an inline context gives intention_type {\"@id\": null}"
+  - file: rdf/jsonld_vocab_null.jsonld
+    run: validate
+    exit: 2
+    words: ["\"@vocab\": null in an inline @context"]
+    covers: [jsonld-dropped-statements]
+    what: "@vocab reset to null: keys would expand to nothing and be dropped"
+  - file: rdf/jsonld_base_null.jsonld
+    run: validate
+    exit: 2
+    words: ["\"@base\" in an inline @context is refused"]
+    covers: [jsonld-dropped-statements]
+    what: "@base null: relative ids no longer resolve, every node would be dropped"
+  - file: rdf/jsonld_context_null_in_node.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_cn", "\"@context\": null resets the context"]
+    covers: [jsonld-dropped-statements]
+    what: "a node resets the context with null: its keys would mean nothing (the SB vanished)"
+  - file: rdf/jsonld_unknown_keyword.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_uk", "'@comment' has the form of a JSON-LD keyword but is none"]
+    covers: [jsonld-dropped-statements]
+    what: "a key of keyword form (@comment): JSON-LD ignores it"
+  - file: rdf/jsonld_null_value.jsonld
+    run: validate
+    exit: 2
+    words: ["node SA_wall", "key 'displaceable' is null"]
+    covers: [jsonld-dropped-statements]
+    what: "\"displaceable\": null was dropped silently (the class default took over)"
+  - file: rdf/jsonld_null_in_list.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_nl", "an array holds null"]
+    covers: [jsonld-dropped-statements, parameter-count]
+    what: "null as a parameter value: the list lost an item"
+  - file: rdf/jsonld_language_on_number.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_ln", "@language \"en\" is given for the non-text value 0.4"]
+    covers: [jsonld-dropped-statements]
+    what: "a value object with @language on a number (invalid JSON-LD; rdflib dropped the tag)"
+  - file: rdf/jsonld_value_object_extra_key.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_vx", "also has the key 'unit'"]
+    covers: [jsonld-dropped-statements]
+    what: "a value object with an extra key (\"unit\": \"m/s\"): the key was dropped, the number read as SI"
+  - file: rdf/jsonld_nest_not_object.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_ns", "'properties' holds str \"NoDamage\" instead of an object"]
+    covers: [jsonld-dropped-statements]
+    what: "\"properties\" (an @nest key) given a string: silently ignored"
+  - file: rdf/jsonld_blank_node_key.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_bk", "'_:priority' is a blank-node name"]
+    covers: [jsonld-dropped-statements]
+    what: "a blank-node name as key: JSON-LD drops the statement"
+  - file: rdf/jsonld_reverse_text.jsonld
+    run: validate
+    exit: 2
+    words: ["node SA_wall", "'AE_rt' is used as the subject of kg:execute_transformation_on"]
+    covers: [jsonld-dropped-statements]
+    what: "a reverse term given a text value: a literal as subject (nothing kgcop can query)"
+  - file: geometry/geojson_property_null.geojson
+    run: validate
+    exit: 2
+    words: ["node L1", "property 'direction' is null"]
+    covers: [jsonld-dropped-statements]
+    what: "a GeoJSON property set to null (a lane direction): was dropped without a word"
