@@ -58,6 +58,10 @@ def _kind_of_unit(unit: str) -> str | None:
 
 #: bound (m) on coordinates and lengths: larger values overflow the geometry (buffers of 1e308 m)
 MAX_COORDINATE = 1e12
+#: smallest area (m²) that counts as an area: smaller pieces of a behavior area are dropped
+MIN_AREA = 1e-9
+#: shortest vector (in its own units) that has a direction
+MIN_DIRECTION_NORM = 1e-12
 
 
 def to_si(value: Any, kind: str) -> float:
@@ -119,4 +123,4 @@ def _short_number(value: Any) -> str:
     return text if len(text) <= 24 else f"{text[:10]}...({len(text)} characters)"
 
 
-__all__ = ["KINDS", "KIND_NAMES", "MAX_COORDINATE", "si_unit", "to_si"]
+__all__ = ["KINDS", "KIND_NAMES", "MAX_COORDINATE", "MIN_AREA", "MIN_DIRECTION_NORM", "si_unit", "to_si"]

@@ -44,7 +44,7 @@ REQUIRED = {
 
 #: issue 13 (hardening v2): each class of hostile input it lists needs several cases
 ISSUE13 = {
-    "jsonld-dropped-statements",
+    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree",
 }
 REQUIRED |= ISSUE13
 #: cases each issue-13 class needs at least
@@ -79,6 +79,17 @@ def _deep_nodes(depth: int) -> str:
     return json.dumps({"@context": CTX, "@graph": [node]})
 
 
+def _filter_chain(levels: int) -> str:
+    """An SB whose filtered SA is a chain of ``levels`` Intersects filters down to the walls."""
+    return (TTL_HEAD + ":SB_x kg:execute_EB kg:EB_avoid ; kg:EB_parameter_value ( 0.4 \"30 deg/s\" ) ;\n"
+            "    kg:intention_type kg:Safety ; kg:description_geometry_BA :AE_x .\n"
+            ":AE_x kg:transformation_query kg:SQ_EqualArea ; kg:transformation_parameter_value () ;\n"
+            "    kg:execute_transformation_on :f0 .\n"
+            + "".join(f":f{i} kg:filter_SQ kg:Intersects ; kg:first_argument :f{i + 1} ; kg:second_argument :SA_lane .\n"
+                      for i in range(levels))
+            + f":f{levels} kg:SA_type kg:Wall ; kg:displaceable false .\n:SA_lane kg:SA_type kg:Lane .\n")
+
+
 def _scenario_base() -> str:
     return (SUPPORT / "scenario.yaml").read_text(encoding="utf-8")
 
@@ -110,6 +121,7 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
     "yaml_deep_nesting": lambda p: p.write_text(
         _scenario_base() + "description: " + "[" * 100_000 + "]" * 100_000 + "\n"),
     "oversize_scenario": lambda p: _sparse(p, MAX_SCENARIO_BYTES + 1),
+    "filter_chain_1200": lambda p: p.write_text(_filter_chain(1200)),
 }
 
 

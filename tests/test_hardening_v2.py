@@ -79,3 +79,98 @@ def test_node_whose_properties_produce_no_statement_is_refused(tmp_path):
     with pytest.raises(UnreadableInput, match="SB_gone") as exc:
         io._check_nodes_kept(io._make_self_contained(doc, "f.jsonld"), Graph(), "f.jsonld", io.APP)
     assert "produced no statement" in str(exc.value)
+
+
+# ------------------------------------------------------------------------------------------------------
+# Walls and pillars without area
+# ------------------------------------------------------------------------------------------------------
+
+_NO_ENTER_WALLS = """
+:SB_walls kg:execute_EB kg:EB_no_enter ; kg:EB_parameter_value () ; kg:intention_type kg:NoDamage ;
+    kg:description_geometry_BA :AE_walls .
+:AE_walls kg:transformation_query kg:SQ_EqualArea ; kg:transformation_parameter_value () ;
+    kg:execute_transformation_on :SA_wall .
+:SA_wall kg:SA_type kg:Wall ; kg:displaceable false .
+"""
+
+
+def _line_wall_scenario(tmp_path: Path) -> Path:
+    """The support scenario with a wall drawn as a line across the lane at x = 6 and a no-enter SB on walls."""
+    lab = json.loads((SUPPORT / "lab.geojson").read_text())
+    lab["features"].append({"type": "Feature", "properties": {"id": "W_cross", "SA_type": "Wall"},
+                            "geometry": {"type": "LineString", "coordinates": [[6, -0.4], [6, 2.9]]}})
+    (tmp_path / "lab.geojson").write_text(json.dumps(lab))
+    (tmp_path / "behaviors.ttl").write_text((SUPPORT / "behaviors.ttl").read_text() + _NO_ENTER_WALLS)
+    scn = tmp_path / "scenario.yaml"
+    scn.write_text((SUPPORT / "scenario.yaml").read_text().replace("duration: 30.0", "duration: 14.0"))
+    return scn
+
+
+def test_a_wall_drawn_as_a_line_is_refused_before_the_run(tmp_path, capsys):
+    """Before: validate OK, no no-enter area, the robot drove through the wall; summary: 0 collisions, exit 0."""
+    from kgcop.cli import main
+
+    scn = _line_wall_scenario(tmp_path)
+    assert main(["validate", str(tmp_path / "lab.geojson"), str(tmp_path / "behaviors.ttl")]) == 1
+    out = capsys.readouterr().out
+    assert "node W_cross" in out and "drawn as a LineString, which has no area" in out
+    assert main(["simulate", str(scn), "--out", str(tmp_path / "run"), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "lab.geojson" in err and "node W_cross" in err and "fix: draw it as a polygon" in err
+    assert not (tmp_path / "run").exists()  # refused before the run
+
+
+def test_the_simulator_counts_collisions_with_a_body_the_controller_ignored(tmp_path):
+    """The simulator's ground truth does not depend on what the controller could see: given a graph that
+    bypasses the loaders' check, the line wall is still a solid body and the run reports the collision."""
+    from kgcop.knowledge import graph as kgraph
+    from kgcop.sim.runner import map_obstacles, run_scenario
+    from kgcop.sim.scenario import load_scenario
+
+    scn = load_scenario(_line_wall_scenario(tmp_path))
+    g = kgraph.merge(kgraph.load_parts([scn.map, *scn.behaviors]))
+    kgraph.expand(g)                                       # no checks.refuse: what a buggy caller might do
+    with pytest.warns(UserWarning, match="EqualArea of a LineString has no area"):
+        result = run_scenario(scn, graph=g, progress=False)
+    bodies = {o.id: o for o in map_obstacles(result.behavior_map)}
+    assert bodies["W_cross"].polygon.area > 0
+    col = result.summary["collisions"]
+    assert col["ticks"] > 0 and "W_cross" in col["by_id"], col
+
+
+# ------------------------------------------------------------------------------------------------------
+# Filtered-SA expressions that are not trees
+# ------------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("case, words", [
+    ("filter_diamond_40.ttl", "expands to more than 256 filtered SAs (40 levels)"),
+    ("filter_chain_33.ttl", "is 33 levels deep"),
+])
+def test_the_compiler_refuses_filter_expressions_beyond_the_bounds(case, words):
+    """Before: the 40-level diamond expanded 2^40 nodes in behavior-map (1.4 GiB after 60 s)."""
+    from kgcop.errors import InvalidInput
+
+    with pytest.raises(InvalidInput, match=r"node SB_x") as exc:
+        BehaviorMap.from_files([str(SUPPORT / "lab.geojson"), str(CORPUS / "behaviors" / case)])
+    assert words in str(exc.value)
+
+
+def test_a_chain_of_1200_filters_is_refused_without_a_recursion_error(tmp_path):
+    """Before: a RecursionError traceback inside rdflib's property-path evaluation."""
+    import test_corpus
+
+    from kgcop.errors import InvalidInput
+
+    f = tmp_path / "chain.ttl"
+    f.write_text(test_corpus._filter_chain(1200))
+    with pytest.raises(InvalidInput, match="is 1200 levels deep; kgcop allows 32"):
+        BehaviorMap.from_files([str(SUPPORT / "lab.geojson"), str(f)])
+
+
+def test_a_filter_expression_within_the_bounds_compiles(tmp_path):
+    import test_corpus
+
+    f = tmp_path / "chain.ttl"
+    f.write_text(test_corpus._filter_chain(32))
+    bm = BehaviorMap.from_files([str(SUPPORT / "lab.geojson"), str(f)])
+    assert bm.semantic_behaviors == ["SB_x"]

@@ -43,7 +43,7 @@ from rdflib import Graph, Literal, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import RDF, RDFS
 
-from kgcop.knowledge import io
+from kgcop.knowledge import checks, io
 
 from kgcop import resources
 from kgcop.errors import InvalidInput
@@ -121,9 +121,14 @@ def load_application(paths: Iterable[str | os.PathLike[str]], *, infer: bool = T
     Raises :class:`kgcop.errors.UnreadableInput` / :class:`kgcop.errors.UnsafeInput` for files that cannot
     be read safely (see :func:`kgcop.knowledge.io.load_file`).
     """
-    graph = merge(load_parts(paths))
+    parts = load_parts(paths)
+    graph = merge(parts)
     if infer:
         expand(graph)
+    try:
+        checks.refuse(graph)   # what validate reports as an error must not reach the controller
+    except InvalidInput as exc:
+        raise exc.locate([name for name, _ in parts[len(bundled_parts()):]]) from None
     return graph
 
 

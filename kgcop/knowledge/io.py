@@ -313,6 +313,18 @@ def _short(term: Any) -> str:
     return text
 
 
+def short(term: Any) -> str:
+    """Readable form of an RDF term: application names bare, kgcop names as ``kg:X``."""
+    text = str(term)
+    if isinstance(term, rdflib.Literal):
+        return json.dumps(term.toPython()) if isinstance(term.toPython(), str) else text
+    for prefix, ns in (("", APP), ("kg:", KG), ("geo:", GEO), ("rdf:", rdflib.RDF), ("rdfs:", rdflib.RDFS),
+                       ("owl:", OWL)):
+        if text.startswith(str(ns)):
+            return prefix + text[len(str(ns)):]
+    return f"<{text}>" if isinstance(term, rdflib.URIRef) else text
+
+
 # ------------------------------------------------------------------------------------------------------
 # JSON-LD
 # ------------------------------------------------------------------------------------------------------
@@ -873,4 +885,4 @@ def load_bundled(path: str | os.PathLike[str]) -> Graph:
 
 
 __all__ = ["FORMATS", "MAX_FILE_BYTES", "MAX_STATEMENTS", "MAX_WKT_NESTING", "geojson_to_wkt", "harden_sparql",
-           "load_bundled", "load_file", "wkt_nesting"]
+           "load_bundled", "load_file", "short", "wkt_nesting"]

@@ -37,8 +37,10 @@ import shapely.wkt
 from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.namespace import RDF, RDFS
 
+from kgcop.knowledge import checks
 from kgcop.knowledge import graph as kgraph
 from kgcop.knowledge import io
+from kgcop.knowledge.io import short
 from kgcop import resources, units
 from kgcop.errors import InvalidInput, Problem, UnreadableInput
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
@@ -264,17 +266,6 @@ class _Where:
         f = file or self.file(node)
         return Problem(file=f, node=self.name(node) if node is not None else None, message=message, fix=fix,
                        line=self.line(f, node) if node is not None else None, severity=severity, source=source)
-
-
-def short(term: Any) -> str:
-    """Readable form of an RDF term: application names bare, kgcop names as ``kg:X``."""
-    text = str(term)
-    if isinstance(term, Literal):
-        return json.dumps(term.toPython()) if isinstance(term.toPython(), str) else text
-    for prefix, ns in (("", APP), ("kg:", KG), ("geo:", GEO), ("rdf:", RDF), ("rdfs:", RDFS), ("owl:", OWL)):
-        if text.startswith(str(ns)):
-            return prefix + text[len(str(ns)):]
-    return f"<{text}>" if isinstance(term, URIRef) else text
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -595,6 +586,11 @@ class _Checker:
                     path.append(nxt)
                     stack.append((nxt, iter(edges[nxt])))
 
+    # -- structure the loaders refuse: geometry without area, filtered-SA expressions beyond the bounds -----
+    def structure(self) -> None:
+        for f in checks.areal_geometry(self.g) + checks.filter_expressions(self.g):
+            self.add(f.node, f.message, f.fix, source="structure")
+
     # -- geometry ----------------------------------------------------------------------------------------
     def geometry(self) -> None:
         g = self.g
@@ -795,6 +791,7 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     checker.eb_parameters()
     checker.tsq_parameters()
     checker.cycles()
+    checker.structure()
     checker.geometry()
     checker.directions()
     checker.priority()

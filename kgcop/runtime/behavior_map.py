@@ -47,7 +47,7 @@ from rdflib.plugins.sparql.sparql import Query
 from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
-from kgcop.knowledge import io
+from kgcop.knowledge import checks, io
 
 from kgcop import resources
 
@@ -478,6 +478,7 @@ class BehaviorMap:
         if r.target is None:
             raise InvalidInput(f"AE {ae} has no execute_transformation_on", node=ae,
                                fix="name the SA entity, filtered SA or map SA the TSQ is executed on")
+        checks.check_filter_expression(self._graph, r.target, sb)  # bounded before any path query or build
         tree = self._tree(r.target, ae)
         continuous, first_entity = self._algorithm1(sb, sid)
         self.stats["compiled_sbs"] += 1

@@ -47,6 +47,8 @@ from shapely.geometry import GeometryCollection, MultiPolygon, Point, Polygon, b
 from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
+from kgcop import units
+
 __all__ = [
     "FSQS",
     "SA",
@@ -74,7 +76,7 @@ QUAD_SEGS = 8
 #: vertices of a HumanInDirection outline.
 HUMAN_SHAPE_VERTICES = 64
 #: pieces smaller than this (m²) are numerical slivers and are dropped by :func:`simple_polygons`.
-MIN_PIECE_AREA = 1e-9
+MIN_PIECE_AREA = units.MIN_AREA
 
 
 class DegenerateGeometryWarning(UserWarning):
@@ -223,7 +225,7 @@ def unit_vector(direction: Sequence[float]) -> tuple[float, float]:
         raise ValueError(f"a direction must have 2 components, got {len(direction)}")
     dx, dy = float(direction[0]), float(direction[1])
     n = math.hypot(dx, dy)
-    if not math.isfinite(n) or n < 1e-12:
+    if not math.isfinite(n) or n < units.MIN_DIRECTION_NORM:
         raise ValueError(f"direction {list(direction)!r} has no usable length")
     return (dx / n, dy / n)
 

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import shapely
+
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.behavior_map import BehaviorMap
 from kgcop.runtime.mpc import MPCSettings, RobotLimits
@@ -34,10 +36,13 @@ from kgcop.sim.scenario import (
     SetPriority,
 )
 from kgcop.sim.world import Obstacle, World
-from kgcop.knowledge.vocab import KG
+from kgcop.knowledge import graph as kgraph
+from kgcop.knowledge import vocab
 
 #: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide)
-PHYSICAL_CLASSES = {str(KG.Wall): "wall", str(KG.Pillar): "pillar"}
+PHYSICAL_CLASSES = {str(c): kgraph.local_name(c).lower() for c in vocab.PHYSICAL_CLASSES}
+#: half-thickness (m) given to a physical body drawn without area (a line or point), so that it is solid
+SOLID_HALF_THICKNESS = 0.01
 #: the robot counts as stopped in its goal below these speeds (m/s, rad/s)
 STOPPED_V, STOPPED_OMEGA = 0.02, 0.05
 
@@ -101,12 +106,21 @@ class Step:
 
 
 def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
-    """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator."""
+    """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator.
+
+    Every one is solid, whatever its geometry: a body drawn as a line or a point (which the loaders refuse,
+    since the controller cannot keep the robot out of it) becomes a strip or disc of
+    :data:`SOLID_HALF_THICKNESS`, so that the simulator's collision metrics see what the controller ignored.
+    """
     out = []
     for sa in bm.store.static:
         kind = next((k for c, k in PHYSICAL_CLASSES.items() if c in sa.classes), None)
-        if kind is not None and sa.geometry.area > 0:
-            out.append(Obstacle(id=sa.id, kind=kind, polygon=sa.geometry))
+        if kind is None:
+            continue
+        body = sa.geometry
+        if body.area <= 0 or body.geom_type not in ("Polygon", "MultiPolygon"):
+            body = shapely.make_valid(body).buffer(SOLID_HALF_THICKNESS, quad_segs=4)
+        out.append(Obstacle(id=sa.id, kind=kind, polygon=body))
     return out
 
 

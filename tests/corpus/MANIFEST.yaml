@@ -1343,3 +1343,72 @@ cases:
     words: ["node L1", "property 'direction' is null"]
     covers: [jsonld-dropped-statements]
     what: "a GeoJSON property set to null (a lane direction): was dropped without a word"
+  # physical SAs (walls, pillars and subclasses) without area; SAs an SB's EqualArea would turn into nothing
+  - file: geometry/geojson_wall_linestring.geojson
+    run: validate
+    exit: 1
+    words: ["node W_cross", "kg:Wall (a physical body) drawn as a LineString, which has no area", "buffer"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a wall drawn as a line across the lane: validated OK, gave no no-enter area, and the robot drove through it"
+  - file: geometry/geojson_pillar_point.geojson
+    run: validate
+    exit: 1
+    words: ["node P2", "kg:Pillar (a physical body) drawn as a Point"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a pillar drawn as a point"
+  - file: geometry/geojson_wall_multipoint.geojson
+    run: validate
+    exit: 1
+    words: ["node W_posts", "drawn as a MultiPoint"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a wall drawn as a row of points"
+  - file: geometry/wkt_subclass_wall_line.ttl
+    run: validate
+    exit: 1
+    words: ["node W_glass", "is a GlassWall (a physical body) drawn as a LineString"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a user's subclass of kg:Wall drawn as a line"
+  - file: geometry/wkt_wall_sliver.ttl
+    run: validate
+    exit: 1
+    words: ["node W_thin", "drawn as a Polygon of 1e-12 m²"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a wall polygon of 1e-12 m²: too small for any behavior area"
+  - file: behaviors/equal_area_on_lane_line.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_drive", "executes kg:SQ_EqualArea on L9, drawn as a LineString", "no behavior area"]
+    covers: [geometry-no-area]
+    what: "a lane drawn as its centre line, driven on with SQ_EqualArea: no drive area (was a run-time warning)"
+  - file: behaviors/equal_area_on_point_goal.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_stop", "executes kg:SQ_EqualArea on G7, drawn as a Point"]
+    covers: [geometry-no-area]
+    what: "a goal drawn as a point: the stop-at-destination SB would never stop the robot"
+  # filtered-SA expressions that are not small trees
+  - file: behaviors/filter_diamond_40.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "expands to more than 256 filtered SAs (40 levels)", "f1 is named more than once"]
+    covers: [filter-not-tree]
+    what: "a 40-level diamond (each level names the next as both arguments): 4 KB, 2^40 nodes when expanded (behavior-map grew past 1.4 GiB)"
+  - file: behaviors/filter_diamond_9.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "expands to more than 256 filtered SAs (9 levels)"]
+    covers: [filter-not-tree]
+    what: "a 9-level diamond: 1023 nodes once expanded"
+  - file: behaviors/filter_chain_33.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "is 33 levels deep; kgcop allows 32"]
+    covers: [filter-not-tree]
+    what: "a filter chain one level beyond the bound"
+  - file: behaviors/filter_chain_1200.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "is 1200 levels deep"]
+    covers: [filter-not-tree]
+    what: "a chain of 1200 filters (110 KB): behavior-map ended in a RecursionError traceback inside rdflib"
+    generate: filter_chain_1200
