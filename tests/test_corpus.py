@@ -44,7 +44,7 @@ REQUIRED = {
 
 #: issue 13 (hardening v2): each class of hostile input it lists needs several cases
 ISSUE13 = {
-    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree",
+    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree", "inference-blowup",
 }
 REQUIRED |= ISSUE13
 #: cases each issue-13 class needs at least
@@ -122,6 +122,14 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
         _scenario_base() + "description: " + "[" * 100_000 + "]" * 100_000 + "\n"),
     "oversize_scenario": lambda p: _sparse(p, MAX_SCENARIO_BYTES + 1),
     "filter_chain_1200": lambda p: p.write_text(_filter_chain(1200)),
+    "inference_wide_hierarchy": lambda p: p.write_text(
+        TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+        + "".join(f":C{i} rdfs:subClassOf kg:Wall .\n" for i in range(60_000))),
+    "inference_derived_blowup": lambda p: p.write_text(
+        TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+        + "".join(f":S{i} rdfs:subClassOf kg:Wall .\n" for i in range(30))
+        + ":C " + " ; ".join(f"rdfs:subClassOf :S{i}" for i in range(30)) + " .\n"
+        + "".join(f":w{i} a :C .\n" for i in range(20_000))),
 }
 
 

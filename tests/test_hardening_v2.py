@@ -174,3 +174,48 @@ def test_a_filter_expression_within_the_bounds_compiles(tmp_path):
     f.write_text(test_corpus._filter_chain(32))
     bm = BehaviorMap.from_files([str(SUPPORT / "lab.geojson"), str(f)])
     assert bm.semantic_behaviors == ["SB_x"]
+
+
+# ------------------------------------------------------------------------------------------------------
+# Inference blow-up
+# ------------------------------------------------------------------------------------------------------
+
+def test_inference_refusal_names_the_file_for_every_loader_and_leaves_the_cache_usable(tmp_path):
+    """Before: validate ran for 35 s (sameAs chain) without a word; behavior-map the same."""
+    from kgcop.knowledge import graph as kgraph
+
+    chain = CORPUS / "rdf" / "inference_sameas_chain_100.ttl"
+    with pytest.raises(kgraph.InferenceTooLarge, match="owl:sameAs") as exc:
+        BehaviorMap.from_files([str(SUPPORT / "lab.geojson"), str(chain)])
+    assert exc.value.problem.file == str(chain) and exc.value.exit_code == 2
+    with pytest.raises(kgraph.InferenceTooLarge, match="253 levels deep"):
+        kgraph.load_application([CORPUS / "rdf" / "inference_subclass_chain_250.ttl"])
+    # a refused closure leaves nothing behind: the next load infers as before
+    bm = BehaviorMap.from_files([str(SUPPORT / "lab.geojson"), str(SUPPORT / "behaviors.ttl")])
+    assert {b.semantic_behavior for b in bm.bas} >= {"SB2"}
+
+
+def test_a_hierarchy_within_the_bounds_is_inferred(tmp_path):
+    from rdflib.namespace import RDF
+
+    from kgcop.knowledge import graph as kgraph
+    from kgcop.knowledge.vocab import APP, KG
+
+    depth = kgraph.MAX_CLASS_DEPTH - 2          # kg:Wall and kg:SemanticAnnotation above the chain
+    f = tmp_path / "deep.ttl"
+    f.write_text("@prefix : <https://w3id.org/kgcop/app/> .\n@prefix kg: <https://w3id.org/kgcop#> .\n"
+                 "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+                 + "".join(f":C{i + 1} rdfs:subClassOf :C{i} .\n" for i in range(depth - 1))
+                 + ":C0 rdfs:subClassOf kg:Wall .\n"
+                 + f":w a :C{depth - 1} .\n")
+    g = kgraph.load_application([f])
+    assert (APP.w, RDF.type, KG.Wall) in g and (APP.w, RDF.type, APP.C0) in g
+
+
+def test_the_owlrl_bound_counts_rule_applications_not_seconds(monkeypatch):
+    """The refusal does not depend on the machine's speed: with no time budget at all it still comes."""
+    from kgcop.knowledge import graph as kgraph
+
+    monkeypatch.setattr(kgraph, "INFERENCE_TIME_BUDGET", 1e9)
+    with pytest.raises(kgraph.InferenceTooLarge, match="rule applications"):
+        kgraph.load_application([CORPUS / "rdf" / "inference_transitive_chain_200.ttl"])

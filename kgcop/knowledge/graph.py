@@ -30,10 +30,21 @@ some/allValuesFrom, cardinalities, intersection/union/complement/oneOf, disjoint
 ``owl:sameAs``/``owl:differentFrom``), or an ABox fact would derive a schema triple, :func:`expand` runs full
 owlrl on everything instead: slower, never wrong. The fast path takes 0.27 s for a new TBox (then cached)
 plus 0.08 s / 0.7 s for the ABox of 1000 / 5000 SAs.
+
+Bounded work
+------------
+The statement limit of :mod:`kgcop.knowledge.io` does not bound inference: 250 classes in one
+``rdfs:subClassOf`` chain took 36 s, an ``owl:sameAs`` chain of 100 links 35 s. So before any inference the
+schema statements (:data:`MAX_SCHEMA_STATEMENTS`) and the depth of class and property hierarchies
+(:data:`MAX_CLASS_DEPTH`) are bounded, every owlrl closure stops after :data:`MAX_INFERENCE_STEPS` rule
+applications (deterministic; :data:`INFERENCE_TIME_BUDGET` is a backstop), and the fast ABox closure after
+:data:`MAX_DERIVED_TRIPLES` derived statements. Past a bound :class:`InferenceTooLarge` (exit 2) names the
+construct and a node; the loaders add the file.
 """
 from __future__ import annotations
 
 import os
+import time
 from collections import defaultdict
 from collections.abc import Iterable
 from typing import Any
@@ -43,11 +54,27 @@ from rdflib import Graph, Literal, URIRef
 from rdflib.collection import Collection
 from rdflib.namespace import RDF, RDFS
 
-from kgcop.knowledge import checks, io
-
 from kgcop import resources
-from kgcop.errors import InvalidInput
+from kgcop.errors import InvalidInput, KgcopError, UnreadableInput
+from kgcop.knowledge import checks, io
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL
+
+#: Deepest ``rdfs:subClassOf`` / ``rdfs:subPropertyOf`` chain inference accepts (the bundled ontology has 3):
+#: owlrl's closure of a chain of n classes costs about n³ rule applications (250 classes took 36 s).
+MAX_CLASS_DEPTH = 32
+#: Most rule applications (candidate triples and triples scanned) an OWL-RL closure by owlrl may take, about
+#: 7 µs each (3.5 s). Measured: the bundled TBox takes 15,000, the bundled knowledge under full owlrl 37,000,
+#: the paper's map and Table 1 57,000, a synthetic map of 1000 SAs 325,000; an owl:sameAs chain of 100 links
+#: or a transitive chain of 200 takes millions. Past the bound the files are refused, naming the construct.
+MAX_INFERENCE_STEPS = 500_000
+#: Most schema statements (class and property definitions: rdfs:subClassOf, domains, owl: axioms, ...) of all
+#: files together; the bundled knowledge has 140. owlrl's rules look up every class's sub- and superclasses,
+#: so a wide hierarchy costs more than its rule applications show (5000 classes under kg:Wall: 4 s).
+MAX_SCHEMA_STATEMENTS = 5000
+#: Backstop (s) on one owlrl closure, should the bounds above not catch a construct: the files are refused.
+INFERENCE_TIME_BUDGET = 30.0
+#: Most triples the fast ABox closure may derive (a synthetic map of 5000 SAs derives 22,500).
+MAX_DERIVED_TRIPLES = 300_000
 
 #: Used when neither the application files nor control.ttl give a kg:PriorityBetweenIntentions.
 FALLBACK_PRIORITY: tuple[str, ...] = ("NoDamage", "CompleteTask", "Safety", "Progress")
@@ -123,11 +150,11 @@ def load_application(paths: Iterable[str | os.PathLike[str]], *, infer: bool = T
     """
     parts = load_parts(paths)
     graph = merge(parts)
-    if infer:
-        expand(graph)
     try:
+        if infer:
+            expand(graph)
         checks.refuse(graph)   # what validate reports as an error must not reach the controller
-    except InvalidInput as exc:
+    except KgcopError as exc:
         raise exc.locate([name for name, _ in parts[len(bundled_parts()):]]) from None
     return graph
 
@@ -146,12 +173,16 @@ def _needs_full_closure(graph: Graph) -> bool:
     return False
 
 
+_TYPE = RDF.type   # rdflib resolves Namespace attributes on every access: looked up once here
+_OWL_NS = str(OWL)
+
+
 def _is_schema(t: tuple[Any, Any, Any]) -> bool:
     """A TBox triple: an RDFS/OWL schema predicate, or an rdf:type whose class is RDFS/OWL vocabulary."""
     _, p, o = t
-    if p == RDF.type:
+    if p == _TYPE:
         return _is_meta(o) and o not in _ABOX_CLASSES
-    return p in _SCHEMA_PREDICATES or (isinstance(p, URIRef) and str(p).startswith(str(OWL)))
+    return p in _SCHEMA_PREDICATES or (isinstance(p, URIRef) and p.startswith(_OWL_NS))
 
 
 #: closed TBoxes by their input triples (the bundled TBox is the same for every load)
@@ -216,21 +247,129 @@ class _TBox:
         for q in self.superprops.get(p, ()):
             yield (s, q, o)
         for d in self.domains.get(p, ()):
-            yield (s, RDF.type, d)
+            yield (s, _TYPE, d)
         if not isinstance(o, Literal):
             for r in self.ranges.get(p, ()):
-                yield (o, RDF.type, r)
+                yield (o, _TYPE, r)
         for r in self.hv_by_pv.get((p, o), ()):
-            yield (s, RDF.type, r)
-        if p == RDF.type:
+            yield (s, _TYPE, r)
+        if p == _TYPE:
             for c in self.supers.get(o, ()):
-                yield (s, RDF.type, c)
+                yield (s, _TYPE, c)
             for q, v in self.hv_of.get(o, ()):
                 yield (s, q, v)
 
 
+class InferenceTooLarge(UnreadableInput):
+    """Inference over the files would exceed :data:`MAX_CLASS_DEPTH`, :data:`MAX_INFERENCE_STEPS` or
+    :data:`MAX_DERIVED_TRIPLES`; raised instead of running for minutes (exit code 2)."""
+
+
+class _Exhausted(Exception):
+    pass
+
+
+class _BoundedOWLRL(owlrl.OWLRL_Semantics):
+    """owlrl's OWL 2 RL closure that gives up after :data:`MAX_INFERENCE_STEPS` rule applications (every
+    candidate triple a rule produces and every triple a cycle scans counts one), so that its time is bounded
+    whatever the data."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._steps = 0
+        self._deadline = time.monotonic() + INFERENCE_TIME_BUDGET
+
+    def _step(self) -> None:
+        self._steps += 1
+        if self._steps > MAX_INFERENCE_STEPS or (self._steps % 1024 == 0 and time.monotonic() > self._deadline):
+            raise _Exhausted
+
+    def store_triple(self, t: Any) -> None:
+        self._step()
+        super().store_triple(t)
+
+    def rules(self, t: Any, cycle_num: int) -> None:
+        self._step()
+        super().rules(t, cycle_num)
+
+
 def _owlrl(graph: Graph) -> None:
-    owlrl.DeductiveClosure(owlrl.OWLRL_Semantics).expand(graph)
+    owlrl.DeductiveClosure(_BoundedOWLRL).expand(graph)
+
+
+def _why_expensive(graph: Graph) -> tuple[str, Any]:
+    """The OWL constructs of ``graph`` that make the full closure expensive, as text, and a node using one."""
+    found: list[tuple[str, Any]] = []
+    for p in sorted(_UNSUPPORTED_PREDICATES, key=str):
+        s = min(graph.subjects(p, None), key=str, default=None)
+        if s is not None:
+            found.append((f"owl:{local_name(p)}", s))
+    for t in sorted(_UNSUPPORTED_TYPES, key=str):
+        s = min(graph.subjects(RDF.type, t), key=str, default=None)
+        if s is not None:
+            found.append((f"owl:{local_name(t)}", s))
+    if not found:
+        return "a large class or property hierarchy", None
+    return ", ".join(w for w, _ in found[:4]), found[0][1]
+
+
+def _too_large(what: str, node: Any) -> InferenceTooLarge:
+    return InferenceTooLarge(
+        f"inference over these files needs more than {MAX_INFERENCE_STEPS} rule applications (the OWL-RL "
+        f"closure grows fast with {what}); kgcop stops it instead of running for minutes",
+        node=None if node is None else io.short(node),
+        fix="remove those statements (kgcop's behaviors need only rdfs:subClassOf, rdfs:subPropertyOf, domains, "
+            "ranges, equivalences and owl:hasValue), or write the facts they would entail explicitly")
+
+
+def _check_schema_size(graph: Graph) -> None:
+    """Refuse more than :data:`MAX_SCHEMA_STATEMENTS` schema statements (before any inference)."""
+    n = 0
+    for t in graph:
+        if _is_schema(t):
+            n += 1
+            if n > MAX_SCHEMA_STATEMENTS:
+                raise InferenceTooLarge(
+                    f"the files hold more than {MAX_SCHEMA_STATEMENTS} schema statements (class and property "
+                    "definitions such as rdfs:subClassOf, rdfs:domain, owl: axioms); kgcop's inference accepts "
+                    f"{MAX_SCHEMA_STATEMENTS}", node=io.short(t[0]),
+                    fix="keep only the classes your semantic behaviors and map use (a few subclasses of "
+                        "kg:Wall, kg:Lane, ...); kgcop needs no imported ontology")
+
+
+def _check_hierarchy_depth(graph: Graph) -> None:
+    """Refuse ``rdfs:subClassOf`` / ``rdfs:subPropertyOf`` chains deeper than :data:`MAX_CLASS_DEPTH` (before
+    any inference: their closure is cubic in the depth). Iterative; edges back into the current path
+    (cycles, i.e. equivalences) do not lengthen a chain."""
+    for pred, what in ((RDFS.subClassOf, "rdfs:subClassOf"), (RDFS.subPropertyOf, "rdfs:subPropertyOf")):
+        supers: dict[Any, list[Any]] = defaultdict(list)
+        for s, o in graph.subject_objects(pred):
+            if s != o:
+                supers[s].append(o)
+        depth: dict[Any, int] = {}
+        for start in list(supers):
+            if start in depth:
+                continue
+            stack = [(start, iter(supers[start]))]
+            on_path = {start}
+            while stack:
+                node, it = stack[-1]
+                nxt = next(it, None)
+                if nxt is None:
+                    stack.pop()
+                    on_path.discard(node)
+                    depth[node] = 1 + max((depth.get(o, 0) for o in supers.get(node, ()) if o not in on_path),
+                                          default=0)
+                elif nxt not in depth and nxt not in on_path:
+                    on_path.add(nxt)
+                    stack.append((nxt, iter(supers.get(nxt, ()))))
+        deepest = max(depth, key=lambda n: (depth[n], str(n)), default=None)
+        if deepest is not None and depth[deepest] > MAX_CLASS_DEPTH:
+            raise InferenceTooLarge(
+                f"the {what} chain from {io.short(deepest)} is {depth[deepest]} levels deep; kgcop accepts "
+                f"{MAX_CLASS_DEPTH} (the closure of a chain costs about its depth cubed)", node=io.short(deepest),
+                fix="make your classes subclasses of the kgcop class directly (e.g. "
+                    ":OakWall rdfs:subClassOf kg:Wall) instead of through a long chain")
 
 
 def expand(graph: Graph, *, fast: bool = True) -> Graph:
@@ -240,12 +379,25 @@ def expand(graph: Graph, *, fast: bool = True) -> Graph:
     (cached per distinct TBox) and the ABox is closed by the six rules that can apply to it (see the module
     docstring); the result has the same ``rdf:type`` and property triples as full owlrl. ``fast=False``, or
     any OWL construct outside the supported set, runs owlrl on the whole graph.
+
+    Bounded: more than :data:`MAX_SCHEMA_STATEMENTS` schema statements, hierarchies deeper than
+    :data:`MAX_CLASS_DEPTH`, closures needing more than
+    :data:`MAX_INFERENCE_STEPS` owlrl rule applications (or :data:`INFERENCE_TIME_BUDGET` s) and ABox
+    closures deriving more than
+    :data:`MAX_DERIVED_TRIPLES` statements raise :class:`InferenceTooLarge` (naming a node; the loaders add
+    its file). The graph may then be partly expanded.
     """
-    if not fast or _needs_full_closure(graph):
-        _owlrl(graph)
-        return graph
-    schema = frozenset(t for t in graph if _is_schema(t))
-    closed = _closed_tbox(schema)
+    _check_schema_size(graph)
+    _check_hierarchy_depth(graph)
+    why = _why_expensive(graph)  # before inference adds owlrl's own axioms
+    try:
+        if not fast or _needs_full_closure(graph):
+            _owlrl(graph)
+            return graph
+        schema = frozenset(t for t in graph if _is_schema(t))
+        closed = _closed_tbox(schema)
+    except _Exhausted:
+        raise _too_large(*why) from None
     closed_set = set(closed)
     tbox = _TBox(closed)
     known = set(graph)
@@ -258,9 +410,17 @@ def expand(graph: Graph, *, fast: bool = True) -> Graph:
                 continue
             if _is_schema(c) and c not in closed_set:
                 # an ABox fact turned into schema (e.g. a range of owl:Class): let owlrl do everything
-                _owlrl(graph)
+                try:
+                    _owlrl(graph)
+                except _Exhausted:
+                    raise _too_large(*why) from None
                 return graph
             derived.add(c)
+            if len(derived) > MAX_DERIVED_TRIPLES:
+                raise InferenceTooLarge(
+                    f"inference over these files would derive more than {MAX_DERIVED_TRIPLES} statements "
+                    "(every SA inherits the types of all its classes' superclasses)", node=io.short(t[0]),
+                    fix="give your classes fewer superclasses, or split the map into smaller files")
             work.append(c)
     for t in closed:
         graph.add(t)
@@ -321,5 +481,5 @@ def priority_order(graph: Graph) -> list[str]:
     return [local_name(i) for i in priority_list(graph, chosen[0])]
 
 
-__all__ = ["FALLBACK_PRIORITY", "bundled_parts", "expand", "load_application", "load_parts", "local_name", "merge",
+__all__ = ["FALLBACK_PRIORITY", "INFERENCE_TIME_BUDGET", "MAX_CLASS_DEPTH", "MAX_DERIVED_TRIPLES", "MAX_INFERENCE_STEPS", "MAX_SCHEMA_STATEMENTS", "InferenceTooLarge", "bundled_parts", "expand", "load_application", "load_parts", "local_name", "merge",
            "priority_list", "priority_nodes", "priority_order"]

@@ -783,7 +783,10 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     bundled = kgraph.bundled_parts()
     parts = bundled + [(f, io.load_file(f)) for f in files]
     g = kgraph.merge(parts)
-    kgraph.expand(g)
+    try:
+        kgraph.expand(g)
+    except kgraph.InferenceTooLarge as exc:
+        raise exc.locate(files) from None
     checker = _Checker(parts, len(bundled), g)
     checker.empty_files()
     checker.unknown_terms()

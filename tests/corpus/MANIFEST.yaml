@@ -1412,3 +1412,42 @@ cases:
     covers: [filter-not-tree]
     what: "a chain of 1200 filters (110 KB): behavior-map ended in a RecursionError traceback inside rdflib"
     generate: filter_chain_1200
+  # inference blow-up: bounded, refused with the construct named
+  - file: rdf/inference_subclass_chain_250.ttl
+    run: validate
+    exit: 2
+    words: ["node C250", "rdfs:subClassOf chain from C250 is 253 levels deep; kgcop accepts 32"]
+    covers: [inference-blowup]
+    what: "250 classes in one subClassOf chain (7 KB): validate took 36 s (500: over 2 min)"
+  - file: rdf/inference_subproperty_chain_40.ttl
+    run: validate
+    exit: 2
+    words: ["node p40", "rdfs:subPropertyOf chain from p40 is 42 levels deep"]
+    covers: [inference-blowup]
+    what: "a subPropertyOf chain of 40 properties"
+  - file: rdf/inference_sameas_chain_100.ttl
+    run: validate
+    exit: 2
+    words: ["node n0", "more than 500000 rule applications", "owl:sameAs"]
+    covers: [inference-blowup]
+    what: "an owl:sameAs chain of 100 links: validate took 35 s"
+  - file: rdf/inference_transitive_chain_200.ttl
+    run: validate
+    exit: 2
+    words: ["node next_to", "more than 500000 rule applications", "owl:TransitiveProperty"]
+    covers: [inference-blowup]
+    what: "an owl:TransitiveProperty chain of 200 links: validate took 18 s"
+  - file: rdf/inference_wide_hierarchy.ttl
+    run: validate
+    exit: 2
+    words: ["more than 5000 schema statements"]
+    covers: [inference-blowup, huge-file]
+    what: "60,000 classes directly under kg:Wall: owlrl's TBox closure ran for minutes"
+    generate: inference_wide_hierarchy
+  - file: rdf/inference_derived_blowup.ttl
+    run: validate
+    exit: 2
+    words: ["would derive more than 300000 statements"]
+    covers: [inference-blowup, huge-file]
+    what: "20,000 walls of a class with 30 superclasses: 600,000 derived types"
+    generate: inference_derived_blowup
