@@ -44,7 +44,7 @@ REQUIRED = {
 
 #: issue 13 (hardening v2): each class of hostile input it lists needs several cases
 ISSUE13 = {
-    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree", "inference-blowup",
+    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree", "inference-blowup", "scenario-size",
 }
 REQUIRED |= ISSUE13
 #: cases each issue-13 class needs at least
@@ -122,6 +122,15 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
         _scenario_base() + "description: " + "[" * 100_000 + "]" * 100_000 + "\n"),
     "oversize_scenario": lambda p: _sparse(p, MAX_SCENARIO_BYTES + 1),
     "filter_chain_1200": lambda p: p.write_text(_filter_chain(1200)),
+    "behaviors_3000_times": lambda p: p.write_text(_scenario_base().replace(
+        "behaviors: [behaviors.ttl]", "behaviors: [" + ", ".join(["../support/behaviors.ttl"] * 3000) + "]")),
+    "humans_1000": lambda p: p.write_text(_scenario_base() + "humans:\n" + "".join(
+        f"  - {{path: [[{2 + 0.005 * i:.3f}, 2.0], [9.0, 2.0]], radius: 0.2}}\n" for i in range(1000))),
+    "obstacle_5000_vertices": lambda p: p.write_text(_scenario_base() + "obstacles:\n  - polygon: [" + ", ".join(
+        f"[{5 + 0.3 * __import__('math').cos(k / 800):.6f}, {1.2 + 0.3 * __import__('math').sin(k / 800):.6f}]"
+        for k in range(5000)) + "]\n"),
+    "events_2000": lambda p: p.write_text(_scenario_base() + "events:\n" + "".join(
+        f"  - {{at: {0.01 * i:.2f}, set_goal: G1}}\n" for i in range(2000))),
     "inference_wide_hierarchy": lambda p: p.write_text(
         TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
         + "".join(f":C{i} rdfs:subClassOf kg:Wall .\n" for i in range(60_000))),

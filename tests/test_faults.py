@@ -76,11 +76,14 @@ class FaultySolver:
 
 
 class FlakyMap:
-    """Wraps the behavior map; while ``failing``, ``tick`` raises."""
+    """Wraps the behavior map; while ``failing``, ``tick`` raises; with a ``clock`` and ``slow`` > 0 it
+    takes ``slow`` s on that clock (a perception flood, a map update that takes long)."""
 
-    def __init__(self, bm: Any):
+    def __init__(self, bm: Any, clock: FakeClock | None = None):
         self._bm = bm
         self.failing = False
+        self.clock = clock
+        self.slow = 0.0
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._bm, name)
@@ -88,6 +91,8 @@ class FlakyMap:
     def tick(self, now: float | None = None) -> Any:
         if self.failing:
             raise RuntimeError("injected behavior map failure")
+        if self.clock is not None:
+            self.clock.t += self.slow
         return self._bm.tick(now)
 
 
@@ -187,6 +192,23 @@ def test_solver_overrunning_the_deadline_is_a_safe_stop():
     during = rig.run(10)
     assert_safe_stop(during, "deadline", v0)
     rig.solver.mode = None
+    assert_resumes(rig)
+
+
+def test_a_slow_map_update_spends_the_deadline_too():
+    """Issue 13: the deadline was measured around the controller only, so a tick that spent 124 ms on
+    perception (1,000 people) sent its command as if on time. The budget now counts from the loop's tick
+    start: 60 ms spent before the controller is a missed deadline, the solver is not even asked."""
+    rig = Rig()
+    v0 = rig.cruise()
+    slow = FlakyMap(rig.bm, rig.clock)
+    rig.loop.behavior_map = slow
+    calls = rig.solver.calls
+    slow.slow = 0.06
+    during = rig.run(10)
+    assert_safe_stop(during, "deadline", v0)
+    assert "spent before the solve" in during[0][1].fallback and rig.solver.calls == calls
+    slow.slow = 0.0
     assert_resumes(rig)
 
 

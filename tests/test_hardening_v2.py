@@ -219,3 +219,69 @@ def test_the_owlrl_bound_counts_rule_applications_not_seconds(monkeypatch):
     monkeypatch.setattr(kgraph, "INFERENCE_TIME_BUDGET", 1e9)
     with pytest.raises(kgraph.InferenceTooLarge, match="rule applications"):
         kgraph.load_application([CORPUS / "rdf" / "inference_transitive_chain_200.ttl"])
+
+
+# ------------------------------------------------------------------------------------------------------
+# Scenario size and perception load
+# ------------------------------------------------------------------------------------------------------
+
+def _support_loop():
+    from kgcop.sim.runner import build_loop
+    from kgcop.sim.scenario import load_scenario
+
+    scn = load_scenario(SUPPORT / "scenario.yaml")
+    loop = build_loop(scn)
+    loop.set_destination(scn.goals[0])
+    return scn, loop
+
+
+def test_a_flood_of_human_detections_is_cut_to_the_nearest():
+    """Before: 1,000 detections made every tick take 124 ms (and, the deadline measured around the
+    controller only, no fallback fired). Now the loop uses the nearest LoopSettings.max_humans."""
+    import numpy as np
+
+    from kgcop.runtime.loop import DetectedHuman, Perception, RobotState
+
+    scn, loop = _support_loop()
+    x, y, th = scn.robot.start
+    near = [DetectedHuman(id=f"near{i}", x=x + 2.0 + 0.5 * i, y=y, radius=0.2) for i in range(3)]
+    far = [DetectedHuman(id=f"far{i}", x=x + 30.0 + 0.01 * i, y=y + 20.0, radius=0.2) for i in range(997)]
+    scan = np.array([[x + 8.0, y + 1.0]])
+    _, diag = loop.tick(RobotState(x=x, y=y, theta=th, stamp=0.0),
+                        Perception(stamp=0.0, scan=scan, humans=far + near), 0.0)
+    n = loop.settings.max_humans
+    humans = [sa.id for sa in loop.behavior_map.store.displaceable if sa.id.startswith("human_")]
+    assert len(humans) == n and {"human_near0", "human_near1", "human_near2"} <= set(humans)
+    assert f"humans: {1000 - n} detection(s) beyond the {n} nearest dropped" in diag.rejected
+
+
+def test_a_flood_of_laser_points_is_cut_to_the_nearest():
+    import numpy as np
+
+    from kgcop.runtime.loop import Perception, RobotState
+
+    scn, loop = _support_loop()
+    x, y, th = scn.robot.start
+    rng = np.random.default_rng(1)
+    far = np.c_[rng.uniform(20, 30, 60_000), rng.uniform(20, 30, 60_000)]
+    close = np.array([[x + 1.5, y + 0.1], [x + 1.5, y - 0.1]])   # an unknown obstacle ahead
+    _, diag = loop.tick(RobotState(x=x, y=y, theta=th, stamp=0.0),
+                        Perception(stamp=0.0, scan=np.r_[far, close], humans=()), 0.0)
+    n = loop.settings.max_scan_points
+    assert f"laser: {60_002 - n} point(s) beyond the {n} nearest dropped" in diag.rejected
+    laser = loop.behavior_map.store.get("unclassified_laserpoints").geometry
+    assert laser.distance(__import__("shapely").Point(x + 1.5, y)) < 0.2   # the nearby obstacle is kept
+
+
+def test_a_behaviors_file_named_many_times_is_read_once(tmp_path):
+    """Before: a 69 KB scenario naming one file 3,000 times parsed it 3,000 times (> 60 s, 1.2 GiB)."""
+    from kgcop.sim.scenario import load_scenario
+
+    for name in ("lab.geojson", "behaviors.ttl"):
+        (tmp_path / name).write_text((SUPPORT / name).read_text())
+    (tmp_path / "sub").mkdir()
+    scn = tmp_path / "s.yaml"
+    scn.write_text((SUPPORT / "scenario.yaml").read_text().replace(
+        "behaviors: [behaviors.ttl]", "behaviors: [behaviors.ttl, ./behaviors.ttl, sub/../behaviors.ttl]"))
+    s = load_scenario(scn)
+    assert s.behaviors == ((tmp_path / "behaviors.ttl").resolve(),)

@@ -131,6 +131,11 @@ class LoopSettings:
     classification_margin: float = 0.08
     #: keep at most this many unclassified points (nearest to the robot first) per tick
     max_unclassified_points: int = 200
+    #: perception input per tick is bounded: at most this many human detections and laser points are used,
+    #: the nearest to the robot (the rest is dropped and named in ``rejected``), so that a flood of input
+    #: cannot make every tick late
+    max_humans: int = 32
+    max_scan_points: int = 10_000
     #: progress monitor: window (s; 0 disables it), path in it that counts as moving (m; turning counted
     #: as footprint radius x angle), and the gain toward the destination (m) that counts as progress
     progress_window: float = 15.0
@@ -211,6 +216,7 @@ class ControlLoop:
     # --- the tick --------------------------------------------------------------------------------------
     def tick(self, state: RobotState, perception: Perception | None, now: float) -> tuple[Command, TickDiagnostics]:
         """Run one control period at time ``now`` (s) and return the command to apply and diagnostics."""
+        started = self.controller.clock()   # the deadline covers the whole tick, perception included
         diag = TickDiagnostics(t=now, rejected=self._rejected)
         self._rejected = []
         t0 = time.perf_counter()
@@ -235,7 +241,7 @@ class ControlLoop:
             else:
                 self._progress.clear()   # a gap in the history: start the window again
                 self._progress_last = None
-        command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt)
+        command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt, started=started)
         diag.relevant_bas = list(info.get("relevant_bas", []))
         diag.function_ids = list(info.get("function_ids", []))
         diag.solver_status = str(info.get("solver_status", ""))
@@ -342,9 +348,10 @@ class ControlLoop:
         if perception is None:
             return "no_perception"
         # humans; a known human with an invalid detection keeps its last position
+        humans = self._nearest_humans(perception.humans, state, diag)
         seen = set()
         bodies = []
-        for h in perception.humans:
+        for h in humans:
             sa_id = f"human_{h.id}"
             if not (math.isfinite(h.x) and math.isfinite(h.y) and math.isfinite(h.radius) and h.radius > 0):
                 diag.rejected.append(f"human {h.id}: non-finite or non-positive detection dropped")
@@ -365,7 +372,7 @@ class ControlLoop:
             bm.remove_displaceable(gone)
         self._known_humans = seen
         self._human_bodies = bodies
-        touching = [h.id for h in perception.humans if (h.x, h.y, h.radius) in bodies
+        touching = [h.id for h in humans if (h.x, h.y, h.radius) in bodies
                     and math.hypot(h.x - state.x, h.y - state.y) < h.radius + self.radius]
         if touching:
             # a person in contact with the footprint: stop; the laser cannot see past a person that close
@@ -382,6 +389,12 @@ class ControlLoop:
                 return "laser_dropout: no finite point in the scan"
             diag.rejected.append(f"laser: {int((~finite).sum())} non-finite point(s) dropped")
             pts = pts[finite]
+        n = self.settings.max_scan_points
+        if len(pts) > n:
+            d2 = (pts[:, 0] - state.x) ** 2 + (pts[:, 1] - state.y) ** 2
+            keep = np.sort(np.argpartition(d2, n - 1)[:n])   # the nearest n, still in beam order
+            diag.rejected.append(f"laser: {len(pts) - n} point(s) beyond the {n} nearest dropped")
+            pts = pts[keep]
         unclassified = self._unclassified(pts, state)
         diag.unclassified_points = len(unclassified)
         if len(unclassified):
@@ -395,6 +408,28 @@ class ControlLoop:
             bm.remove_displaceable(LASER_SA_ID)
             self._laser_sa_present = False
         return None
+
+    def _nearest_humans(self, humans: Sequence[DetectedHuman], state: RobotState,
+                        diag: TickDiagnostics) -> Sequence[DetectedHuman]:
+        """At most ``settings.max_humans`` detections, the nearest to the robot (a known person with an
+        invalid detection counts at its last position, an unknown one last); the others are dropped and
+        named in ``diag.rejected``."""
+        n = self.settings.max_humans
+        if len(humans) <= n:
+            return humans
+        store = self.behavior_map.store
+
+        def distance(h: DetectedHuman) -> float:
+            d = math.hypot(h.x - state.x, h.y - state.y)
+            if math.isfinite(d):
+                return d
+            sa_id = f"human_{h.id}"
+            if sa_id in self._known_humans:
+                return float(store.get(sa_id).geometry.distance(Point(state.x, state.y)))
+            return math.inf
+        kept = sorted(humans, key=distance)[:n]
+        diag.rejected.append(f"humans: {len(humans) - n} detection(s) beyond the {n} nearest dropped")
+        return kept
 
     def _unclassified(self, pts: np.ndarray, state: RobotState) -> np.ndarray:
         """Scan points that nothing known explains: not within ``classification_margin`` of a static

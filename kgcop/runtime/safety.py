@@ -64,7 +64,8 @@ STOP = Command(0.0, 0.0, 0.0)
 class SafetySettings:
     """Settings of the safety layer."""
 
-    #: per-tick deadline (s) for the whole step; exceeded (or already spent before the solve) -> safe stop
+    #: per-tick deadline (s) for the whole tick (from ``Controller.step(started=...)``, the loop's tick start);
+    #: exceeded (or already spent before the solve) -> safe stop
     time_budget: float = 0.05
     #: a command beyond the active limits by more than this (m/s, rad/s) is reported as clipped
     limit_tolerance: float = 1e-6
@@ -192,7 +193,7 @@ class Controller:
     # ----------------------------------------------------------------------------------------------------
     def step(self, state: Any, behavior_areas: Iterable[BehaviorArea], priority: Sequence[str] | None = None,
              limits: RobotLimits | None = None, now: float = 0.0,
-             force_stop: str | None = None) -> tuple[Command, dict[str, Any]]:
+             force_stop: str | None = None, started: float | None = None) -> tuple[Command, dict[str, Any]]:
         """One control tick at time ``now`` (s).
 
         ``state``: an object with ``x, y, theta`` (other attributes are ignored; the safe stop decelerates
@@ -200,12 +201,15 @@ class Controller:
         ``expires_at <= now``, are ignored). ``priority``: intention names, highest first (default: the
         spec's default priority). ``limits``: platform limits (default: ``settings.robot``).
         ``force_stop``: a reason from the caller (stale odometry, laser dropout...) that forces a safe stop.
+        ``started``: when the caller's tick began, on :attr:`clock` (default: now); the deadline
+        (``time_budget``) counts from there, so that work done before the step (perception, the map
+        update) spends the same budget.
 
         Returns the command and plain-value diagnostics: ``relevant_bas``, ``function_ids``,
         ``objectives``, ``constraints``, ``solver_status``, ``fallback`` (None or the reason),
         ``timings`` (ms per stage), ``active_limits``, ``clipped``, ``latched_stop``, ``predicted``.
         """
-        t_start = self.clock()
+        t_start = self.clock() if started is None else started
         s = self.settings
         ms = s.mpc
         robot = limits or s.robot
@@ -281,8 +285,10 @@ class Controller:
         if force_stop:
             return finish(STOP, str(force_stop))
         budget = s.safety.time_budget
-        if budget <= 0 or self.clock() - t_start >= budget:
-            return finish(STOP, "deadline: time budget spent before the solve")
+        spent = self.clock() - t_start
+        if budget <= 0 or spent >= budget:
+            return finish(STOP, f"deadline: {spent * 1e3:.1f} ms of the {budget * 1e3:.1f} ms budget spent before "
+                                "the solve")
 
         # -- MPC (line 10)
         t0 = self.clock()

@@ -49,6 +49,10 @@ from kgcop.units import MAX_COORDINATE, to_si
 
 #: Largest scenario file read (bytes).
 MAX_SCENARIO_BYTES = 1 << 20
+#: Most control ticks of a run (duration / dt); the schema also bounds dt below (0.01 s) and the number of
+#: behaviors files (64, once each: the same file named twice is read once), humans (50), obstacles (200),
+#: events (1000) and vertices (1000 per polygon or path).
+MAX_TICKS = 100_000
 # positions (m, map frame) are bounded by kgcop.units.MAX_COORDINATE, as map geometry is
 #: Longest integer accepted, in characters: Python cannot convert or print integers of more than 4300
 #: digits, and 100 characters keep every integer within the float range.
@@ -712,8 +716,9 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
     duration = d["duration"]
     if d["dt"] > duration:
         out.add(("dt",), f"dt {d['dt']} s is longer than the duration {duration} s", "use a smaller dt")
-    elif duration / d["dt"] > 1_000_000:
-        out.add(("duration",), "more than 1,000,000 ticks", "shorten the duration or use a larger dt")
+    elif duration / d["dt"] > MAX_TICKS:
+        out.add(("duration",), f"duration {duration:g} s at dt {d['dt']:g} s is {duration / d['dt']:.0f} ticks, more "
+                f"than the {MAX_TICKS} kgcop simulates", "shorten the duration or use a larger dt")
     laser = d.get("laser", {})
     if laser.get("range_min", 0.0) >= laser.get("range_max", 30.0):
         out.add(("laser", "range_min"), "range_min must be smaller than range_max", "lower range_min")
@@ -962,4 +967,6 @@ def load_scenario(path: str | Path) -> Scenario:
                  for i, b in enumerate(data["behaviors"])]
     out.raise_if_any()
     assert map_path is not None and all(b is not None for b in behaviors)
-    return _build(data, file, map_path, [b for b in behaviors if b is not None])
+    # a file named twice (or also as the map), under any name, is read once
+    unique = [b for b in dict.fromkeys(b for b in behaviors if b is not None) if b != map_path]
+    return _build(data, file, map_path, unique)

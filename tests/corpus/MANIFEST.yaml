@@ -1451,3 +1451,50 @@ cases:
     covers: [inference-blowup, huge-file]
     what: "20,000 walls of a class with 30 superclasses: 600,000 derived types"
     generate: inference_derived_blowup
+  # scenario size: bounded lists, ticks and dt
+  - file: scenarios/behaviors_3000_times.yaml
+    run: scenario
+    exit: 1
+    words: ["node behaviors", "expected at most 64 items, got 3000"]
+    covers: [scenario-size]
+    what: "one behaviors file named 3,000 times (69 KB): parsed 3,000 times, > 60 s and 1.2 GiB"
+    generate: behaviors_3000_times
+  - file: scenarios/behaviors_too_many_files.yaml
+    run: scenario
+    exit: 1
+    words: ["node behaviors", "expected at most 64 items, got 65"]
+    covers: [scenario-size]
+    what: "65 behaviors files"
+  - file: scenarios/humans_1000.yaml
+    run: scenario
+    exit: 1
+    words: ["node humans", "expected at most 50 items, got 1000"]
+    covers: [scenario-size]
+    what: "1,000 scripted humans: 124 ms per tick and no deadline fallback (10,000: > 60 s for 50 ticks)"
+    generate: humans_1000
+  - file: scenarios/obstacle_5000_vertices.yaml
+    run: scenario
+    exit: 1
+    words: ["node obstacles[0].polygon", "expected at most 1000 items, got 5000"]
+    covers: [scenario-size]
+    what: "an unknown obstacle with 5,000 vertices"
+    generate: obstacle_5000_vertices
+  - file: scenarios/events_2000.yaml
+    run: scenario
+    exit: 1
+    words: ["node events", "expected at most 1000 items, got 2000"]
+    covers: [scenario-size]
+    what: "2,000 scheduled events"
+    generate: events_2000
+  - file: scenarios/dt_denormal.yaml
+    run: scenario
+    exit: 1
+    words: ["node dt", "1e-300 is out of range: must be >= 0.01"]
+    covers: [scenario-size, scenario-wrong-type]
+    what: "dt of 1e-300 s"
+  - file: scenarios/ticks_too_many.yaml
+    run: scenario
+    exit: 1
+    words: ["node duration", "is 8640000 ticks, more than the 100000 kgcop simulates"]
+    covers: [scenario-size]
+    what: "a day at dt 0.01 s: 8.6 million ticks (a million used to be accepted)"
