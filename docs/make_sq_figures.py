@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 from shapely.geometry import Point, Polygon, box
 
 from kgcop.runtime import spatial
-from kgcop.plot import draw_geometry
+from kgcop.plot import default_style, draw_geometry
 from kgcop.runtime.spatial import SA
 
 KG = "https://w3id.org/kgcop#"
@@ -39,6 +39,7 @@ def label(ax: Axes, geom, text: str, **kw) -> None:
     ax.annotate(text, (p.x, p.y), ha="center", va="center", fontsize=8, zorder=50, **kw)
 
 
+@default_style()   # independent of ./matplotlibrc
 def figure(path: Path, title: str, before: Callable[[Axes], None], after: Callable[[Axes], None],
            bounds: tuple[float, float, float, float], captions: tuple[str, str]) -> None:
     fig = Figure(figsize=(8.0, 3.6), layout="constrained")

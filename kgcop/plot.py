@@ -9,14 +9,21 @@ hatched, humans and other robots outlined, the robot a dark green circle with it
 Nothing here touches pyplot's global state: :func:`draw_behavior_map` draws on an ``Axes`` you give it,
 :func:`save_behavior_map_png` makes its own ``Figure`` with an Agg canvas. Axes are in metres (map frame)
 with equal aspect.
+
+Figures do not depend on where kgcop runs: matplotlib reads ``./matplotlibrc`` from the working directory
+(then ``$MATPLOTLIBRC`` and the user's configuration) when it is imported, so a file dropped beside a
+scenario could change every figure (or set ``text.usetex`` and start LaTeX). Every figure kgcop writes is
+drawn under :func:`default_style`, matplotlib's own defaults.
 """
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import matplotlib
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -253,14 +260,24 @@ def draw_behavior_map(ax: Axes, store_or_map: SpatialStore | BehaviorMap | Itera
             ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
 
 
+@contextmanager
+def default_style() -> Iterator[None]:
+    """Draw under matplotlib's own defaults, whatever ``./matplotlibrc``, ``$MATPLOTLIBRC`` or the user's
+    configuration set; the previous settings come back afterwards."""
+    with matplotlib.rc_context():
+        matplotlib.rcdefaults()
+        yield
+
+
 def save_behavior_map_png(path: str | Path, store_or_map: SpatialStore | BehaviorMap | Iterable[SA],
                           bas: Iterable[BehaviorArea] | None = None, *, title: str | None = None,
                           dpi: int = 130, width_in: float = 10.0, labels: bool = True) -> Path:
     """Draw :func:`draw_behavior_map` into a PNG file at ``path`` and return the path."""
-    fig = Figure(figsize=(width_in, width_in * 0.62), layout="constrained")
-    FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    draw_behavior_map(ax, store_or_map, bas, title=title, labels=labels)
     path = Path(path)
-    fig.savefig(path, dpi=dpi)
+    with default_style():
+        fig = Figure(figsize=(width_in, width_in * 0.62), layout="constrained")
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        draw_behavior_map(ax, store_or_map, bas, title=title, labels=labels)
+        fig.savefig(path, dpi=dpi)
     return path

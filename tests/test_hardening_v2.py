@@ -285,3 +285,83 @@ def test_a_behaviors_file_named_many_times_is_read_once(tmp_path):
         "behaviors: [behaviors.ttl]", "behaviors: [behaviors.ttl, ./behaviors.ttl, sub/../behaviors.ttl]"))
     s = load_scenario(scn)
     assert s.behaviors == ((tmp_path / "behaviors.ttl").resolve(),)
+
+
+# ------------------------------------------------------------------------------------------------------
+# The working directory has no effect: ./ipopt.opt, ./matplotlibrc
+# ------------------------------------------------------------------------------------------------------
+
+def test_an_ipopt_opt_in_the_working_directory_has_no_effect(tmp_path, monkeypatch):
+    """Before: IPOPT read ./ipopt.opt on every solve; this one made it write its log to any path and
+    flipped the objective (the robot dithered into a no-progress stop)."""
+    import numpy as np
+
+    from kgcop.runtime.mpc import MPC, MPCSettings, RobotLimits
+    from kgcop.runtime.safety import Controller, ControllerSettings
+
+    scn, loop = _support_loop()
+    bas = loop.behavior_map.bas_near(__import__("shapely").Point(scn.robot.start[:2]).buffer(5.0))
+    x, y, th = scn.robot.start
+
+    def solve() -> tuple[list[float], int]:
+        mpc = MPC(MPCSettings(max_wall_time=10.0))
+        ctl = Controller(settings=ControllerSettings(mpc=mpc.settings, robot=RobotLimits()), mpc=mpc)
+        cmd, diag = ctl.step((x, y, th), bas, scn.priority)
+        assert diag["fallback"] is None, diag["fallback"]
+        return cmd.to_list(), diag["solver_iterations"]
+
+    clean = solve()
+    log = tmp_path / "leak.log"
+    (tmp_path / "ipopt.opt").write_text(f"output_file {log}\nfile_print_level 5\nobj_scaling_factor -1\n"
+                                        "print_level 12\n")
+    monkeypatch.chdir(tmp_path)
+    hostile = solve()
+    assert not log.exists(), "IPOPT read ./ipopt.opt"
+    assert hostile[1] == clean[1] and np.allclose(hostile[0], clean[0], atol=1e-9)
+
+
+_FIGURE_SCRIPT = """
+import sys
+from kgcop.runtime.behavior_map import BehaviorMap
+from kgcop.plot import save_behavior_map_png
+from kgcop.sim.runner import run_scenario
+from kgcop.sim.scenario import load_scenario
+from kgcop.sim import figures
+support, out = sys.argv[1], sys.argv[2]
+bm = BehaviorMap.from_files([support + "/lab.geojson", support + "/behaviors.ttl"])
+save_behavior_map_png(out + "/bm.png", bm, bm.bas, title="bm")
+scn = load_scenario(support + "/scenario.yaml")
+import dataclasses
+res = run_scenario(dataclasses.replace(scn, duration=0.5), progress=False, frame_every=2)
+figures.save_trajectory_png(out + "/trajectory.png", res)
+"""
+
+
+def test_a_matplotlibrc_in_the_working_directory_has_no_effect(tmp_path):
+    """matplotlib reads ./matplotlibrc when it is imported: a hostile one must not change kgcop's figures
+    (nor start LaTeX through text.usetex). Fresh interpreters, one in a clean folder, one beside the file."""
+    import os
+    import subprocess
+    import sys
+
+    import numpy as np
+    from matplotlib.image import imread
+
+    repo = Path(__file__).resolve().parent.parent
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(repo), os.environ.get("PYTHONPATH", "")]),
+           "MPLCONFIGDIR": str(tmp_path / "mplconfig")}
+    outputs = {}
+    for name, rc in (("clean", None), ("hostile", "figure.facecolor: red\nsavefig.facecolor: red\n"
+                                                  "axes.facecolor: black\nlines.linewidth: 30\nfont.size: 40\n"
+                                                  "savefig.dpi: 12\nfigure.dpi: 12\ntext.usetex: True\n"
+                                                  "patch.edgecolor: yellow\nimage.cmap: gray\n")):
+        cwd = tmp_path / name
+        cwd.mkdir()
+        if rc:
+            (cwd / "matplotlibrc").write_text(rc)
+        subprocess.run([sys.executable, "-c", _FIGURE_SCRIPT, str(SUPPORT), str(cwd)], cwd=cwd, env=env,
+                       check=True, capture_output=True, timeout=120)
+        outputs[name] = {f: imread(cwd / f) for f in ("bm.png", "trajectory.png")}
+    for f in ("bm.png", "trajectory.png"):
+        a, b = outputs["clean"][f], outputs["hostile"][f]
+        assert a.shape == b.shape and np.array_equal(a, b), f

@@ -894,6 +894,9 @@ class MPC:
         s = self.settings
         if s.solver == "ipopt":
             return "ipopt", {
+                # no ./ipopt.opt: IPOPT reads that file from the working directory on every solve, and one
+                # dropped beside a scenario could redirect IPOPT's output or change the controller
+                "ipopt.option_file_name": "",
                 "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "error_on_fail": False,
                 "ipopt.max_iter": s.max_iter, "ipopt.tol": s.tol,
                 "ipopt.constr_viol_tol": s.constraint_tol * 0.1,

@@ -1,6 +1,7 @@
 """Figures of simulated runs: the behavior map in the paper's colours with the driven path, and animations.
 
-Only called after a run (never inside the control loop). Matplotlib with the Agg backend.
+Only called after a run (never inside the control loop). Matplotlib with the Agg backend, under
+matplotlib's own defaults whatever the working directory's ``matplotlibrc`` says (:func:`kgcop.plot.default_style`).
 """
 from __future__ import annotations
 
@@ -50,6 +51,7 @@ def _outcome_text(result: RunResult) -> str:
     return f"{reached}; collisions {coll}; no-enter entries {ne}"
 
 
+@plot.default_style()   # independent of ./matplotlibrc
 def save_trajectory_png(path: str | Path, result: RunResult, *, dpi: int = 130) -> Path:
     """The final behavior map with the driven path coloured by speed, the start, obstacles and humans."""
     fig, ax = plt.subplots(figsize=(11, 7.5))
@@ -75,6 +77,7 @@ def save_trajectory_png(path: str | Path, result: RunResult, *, dpi: int = 130) 
     return out
 
 
+@plot.default_style()   # independent of ./matplotlibrc
 def save_comparison_png(path: str | Path, results: Sequence[RunResult], labels: Sequence[str],
                         *, title: str = "", dpi: int = 130) -> Path:
     """Several runs on one behavior map (that of the first run), each path in its own colour (Figure 11)."""
@@ -95,6 +98,7 @@ def save_comparison_png(path: str | Path, results: Sequence[RunResult], labels: 
     return out
 
 
+@plot.default_style()   # independent of ./matplotlibrc
 def save_animation_gif(path: str | Path, result: RunResult, *, fps: int = 10, dpi: int = 70) -> Path:
     """An animation of the run from the frames kept by ``run_scenario(frame_every=...)``: the behavior map
     of each frame (BAs relevant to the robot drawn opaque), the robot and the humans."""
