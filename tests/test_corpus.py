@@ -30,7 +30,7 @@ from kgcop.sim.scenario import MAX_SCENARIO_BYTES, load_scenario
 CORPUS = Path(__file__).parent / "corpus"
 MANIFEST = yaml.safe_load((CORPUS / "MANIFEST.yaml").read_text(encoding="utf-8"))
 CASES: list[dict] = MANIFEST["cases"]
-SUPPORT = CORPUS / "support"
+SUPPORT = CORPUS / "scenarios" / "support"
 
 #: the issue's list (issue 7, item 3) and the careless-user additions; every entry needs a case
 REQUIRED = {
@@ -44,7 +44,7 @@ REQUIRED = {
 
 #: issue 13 (hardening v2): each class of hostile input it lists needs several cases
 ISSUE13 = {
-    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree", "inference-blowup", "scenario-size",
+    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree", "inference-blowup", "scenario-size", "scenario-root",
 }
 REQUIRED |= ISSUE13
 #: cases each issue-13 class needs at least
@@ -90,6 +90,15 @@ def _filter_chain(levels: int) -> str:
             + f":f{levels} kg:SA_type kg:Wall ; kg:displaceable false .\n:SA_lane kg:SA_type kg:Lane .\n")
 
 
+def _symlink_out(p: Path) -> None:
+    """A scenario whose map is a symbolic link, in its own folder, to a file of the folder above."""
+    secret = p.parent.parent / "secret.geojson"
+    secret.write_text((SUPPORT / "lab.geojson").read_text())
+    (p.parent / "support_link.geojson").symlink_to(secret)
+    (p.parent / "behaviors.ttl").write_text((SUPPORT / "behaviors.ttl").read_text())
+    p.write_text(_scenario_base().replace("map: lab.geojson", "map: support_link.geojson"))
+
+
 def _scenario_base() -> str:
     return (SUPPORT / "scenario.yaml").read_text(encoding="utf-8")
 
@@ -122,8 +131,9 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
         _scenario_base() + "description: " + "[" * 100_000 + "]" * 100_000 + "\n"),
     "oversize_scenario": lambda p: _sparse(p, MAX_SCENARIO_BYTES + 1),
     "filter_chain_1200": lambda p: p.write_text(_filter_chain(1200)),
+    "symlink_out": _symlink_out,
     "behaviors_3000_times": lambda p: p.write_text(_scenario_base().replace(
-        "behaviors: [behaviors.ttl]", "behaviors: [" + ", ".join(["../support/behaviors.ttl"] * 3000) + "]")),
+        "behaviors: [behaviors.ttl]", "behaviors: [" + ", ".join(["support/behaviors.ttl"] * 3000) + "]")),
     "humans_1000": lambda p: p.write_text(_scenario_base() + "humans:\n" + "".join(
         f"  - {{path: [[{2 + 0.005 * i:.3f}, 2.0], [9.0, 2.0]], radius: 0.2}}\n" for i in range(1000))),
     "obstacle_5000_vertices": lambda p: p.write_text(_scenario_base() + "obstacles:\n  - polygon: [" + ", ".join(
@@ -159,7 +169,7 @@ def test_manifest_matches_the_corpus_folder():
     listed = [c["file"] for c in CASES]
     assert len(listed) == len(set(listed)), "a file is listed twice"
     committed = {str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*") if p.is_file()} - {"MANIFEST.yaml"}
-    committed = {f for f in committed if not f.startswith("support/")}
+    committed = {f for f in committed if not f.startswith("scenarios/support/")}
     generated = {c["file"] for c in CASES if "generate" in c}
     assert committed == set(listed) - generated, "every corpus file is a case in the manifest, and vice versa"
     assert not generated & committed, "generated cases are made at test time, not committed"

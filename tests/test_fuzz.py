@@ -249,16 +249,18 @@ def check_scenario(path: Path) -> int:
 
 @pytest.fixture
 def scenario_tree(tmp_path: Path) -> Path:
-    """scenarios/ next to maps/ and behaviors/ holding copies of the bundled files the seeds name."""
+    """scenarios/ holding maps/ and behaviors/ with copies of the bundled files the seeds name (a scenario
+    reads its own folder only: the seeds' ../maps/ become maps/, see :func:`_scenario_seeds`)."""
     for rel in ("maps/paper_lab.geojson", "behaviors/paper_table1.ttl"):
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(DATA / rel, tmp_path / rel)
-    (tmp_path / "scenarios").mkdir()
+        (tmp_path / "scenarios" / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(DATA / rel, tmp_path / "scenarios" / rel)
     return tmp_path
 
 
 def _scenario_seeds() -> list[tuple[str, bytes]]:
-    return [(p.name, p.read_bytes()) for p in SCENARIO_SEEDS] + [("rich.yaml", RICH_SCENARIO.encode())]
+    seeds = [(p.name, p.read_bytes()) for p in SCENARIO_SEEDS] + [("rich.yaml", RICH_SCENARIO.encode())]
+    return [(name, data.replace(b"../maps/", b"maps/").replace(b"../behaviors/", b"behaviors/"))
+            for name, data in seeds]
 
 
 def test_seeds_are_valid(scenario_tree):

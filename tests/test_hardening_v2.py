@@ -16,7 +16,7 @@ from kgcop.knowledge import io
 from kgcop.runtime.behavior_map import BehaviorMap
 
 CORPUS = Path(__file__).parent / "corpus"
-SUPPORT = CORPUS / "support"
+SUPPORT = CORPUS / "scenarios" / "support"
 CTX = "https://w3id.org/kgcop/context.jsonld"
 
 

@@ -28,8 +28,8 @@ from kgcop.sim.world import KIND_UNKNOWN, Obstacle, Pose
 BASE = """\
 name: pillar passage
 description: the robot passes a pillar on its lane
-map: ../maps/lab.geojson
-behaviors: [../behaviors/sb.ttl, sb_local.jsonld]
+map: maps/lab.geojson
+behaviors: [behaviors/sb.ttl, sb_local.jsonld]
 behavior_subset: [SB1, SB2, SB4]
 priority: [NoDamage, CompleteTask, Safety, Progress]
 robot: {start: [0.5, 1.0, 0.0], radius: 0.3, limits: [0.8, 1.0], kinematics: unicycle}
@@ -71,8 +71,8 @@ dt: 0.1
 
 @pytest.fixture
 def tree(tmp_path: Path) -> Path:
-    """A scenario folder next to map and behavior folders, as the bundled data is laid out."""
-    for rel in ("maps/lab.geojson", "behaviors/sb.ttl", "scenarios/sb_local.jsonld"):
+    """A scenario folder holding its map and behavior folders (a scenario reads its own folder only)."""
+    for rel in ("scenarios/maps/lab.geojson", "scenarios/behaviors/sb.ttl", "scenarios/sb_local.jsonld"):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text("{}\n")
     return tmp_path
@@ -99,8 +99,8 @@ def fails(tree: Path, text: str, kind: type[KgcopError] = InvalidInput) -> Kgcop
 def test_valid_file_loads(tree: Path) -> None:
     sc = load_scenario(write(tree, BASE))
     assert sc.name == "pillar passage" and sc.path == (tree / "scenarios" / "s.yaml").resolve()
-    assert sc.map == (tree / "maps" / "lab.geojson").resolve() and sc.map.is_absolute()
-    assert sc.behaviors == ((tree / "behaviors/sb.ttl").resolve(), (tree / "scenarios/sb_local.jsonld").resolve())
+    assert sc.map == (tree / "scenarios" / "maps" / "lab.geojson").resolve() and sc.map.is_absolute()
+    assert sc.behaviors == ((tree / "scenarios/behaviors/sb.ttl").resolve(), (tree / "scenarios/sb_local.jsonld").resolve())
     assert sc.priority == ("NoDamage", "CompleteTask", "Safety", "Progress")
     assert sc.robot.start == (0.5, 1.0, 0.0) and sc.robot.limits == (0.8, 1.0) and sc.robot.kinematics == "unicycle"
     assert sc.behavior_subset == ("SB1", "SB2", "SB4")
@@ -142,8 +142,8 @@ def test_build_world_and_laser(tree: Path) -> None:
 def test_minimal_file_and_defaults(tree: Path) -> None:
     text = textwrap.dedent("""\
         name: m
-        map: ../maps/lab.geojson
-        behaviors: [../behaviors/sb.ttl]
+        map: maps/lab.geojson
+        behaviors: [behaviors/sb.ttl]
         priority: [NoDamage, CompleteTask, Safety, Progress]
         robot: {start: [0, 0, 0], radius: 0.3, limits: [1, 1]}
         goals: [G1]
@@ -216,24 +216,41 @@ def test_non_finite_numbers_are_refused(tree: Path) -> None:
 
 # ---------------------------------------------------------------------------------------------- files and YAML
 def test_missing_map_file_is_an_exit_2_error_naming_it(tree: Path) -> None:
-    err = fails(tree, edit("../maps/lab.geojson", "../maps/nope.geojson"), UnreadableInput)
+    err = fails(tree, edit("maps/lab.geojson", "maps/nope.geojson"), UnreadableInput)
     assert err.exit_code == EXIT_UNREADABLE
     assert err.problem.node == "map" and "nope.geojson" in str(err) and err.problem.line == 3
-    err = fails(tree, edit("../behaviors/sb.ttl", "../behaviors/gone.ttl"), UnreadableInput)
+    err = fails(tree, edit("behaviors/sb.ttl", "behaviors/gone.ttl"), UnreadableInput)
     assert err.problem.node == "behaviors[0]"
 
 
 def test_path_policy(tree: Path) -> None:
-    err = fails(tree, edit("../maps/lab.geojson", str(tree / "maps" / "lab.geojson")), UnsafeInput)
+    err = fails(tree, edit("maps/lab.geojson", str(tree / "scenarios" / "maps" / "lab.geojson")), UnsafeInput)
     assert "absolute" in str(err) and err.exit_code == EXIT_UNREADABLE
-    assert "outside" in str(fails(tree, edit("../maps/lab.geojson", "../../outside.geojson"), UnsafeInput))
-    assert "URL" in str(fails(tree, edit("../maps/lab.geojson", "https://example.org/m.ttl"), UnsafeInput))
-    assert "extension" in str(fails(tree, edit("../maps/lab.geojson", "../maps/lab.yaml")))
+    assert "outside" in str(fails(tree, edit("maps/lab.geojson", "../../outside.geojson"), UnsafeInput))
+    assert "URL" in str(fails(tree, edit("maps/lab.geojson", "https://example.org/m.ttl"), UnsafeInput))
+    assert "extension" in str(fails(tree, edit("maps/lab.geojson", "maps/lab.yaml")))
     # a symbolic link that leads out of the allowed folder is refused too
     outside = tree.parent / f"{tree.name}_secret.ttl"
     outside.write_text("")
-    os.symlink(outside, tree / "maps" / "link.ttl")
-    assert "outside" in str(fails(tree, edit("../maps/lab.geojson", "../maps/link.ttl"), UnsafeInput))
+    os.symlink(outside, tree / "scenarios" / "maps" / "link.ttl")
+    assert "outside" in str(fails(tree, edit("maps/lab.geojson", "maps/link.ttl"), UnsafeInput))
+
+
+def test_paths_stay_in_the_scenarios_own_folder(tree: Path) -> None:
+    """Issue 13: paths used to be allowed anywhere below the parent of the scenario's folder, so a scenario
+    could read a neighbouring project's files (and one at the top of a temp folder almost any file)."""
+    (tree / "neighbour").mkdir()
+    (tree / "neighbour" / "map.geojson").write_text("{}\n")
+    err = fails(tree, edit("maps/lab.geojson", "../neighbour/map.geojson"), UnsafeInput)
+    assert err.problem.node == "map" and "outside the scenario's folder" in str(err)
+    assert str(tree / "scenarios") in str(err)
+    # kgcop's bundled data may be named (its own scenarios name ../maps/...)
+    from kgcop.resources import data_dir
+
+    bundled = data_dir().resolve() / "maps" / "paper_lab.geojson"
+    rel = os.path.relpath(bundled, tree / "scenarios")
+    sc = load_scenario(write(tree, edit("maps/lab.geojson", rel)))
+    assert sc.map == bundled
 
 
 def test_missing_scenario_file(tmp_path: Path) -> None:

@@ -18,10 +18,12 @@ say how to fix it; every problem found is reported at once (``exc.problems`` hol
 Path policy
 -----------
 Paths (``map``, ``behaviors``) must be **relative**; they are resolved against the scenario file's folder,
-symbolic links included, and the resolved file must lie inside the **parent** of that folder. So a layout
-``scenarios/x.yaml`` + ``maps/lab.geojson`` + ``behaviors/sb.ttl`` works with ``../maps/lab.geojson``, while
-``../../etc/x`` or ``/etc/x`` is refused. This keeps a scenario and its data shippable as one folder and keeps
-a scenario from reading arbitrary files.
+symbolic links included, and the resolved file must lie inside **that folder** (or below it), or inside
+kgcop's bundled data (``kgcop/data``, whose scenarios name ``../maps/...``). So a project
+``x.yaml`` + ``maps/lab.geojson`` + ``behaviors/sb.ttl`` works with ``maps/lab.geojson``, while
+``../other_project/map.ttl``, ``../../etc/x`` or ``/etc/x`` is refused. This keeps a scenario and its data
+shippable as one folder and keeps a scenario from reading the files of a neighbouring project (a scenario
+at the top of a temporary folder could otherwise name almost any file on the machine).
 """
 from __future__ import annotations
 
@@ -42,7 +44,7 @@ from shapely.geometry import Polygon
 
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput, UnsafeInput
-from kgcop.resources import schema_path
+from kgcop.resources import data_dir, schema_path
 from kgcop.sim.laser import LaserConfig, LaserScanner
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, Pose, ScriptedHuman, World
 from kgcop.units import MAX_COORDINATE, to_si
@@ -823,7 +825,7 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
         out.add(("expect", "min_time"), "min_time is larger than max_time", "swap or correct them")
 
 
-def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base: Path, root: Path,
+def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base: Path, roots: Sequence[Path],
                 out: _Collector) -> Path | None:
     """Resolve one path per the path policy; returns the resolved file or None (problem recorded)."""
     if "://" in raw:
@@ -847,9 +849,10 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
     except (OSError, RuntimeError) as exc:
         out.add(path, f"cannot resolve '{raw}': {exc}", "check for symbolic link loops", kind=UnreadableInput)
         return None
-    if not resolved.is_relative_to(root):
-        out.add(path, f"'{raw}' resolves to {resolved}, outside {root}",
-                f"keep the scenario's files inside {root} (the scenario folder's parent)", kind=UnsafeInput)
+    if not any(resolved.is_relative_to(r) for r in roots):
+        out.add(path, f"'{raw}' resolves to {resolved}, outside the scenario's folder {base}",
+                f"put the file in {base} or a folder below it and name it relative to the scenario "
+                "(or name a file of kgcop's bundled data)", kind=UnsafeInput)
         return None
     try:
         exists, is_file = resolved.exists(), resolved.is_file()
@@ -961,9 +964,10 @@ def load_scenario(path: str | Path) -> Scenario:
     out.raise_if_any()
     _check_content(data, out)
     out.raise_if_any()
-    base, top = file.parent, file.parent.parent
-    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, top, out)
-    behaviors = [_check_file(b, ("behaviors", i), BEHAVIOR_SUFFIXES, base, top, out)
+    base = file.parent
+    roots = (base, data_dir().resolve())   # the scenario's own folder, and kgcop's bundled data
+    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, roots, out)
+    behaviors = [_check_file(b, ("behaviors", i), BEHAVIOR_SUFFIXES, base, roots, out)
                  for i, b in enumerate(data["behaviors"])]
     out.raise_if_any()
     assert map_path is not None and all(b is not None for b in behaviors)

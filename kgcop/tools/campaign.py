@@ -1025,15 +1025,15 @@ def write_summary(summary: dict[str, Any], path: Path) -> None:
 
 # ------------------------------------------------------------------------------------------------ export
 def export_case(case: Case, folder: Path) -> Path:
-    """Write a case as files ``kgcop simulate`` runs: ``folder/maps/campaign_SEED.geojson``,
-    ``folder/behaviors/paper_table1.ttl`` and ``folder/scenarios/campaign_SEED.yaml``; returns the YAML.
+    """Write a case as files ``kgcop simulate`` runs: ``folder/campaign_SEED.yaml`` naming
+    ``maps/campaign_SEED.geojson`` and ``behaviors/paper_table1.ttl`` below it; returns the YAML.
     (The simulate path has no early stop and reports through ``summary.json`` / ``trajectory.png``.)"""
     import shutil
 
     import yaml
 
     folder = Path(folder)
-    for sub in ("maps", "behaviors", "scenarios"):
+    for sub in ("maps", "behaviors"):
         (folder / sub).mkdir(parents=True, exist_ok=True)
     (folder / "maps" / f"campaign_{case.seed}.geojson").write_text(json.dumps(case.geojson, indent=1) + "\n")
     shutil.copyfile(behaviors_path(), folder / "behaviors" / behaviors_path().name)
@@ -1041,7 +1041,7 @@ def export_case(case: Case, folder: Path) -> Path:
     r = scn.robot
     doc: dict[str, Any] = {
         "name": scn.name, "description": scn.description,
-        "map": f"../maps/campaign_{case.seed}.geojson", "behaviors": [f"../behaviors/{behaviors_path().name}"],
+        "map": f"maps/campaign_{case.seed}.geojson", "behaviors": [f"behaviors/{behaviors_path().name}"],
         "priority": list(scn.priority),
         "robot": {"start": list(r.start), "radius": r.radius, "limits": [r.v_max, r.omega_max],
                   "kinematics": r.kinematics},
@@ -1075,7 +1075,7 @@ def export_case(case: Case, folder: Path) -> Path:
         doc["obstacles"] = [{"id": o.id, "kind": o.kind,
                              "polygon": [list(q) for q in list(o.polygon.exterior.coords)[:-1]]}
                             for o in scn.obstacles]
-    p = folder / "scenarios" / f"campaign_{case.seed}.yaml"
+    p = folder / f"campaign_{case.seed}.yaml"
     p.write_text(f"# kgcop campaign case {case.seed} ({case.kind}); generator version {GENERATOR_VERSION}\n"
                  + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120))
     return p

@@ -11,10 +11,11 @@
 #   words     strings the message must contain (the file name is checked in addition)
 #   covers    entries of the issue's list this case covers (tests/test_corpus.py::REQUIRED)
 #   what      the mistake, in words
-#   with      optional: more files validated together (valid files in support/)
+#   with      optional: more files validated together (valid files in scenarios/support/)
 #   generate  optional: made at test time in tmp_path by tests/test_corpus.py::GENERATORS, not committed
 #
-# support/ holds valid files (a map, behaviors, a scenario) that the cases refer to.
+# scenarios/support/ holds valid files (a map, behaviors, a scenario) that the cases refer to; it lies in the
+# scenarios' folder because a scenario may name files in its own folder only (issue 13).
 cases:
   - file: rdf/turtle_unterminated_string.ttl
     run: validate
@@ -893,7 +894,7 @@ cases:
     words: ["node AE_x", "G9"]
     covers: [careless]
     what: "a behavior on map SA G9, validated together with a map that has no G9"
-    with: [support/lab.geojson]
+    with: [scenarios/support/lab.geojson]
   - file: behaviors/tsq_huge_buffer.ttl
     run: validate
     exit: 1
@@ -1498,3 +1499,23 @@ cases:
     words: ["node duration", "is 8640000 ticks, more than the 100000 kgcop simulates"]
     covers: [scenario-size]
     what: "a day at dt 0.01 s: 8.6 million ticks (a million used to be accepted)"
+  # scenario file roots: the scenario's own folder (and kgcop's bundled data), not its parent
+  - file: scenarios/map_in_parent_folder.yaml
+    run: scenario
+    exit: 2
+    words: ["node map", "'../geometry/geojson_single_feature.geojson' resolves to", "outside the scenario's folder"]
+    covers: [scenario-root, scenario-missing-file]
+    what: "a map in the folder next to the scenario's: was read (paths were resolved against the parent folder)"
+  - file: scenarios/behaviors_in_parent_folder.yaml
+    run: scenario
+    exit: 2
+    words: ["node behaviors[1]", "outside the scenario's folder"]
+    covers: [scenario-root, scenario-missing-file]
+    what: "a behaviors file of the neighbouring folder"
+  - file: scenarios/map_symlink_out_of_folder.yaml
+    run: scenario
+    exit: 2
+    words: ["node map", "'support_link.geojson' resolves to", "outside the scenario's folder"]
+    covers: [scenario-root, scenario-missing-file]
+    what: "a symbolic link in the scenario's folder to a file of the folder above"
+    generate: symlink_out

@@ -1,7 +1,7 @@
 # a URL as map
 name: corpus base
 map: https://example.org/lab.geojson
-behaviors: [../support/behaviors.ttl]
+behaviors: [support/behaviors.ttl]
 priority: [NoDamage, CompleteTask, Safety, Progress]
 robot: {start: [1.0, 1.25, 0.0], radius: 0.3, limits: [1.0, 1.5]}
 goals: [G1]

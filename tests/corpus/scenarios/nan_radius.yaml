@@ -1,7 +1,7 @@
 # a NaN radius
 name: corpus base
-map: ../support/lab.geojson
-behaviors: [../support/behaviors.ttl]
+map: support/lab.geojson
+behaviors: [support/behaviors.ttl]
 priority: [NoDamage, CompleteTask, Safety, Progress]
 robot: {start: [1.0, 1.25, 0.0], radius: .nan, limits: [1.0, 1.5]}
 goals: [G1]

@@ -1,7 +1,7 @@
 # a day at 10 ms: 8.6 million ticks
 name: corpus base
-map: ../support/lab.geojson
-behaviors: [../support/behaviors.ttl]
+map: support/lab.geojson
+behaviors: [support/behaviors.ttl]
 priority: [NoDamage, CompleteTask, Safety, Progress]
 robot: {start: [1.0, 1.25, 0.0], radius: 0.3, limits: [1.0, 1.5]}
 goals: [G1]

@@ -1,0 +1,9 @@
+# a behaviors file of the neighbouring folder (it exists)
+name: corpus base
+map: support/lab.geojson
+behaviors: [support/behaviors.ttl, ../behaviors/unit_words.ttl]
+priority: [NoDamage, CompleteTask, Safety, Progress]
+robot: {start: [1.0, 1.25, 0.0], radius: 0.3, limits: [1.0, 1.5]}
+goals: [G1]
+duration: 30.0
+dt: 0.1

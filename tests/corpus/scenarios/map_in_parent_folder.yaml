@@ -1,0 +1,9 @@
+# a map of the neighbouring folder (it exists): scenarios read their own folder only
+name: corpus base
+map: ../geometry/geojson_single_feature.geojson
+behaviors: [support/behaviors.ttl]
+priority: [NoDamage, CompleteTask, Safety, Progress]
+robot: {start: [1.0, 1.25, 0.0], radius: 0.3, limits: [1.0, 1.5]}
+goals: [G1]
+duration: 30.0
+dt: 0.1
