@@ -294,7 +294,14 @@ class _BoundedOWLRL(owlrl.OWLRL_Semantics):
 
 
 def _owlrl(graph: Graph) -> None:
-    owlrl.DeductiveClosure(_BoundedOWLRL).expand(graph)
+    closure = owlrl.DeductiveClosure(_BoundedOWLRL)
+    try:
+        closure.expand(graph)
+    finally:
+        # owlrl swaps rdflib's literal conversions for its own during expand() and swaps them back at the
+        # end; a closure stopped by a bound never gets there, and rdflib would go on reading 0.4e0 as a Decimal
+        if not owlrl.DeductiveClosure.improved_datatype_generic and closure.improved_datatypes:
+            owlrl.DatatypeHandling.use_RDFLib_lexical_conversions()
 
 
 def _why_expensive(graph: Graph) -> tuple[str, Any]:
@@ -481,5 +488,7 @@ def priority_order(graph: Graph) -> list[str]:
     return [local_name(i) for i in priority_list(graph, chosen[0])]
 
 
-__all__ = ["FALLBACK_PRIORITY", "INFERENCE_TIME_BUDGET", "MAX_CLASS_DEPTH", "MAX_DERIVED_TRIPLES", "MAX_INFERENCE_STEPS", "MAX_SCHEMA_STATEMENTS", "InferenceTooLarge", "bundled_parts", "expand", "load_application", "load_parts", "local_name", "merge",
-           "priority_list", "priority_nodes", "priority_order"]
+__all__ = ["FALLBACK_PRIORITY", "INFERENCE_TIME_BUDGET", "MAX_CLASS_DEPTH", "MAX_DERIVED_TRIPLES",
+           "MAX_INFERENCE_STEPS", "MAX_SCHEMA_STATEMENTS", "InferenceTooLarge", "bundled_parts", "expand",
+           "load_application", "load_parts", "local_name", "merge", "priority_list", "priority_nodes",
+           "priority_order"]
