@@ -7,11 +7,35 @@ Exit codes used by the CLI:
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 EXIT_OK = 0
 EXIT_INVALID = 1
 EXIT_UNREADABLE = 2
+
+#: longest run of characters without a space that messages show in full (values from files can be megabytes)
+MAX_SHOWN_RUN = 300
+#: control characters (C0 but newline, DEL, C1), bidirectional overrides and isolates, line and paragraph
+#: separators, and lone surrogates: a value from a file must not clear the screen, retitle the terminal
+#: (ESC/OSC sequences), reorder what is shown, or fail to encode
+_UNSAFE = re.compile("[\x00-\x09\x0b-\x1f\x7f-\x9f\u200e\u200f\u202a-\u202e\u2028\u2029\u2066-\u2069"
+                     "\ud800-\udfff]")
+
+
+def printable(text: str, *, max_run: int = MAX_SHOWN_RUN) -> str:
+    """``text`` safe to print on a terminal: unsafe characters (see ``_UNSAFE``) written as escapes
+    (``\\x1b``, ``\\u202e``, ``\\ud800``), and every run of more than ``max_run`` characters without a space
+    cut to its start and end with the number of characters left out."""
+    text = _UNSAFE.sub(lambda m: m.group().encode("unicode_escape").decode("ascii"), text)
+    if len(text) <= max_run:
+        return text
+    keep = max_run // 2
+
+    def cut(m: re.Match[str]) -> str:
+        run = m.group()
+        return f"{run[:keep]}...[{len(run) - keep - 20} characters]...{run[-20:]}"
+    return re.sub(rf"\S{{{max_run + 1},}}", cut, text)
 
 
 @dataclass
@@ -29,21 +53,22 @@ class Problem:
 
     def where(self) -> str:
         if self.file is None and self.node and self.node.startswith("--"):
-            return f"option {self.node}"      # a command-line option, not a node of a file
-        parts = [self.file or "<input>"]
+            return f"option {printable(self.node)}"      # a command-line option, not a node of a file
+        parts = [printable(self.file) if self.file else "<input>"]
         if self.line is not None:
             parts.append(f"line {self.line}" + (f", column {self.column}" if self.column is not None else ""))
         if self.node:
-            parts.append(f"node {self.node}")
+            parts.append(f"node {printable(self.node)}")
         return ", ".join(parts)
 
     def to_dict(self) -> dict:
-        return {k: v for k, v in self.__dict__.items() if v not in (None, "")}
+        """The problem as JSON-ready data; texts are :func:`printable` as in the text report."""
+        return {k: printable(v) if isinstance(v, str) else v for k, v in self.__dict__.items() if v not in (None, "")}
 
     def __str__(self) -> str:
-        text = f"{self.where()}: {self.message}"
+        text = f"{self.where()}: {printable(self.message)}"
         if self.fix:
-            text += f"\n    fix: {self.fix}"
+            text += f"\n    fix: {printable(self.fix)}"
         return text
 
 
@@ -77,7 +102,7 @@ class KgcopError(Exception):
                 p = Path(path)
                 if p.stat().st_size > 64 * 2**20:
                     continue
-                text = p.read_text(encoding="utf-8", errors="replace")
+                text = p.read_text(encoding="utf-8", errors="replace").replace("\r\n", "\n").replace("\r", "\n")
             except OSError:
                 continue
             m = patterns[0].search(text) or patterns[1].search(text)

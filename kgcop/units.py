@@ -33,8 +33,9 @@ KIND_NAMES: dict[str, str] = {
     "angle": "an angle",
 }
 
-_NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+_NUMBER = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"   # ASCII numerals only, not "٣" or "４０"
 _VALUE_RE = re.compile(rf"^\s*(?P<num>{_NUMBER})\s*(?P<unit>\S.*?)?\s*$")
+_NONZERO_MANTISSA = re.compile(r"^[^eE]*[1-9]")
 
 
 def si_unit(kind: str) -> str:
@@ -74,6 +75,7 @@ def to_si(value: Any, kind: str) -> float:
     """
     units = _units(kind)
     accepted = ", ".join(units)
+    lexical = str(value) if hasattr(value, "toPython") else None   # a literal's text, before conversion
     if hasattr(value, "toPython"):
         value = value.toPython()
         if hasattr(value, "toPython"):  # a literal rdflib has no Python type for (rdf:JSON, rdf:HTML, ...)
@@ -85,12 +87,18 @@ def to_si(value: Any, kind: str) -> float:
         )
     if isinstance(value, str):
         m = _VALUE_RE.match(value)
+        foreign = next((c for c in value if c.isdigit() and not c.isascii()), None)
+        if foreign is not None:   # Python's float() would read "٣" as 3 and "４０" as 40
+            raise InvalidInput(
+                f"{value!r} has the digit {foreign!r} (U+{ord(foreign):04X}), which is not an ASCII digit",
+                fix=f"write the number with the digits 0-9, e.g. \"1.5 {si_unit(kind)}\"")
         if not m:
             raise InvalidInput(
                 f"{value!r} is not {KIND_NAMES[kind]}: expected \"<number> <unit>\"",
                 fix=f"write e.g. \"1.5 {si_unit(kind)}\"; accepted units: {accepted}",
             )
         number = float(m.group("num"))
+        lexical = m.group("num")
         unit = m.group("unit")
         if unit is not None:
             if unit not in units:
@@ -114,6 +122,11 @@ def to_si(value: Any, kind: str) -> float:
     if not math.isfinite(number):
         shown = repr(value) if isinstance(value, str) else _short_number(value)
         raise InvalidInput(f"{shown} is not a finite number", fix=f"write a finite number in {si_unit(kind)}")
+    if number == 0.0 and (value != 0 if not isinstance(value, (str, float)) else
+                          bool(lexical and _NONZERO_MANTISSA.match(lexical))):
+        shown = repr(value) if isinstance(value, str) else _short_number(lexical or value)
+        raise InvalidInput(f"{shown} is too small to be represented: it would be read as 0",
+                           fix=f"write 0 if you mean zero, else a value of ordinary size in {si_unit(kind)}")
     return number
 
 

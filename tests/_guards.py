@@ -73,7 +73,7 @@ def _hook(event: str, args: tuple[Any, ...]) -> None:
     if event in _PROCESS_EVENTS:
         state["violations"].append((event, repr(args)[:200]))
     elif event == "open" and args and isinstance(args[0], (str, bytes, os.PathLike)):
-        path = Path(os.fsdecode(args[0])).resolve()
+        path = Path(os.path.realpath(os.fsdecode(args[0])))   # realpath: a symbolic link loop must not raise here
         if path not in state["allowed"] and not any(d == path or d in path.parents for d in state["dirs"]):
             state["violations"].append((event, str(path)))
 
@@ -93,7 +93,7 @@ def audited(allowed: Iterable[str | os.PathLike[str]], *, python: bool = False) 
     _install()
     violations: list[tuple[str, str]] = []
     dirs = (PKG, *PYTHON_DIRS) if python else (PKG,)
-    allowed_paths = {Path(p).resolve() for p in allowed}
+    allowed_paths = {Path(os.path.realpath(p)) for p in allowed}
     _STATE.update(active=True, allowed=frozenset(allowed_paths),
                   dirs=dirs + tuple(p for p in allowed_paths if p.is_dir()), violations=violations)
     try:

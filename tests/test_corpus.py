@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -45,6 +46,7 @@ REQUIRED = {
 #: issue 13 (hardening v2): each class of hostile input it lists needs several cases
 ISSUE13 = {
     "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree", "inference-blowup", "scenario-size", "scenario-root",
+    "lone-surrogate", "unprintable", "cr-line-ends", "unicode-digits", "underflow", "real-problem",
 }
 REQUIRED |= ISSUE13
 #: cases each issue-13 class needs at least
@@ -132,6 +134,16 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
     "oversize_scenario": lambda p: _sparse(p, MAX_SCENARIO_BYTES + 1),
     "filter_chain_1200": lambda p: p.write_text(_filter_chain(1200)),
     "symlink_out": _symlink_out,
+    "symlink_loop": lambda p: p.symlink_to(p.name),
+    "geojson_sa_type_5mb": lambda p: p.write_text((SUPPORT / "lab.geojson").read_text().replace(
+        '"SA_type": "Wall"', '"SA_type": "' + "W" * 5_000_000 + '"', 1)),
+    "turtle_intention_10mb": lambda p: p.write_text(
+        TTL_HEAD + ':SB_x kg:execute_EB kg:EB_stop ; kg:EB_parameter_value () ; kg:intention_type "'
+        + "A" * 10_000_000 + '" ;\n    kg:description_geometry_BA :AE .\n'
+        ":AE kg:transformation_query kg:SQ_EqualArea ; kg:execute_transformation_on :S .\n:S kg:SA_type kg:Goal .\n"),
+    "priority_40000": lambda p: p.write_text(
+        TTL_HEAD + ":P a kg:PriorityBetweenIntentions ; kg:priority_order ( "
+        + " ".join(["kg:NoDamage", "kg:CompleteTask", "kg:Safety", "kg:Progress"] * 10_000) + " ) .\n"),
     "behaviors_3000_times": lambda p: p.write_text(_scenario_base().replace(
         "behaviors: [behaviors.ttl]", "behaviors: [" + ", ".join(["support/behaviors.ttl"] * 3000) + "]")),
     "humans_1000": lambda p: p.write_text(_scenario_base() + "humans:\n" + "".join(
@@ -223,6 +235,7 @@ def _run_validate(case: dict, path: Path, capsys) -> None:
     assert violations == [], f"network or foreign file access: {violations}"
     assert "Traceback" not in text
     assert rc == case["exit"], f"exit {rc}, expected {case['exit']}:\n{text}"
+    _assert_printable(text)
     if rc == EXIT_UNREADABLE:
         assert err.startswith(f"kgcop validate: {path}"), err  # the message starts with the file
         assert "fix:" in err
@@ -241,6 +254,18 @@ def _run_validate(case: dict, path: Path, capsys) -> None:
     assert data["problems"] and all(p.get("file") in files for p in data["problems"] if p["severity"] == "error")
 
 
+#: what a message may not contain: terminal control characters (ESC/OSC sequences clear the screen or
+#: hide the fix line), bidirectional overrides, lone surrogates (they cannot be written)
+_UNPRINTABLE = re.compile("[\x00-\x09\x0b-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069\ud800-\udfff]")
+
+
+def _assert_printable(text: str) -> None:
+    """Issue 13: every message is safe to print and of a readable size, whatever the input held."""
+    m = _UNPRINTABLE.search(text)
+    assert m is None, f"unprintable character {m.group()!r} in: {text[:500]!r}"
+    assert len(text) < 20_000, f"a message of {len(text)} characters: {text[:500]!r}"
+
+
 def _run_scenario(case: dict, path: Path) -> None:
     with guarded([path], what=f"load_scenario {case['file']}") as violations:
         try:
@@ -253,6 +278,7 @@ def _run_scenario(case: dict, path: Path) -> None:
     assert error is not None, f"{case['file']} loaded without error: {scenario}"
     text = str(error)
     assert "Traceback" not in text
+    _assert_printable(text)
     assert error.exit_code == case["exit"], f"exit {error.exit_code}, expected {case['exit']}: {text}"
     assert error.problem.file is not None and Path(error.problem.file).name == path.name, text
     assert text.startswith(error.problem.file), text  # the message starts with the scenario file

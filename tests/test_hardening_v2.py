@@ -120,7 +120,22 @@ def test_a_wall_drawn_as_a_line_is_refused_before_the_run(tmp_path, capsys):
     assert not (tmp_path / "run").exists()  # refused before the run
 
 
-def test_the_simulator_counts_collisions_with_a_body_the_controller_ignored(tmp_path):
+@pytest.fixture
+def no_wall_clock(monkeypatch):
+    """Controllers built by the runner without deadline and IPOPT time limit: the run is the same on a
+    loaded machine (as in tests/test_campaign.py)."""
+    import functools
+
+    from kgcop.runtime.mpc import MPCSettings
+    from kgcop.runtime.safety import ControllerSettings, SafetySettings
+    from kgcop.sim import runner
+
+    monkeypatch.setattr(runner, "MPCSettings", functools.partial(MPCSettings, max_wall_time=10.0))
+    monkeypatch.setattr(runner, "ControllerSettings",
+                        functools.partial(ControllerSettings, safety=SafetySettings(time_budget=10.0)))
+
+
+def test_the_simulator_counts_collisions_with_a_body_the_controller_ignored(tmp_path, no_wall_clock):
     """The simulator's ground truth does not depend on what the controller could see: given a graph that
     bypasses the loaders' check, the line wall is still a solid body and the run reports the collision."""
     from kgcop.knowledge import graph as kgraph
@@ -190,7 +205,12 @@ def test_inference_refusal_names_the_file_for_every_loader_and_leaves_the_cache_
     assert exc.value.problem.file == str(chain) and exc.value.exit_code == 2
     with pytest.raises(kgraph.InferenceTooLarge, match="253 levels deep"):
         kgraph.load_application([CORPUS / "rdf" / "inference_subclass_chain_250.ttl"])
-    # a refused closure leaves nothing behind: the next load infers as before
+    # a refused closure leaves nothing behind: rdflib's literal conversions (owlrl swaps them during a
+    # closure) and the TBox cache are as before, and the next load infers as before
+    from rdflib import XSD, Literal
+
+    assert Literal("0.4e0", datatype=XSD.double).toPython() == 0.4
+    assert isinstance(Literal("0.4e0", datatype=XSD.double).toPython(), float)
     bm = BehaviorMap.from_files([str(SUPPORT / "lab.geojson"), str(SUPPORT / "behaviors.ttl")])
     assert {b.semantic_behavior for b in bm.bas} >= {"SB2"}
 
@@ -297,7 +317,7 @@ def test_an_ipopt_opt_in_the_working_directory_has_no_effect(tmp_path, monkeypat
     import numpy as np
 
     from kgcop.runtime.mpc import MPC, MPCSettings, RobotLimits
-    from kgcop.runtime.safety import Controller, ControllerSettings
+    from kgcop.runtime.safety import Controller, ControllerSettings, SafetySettings
 
     scn, loop = _support_loop()
     bas = loop.behavior_map.bas_near(__import__("shapely").Point(scn.robot.start[:2]).buffer(5.0))
@@ -305,7 +325,8 @@ def test_an_ipopt_opt_in_the_working_directory_has_no_effect(tmp_path, monkeypat
 
     def solve() -> tuple[list[float], int]:
         mpc = MPC(MPCSettings(max_wall_time=10.0))
-        ctl = Controller(settings=ControllerSettings(mpc=mpc.settings, robot=RobotLimits()), mpc=mpc)
+        ctl = Controller(settings=ControllerSettings(mpc=mpc.settings, robot=RobotLimits(),    # no deadline:
+                                                     safety=SafetySettings(time_budget=10.0)), mpc=mpc)  # a build
         cmd, diag = ctl.step((x, y, th), bas, scn.priority)
         assert diag["fallback"] is None, diag["fallback"]
         return cmd.to_list(), diag["solver_iterations"]
@@ -321,7 +342,13 @@ def test_an_ipopt_opt_in_the_working_directory_has_no_effect(tmp_path, monkeypat
 
 
 _FIGURE_SCRIPT = """
-import sys
+import functools, sys
+from kgcop.runtime.mpc import MPCSettings
+from kgcop.runtime.safety import ControllerSettings, SafetySettings
+from kgcop.sim import runner
+# no wall-clock limits: both runs drive the same path on a loaded machine
+runner.MPCSettings = functools.partial(MPCSettings, max_wall_time=10.0)
+runner.ControllerSettings = functools.partial(ControllerSettings, safety=SafetySettings(time_budget=10.0))
 from kgcop.runtime.behavior_map import BehaviorMap
 from kgcop.plot import save_behavior_map_png
 from kgcop.sim.runner import run_scenario
@@ -351,10 +378,10 @@ def test_a_matplotlibrc_in_the_working_directory_has_no_effect(tmp_path):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(repo), os.environ.get("PYTHONPATH", "")]),
            "MPLCONFIGDIR": str(tmp_path / "mplconfig")}
     outputs = {}
-    for name, rc in (("clean", None), ("hostile", "figure.facecolor: red\nsavefig.facecolor: red\n"
-                                                  "axes.facecolor: black\nlines.linewidth: 30\nfont.size: 40\n"
-                                                  "savefig.dpi: 12\nfigure.dpi: 12\ntext.usetex: True\n"
-                                                  "patch.edgecolor: yellow\nimage.cmap: gray\n")):
+    hostile = ("figure.facecolor: red\nsavefig.facecolor: red\naxes.facecolor: black\nlines.linewidth: 30\n"
+               "font.size: 40\nsavefig.dpi: 12\nfigure.dpi: 12\ntext.usetex: True\npatch.edgecolor: yellow\n"
+               "image.cmap: gray\n")
+    for name, rc in (("clean", None), ("hostile", hostile)):
         cwd = tmp_path / name
         cwd.mkdir()
         if rc:
@@ -365,3 +392,121 @@ def test_a_matplotlibrc_in_the_working_directory_has_no_effect(tmp_path):
     for f in ("bm.png", "trajectory.png"):
         a, b = outputs["clean"][f], outputs["hostile"][f]
         assert a.shape == b.shape and np.array_equal(a, b), f
+
+
+# ------------------------------------------------------------------------------------------------------
+# Clean errors
+# ------------------------------------------------------------------------------------------------------
+
+def test_printable_escapes_control_characters_and_cuts_long_values():
+    from kgcop.errors import InvalidInput, printable
+
+    assert printable("Wall\x1b[2J\x1b]0;owned\x07\u202e\ud800") == "Wall\\x1b[2J\\x1b]0;owned\\x07\\u202e\\ud800"
+    assert printable("two\nlines") == "two\nlines"
+    long = printable("class 'W" + "W" * 10_000_000 + "' is unknown")
+    assert len(long) < 400 and "characters]..." in long and long.endswith("' is unknown")
+    text = str(InvalidInput("unknown class \x1b[8m" + "x" * 5000, file="m\x1b.ttl", node="W\x07", fix="\x9b2J"))
+    assert not any(ord(c) < 32 and c != "\n" or 0x7f <= ord(c) <= 0x9f for c in text) and len(text) < 600
+
+
+def test_the_cli_survives_a_terminal_that_cannot_encode(tmp_path, monkeypatch):
+    """A non-UTF-8 terminal (or a lone surrogate that slipped through) must not end in UnicodeEncodeError."""
+    import io as _io
+    import sys
+
+    from kgcop.cli import main
+
+    raw = _io.BytesIO()
+    monkeypatch.setattr(sys, "stdout", _io.TextIOWrapper(raw, encoding="ascii"))
+    f = CORPUS / "geometry" / "wkt_wall_sliver.ttl"
+    assert main(["validate", str(f)]) == 1      # the message holds "m²"
+    sys.stdout.flush()
+    assert b"m\\xb2" in raw.getvalue()
+
+
+def test_simulate_checks_its_output_folder_before_the_run(tmp_path, capsys):
+    """Before: the whole simulation ran, then a FileExistsError traceback."""
+    from kgcop.cli import main
+
+    afile = tmp_path / "out"
+    afile.write_text("not a folder")
+    assert main(["simulate", str(SUPPORT / "scenario.yaml"), "--out", str(afile), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "option --out" in err and "is a file, not a folder" in err and "Traceback" not in err
+    assert main(["simulate", str(SUPPORT / "scenario.yaml"), "--out", str(afile / "sub"), "--no-progress"]) == 2
+    assert "lies under" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("robot, words", [
+    ("1e300,1,0", "X = 1e+300 m is beyond the bound of 1e+12 m"),
+    ("1,\u0663,0", "is not a number (write ASCII digits"),
+    ("1,1,nan", "is not a finite number"),
+    ("1,1", "is not X,Y,THETA"),
+])
+def test_a_bad_robot_pose_names_the_real_problem(robot, words, tmp_path, capsys):
+    """Before: --robot 1e300,... said "SA robot: geometry is empty"."""
+    from kgcop.cli import main
+
+    common = ["--map", str(SUPPORT / "lab.geojson"), "--behaviors", str(SUPPORT / "behaviors.ttl"), "--robot", robot]
+    assert main(["cop", *common]) == 1
+    err = capsys.readouterr().err
+    assert "option --robot" in err and words in err
+    with pytest.raises(SystemExit) as exc:               # argparse refuses it for behavior-map
+        main(["behavior-map", *common, "--out", str(tmp_path / "bm.geojson")])
+    assert exc.value.code == 2 and words in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", ["behavior-map", "cop"])
+def test_a_bad_goal_is_an_error_of_the_option_not_of_the_map(command, tmp_path, capsys):
+    """Before: --goal Feature was "located" in the map file by its text (lab.geojson, line 2)."""
+    from kgcop.cli import main
+
+    args = [command, "--map", str(SUPPORT / "lab.geojson"), "--behaviors", str(SUPPORT / "behaviors.ttl"),
+            "--goal", "Feature"]
+    args += ["--out", str(tmp_path / "bm.geojson")] if command == "behavior-map" else ["--robot", "1,1.25,0"]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"kgcop {command}: option --goal: 'Feature': no SA with id 'Feature'"), err
+    assert "lab.geojson" not in err and "fix: name a Goal of the map: G1" in err
+
+
+_START = {
+    "wall": ("start: [5.0, -0.4, 0.0]", "", "inside the wall W_south"),
+    "pillar": ("start: [5.2, 2.2, 0.0]", "", "inside the pillar P1"),
+    "obstacle": ("start: [1.0, 1.25, 0.0]",
+                 "obstacles: [{id: bin, polygon: [[0.8, 1.0], [1.3, 1.0], [1.3, 1.5], [0.8, 1.5]]}]\n",
+                 "inside the obstacle bin"),
+    "no_enter": ("start: [5.7, 2.0, 0.0]", "", "inside the no-enter area SB_ne/P1/0 (of SB_ne on P1)"),
+}
+
+
+@pytest.mark.parametrize("where", sorted(_START))
+def test_a_robot_that_starts_inside_a_body_or_a_no_enter_area_is_refused(where, tmp_path, capsys):
+    from kgcop.cli import main
+
+    start, extra, words = _START[where]
+    for name in ("lab.geojson", "behaviors.ttl"):
+        (tmp_path / name).write_text((SUPPORT / name).read_text())
+    with (tmp_path / "behaviors.ttl").open("a") as f:
+        f.write(":SB_ne kg:execute_EB kg:EB_no_enter ; kg:EB_parameter_value () ; kg:intention_type kg:NoDamage ;\n"
+                "    kg:description_geometry_BA :AE_ne .\n:AE_ne kg:transformation_query kg:SQ_BufferArea ;\n"
+                "    kg:transformation_parameter_value ( 0.5 ) ; kg:execute_transformation_on :SA_pillar .\n"
+                ":SA_pillar kg:SA_type kg:Pillar ; kg:displaceable false .\n")
+    scn = tmp_path / "s.yaml"
+    scn.write_text((SUPPORT / "scenario.yaml").read_text().replace("start: [1.0, 1.25, 0.0]", start) + extra)
+    assert main(["simulate", str(scn), "--out", str(tmp_path / "run"), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert f"{scn}, node robot.start: the robot starts at" in err and words in err, err
+    assert not (tmp_path / "run").exists()
+
+
+def test_a_robot_that_starts_in_free_space_runs(tmp_path):
+    """The start check does not refuse the bundled start (next to, not inside, the walls' areas)."""
+    import dataclasses
+
+    from kgcop.sim.runner import run_scenario
+    from kgcop.sim.scenario import load_scenario
+
+    scn = load_scenario(SUPPORT / "scenario.yaml")
+    res = run_scenario(dataclasses.replace(scn, duration=0.3), progress=False)
+    assert len(res.records) == 3

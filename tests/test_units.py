@@ -79,8 +79,25 @@ def test_unknown_kind_is_a_programming_error():
         to_si(1, "temperature")
 
 
-@given(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False))
+@given(st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
+       .filter(lambda x: x == 0 or abs(x) > 1e-300))   # smaller ones underflow to 0 m/s: refused, see below
 def test_unit_strings_agree_with_factors(x):
     assert to_si(f"{x!r} km/h", "speed") == pytest.approx(x / 3.6, rel=1e-12, abs=1e-12)
     assert to_si(f"{x!r} deg", "angle") == pytest.approx(math.radians(x), rel=1e-12, abs=1e-12)
     assert to_si(x, "length") == x
+
+
+@pytest.mark.parametrize("value, kind", [("1e-400 rad/s", "angular_speed"), ("5e-324 km/h", "speed"),
+                                         ("1e-400", "length")])
+def test_values_that_underflow_to_zero_are_refused(value, kind):
+    """Issue 13: "1e-400 rad/s" became a limit of 0 without a word; zero written as zero is fine."""
+    with pytest.raises(InvalidInput, match="too small to be represented: it would be read as 0"):
+        to_si(value, kind)
+    assert to_si("0 rad/s", "angular_speed") == 0.0 and to_si("0.0e-400", "length") == 0.0
+
+
+@pytest.mark.parametrize("value", ["\u0663 m/s", "\uff14\uff10 m/s", "1\u0660 m/s"])
+def test_only_ascii_numerals_are_numbers(value):
+    """Issue 13: Python's float() reads Arabic-Indic "٣" as 3 and fullwidth "４０" as 40."""
+    with pytest.raises(InvalidInput, match="which is not an ASCII digit"):
+        to_si(value, "speed")

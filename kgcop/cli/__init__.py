@@ -36,8 +36,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _tolerant_output() -> None:
+    """Characters the terminal cannot encode are written as escapes rather than raising (messages are
+    :func:`kgcop.errors.printable` already; this also covers a terminal that is not UTF-8)."""
+    for stream in (sys.stdout, sys.stderr):
+        reconfigure = getattr(stream, "reconfigure", None)
+        if reconfigure is not None:
+            try:
+                reconfigure(errors="backslashreplace")
+            except (ValueError, OSError):  # a closed or unusual stream: leave it
+                pass
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
+    _tolerant_output()
     if not argv or argv[0] not in COMMANDS:
         # no command yet: the top-level parser answers --help / --version and reports unknown commands
         build_parser().parse_args(argv)

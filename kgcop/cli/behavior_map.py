@@ -13,33 +13,32 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import warnings
 from collections import Counter
 from pathlib import Path
 
-from kgcop.errors import KgcopError
+from kgcop.cli import _args
+from kgcop.errors import InvalidInput, KgcopError, printable
+
+#: largest robot footprint radius (m) accepted, as in the scenario schema
+MAX_RADIUS = 5.0
 
 
 def _pose(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
     try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y,THETA (three numbers: metres, metres, radians)")
-    return values  # type: ignore[return-value]
+        return _args.pose(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _radius(text: str) -> float:
     try:
-        r = float(text)
+        r = _args.number(text)
     except ValueError:
         r = float("nan")
-    if not (math.isfinite(r) and r > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive radius in metres")
+    if not (0 < r <= MAX_RADIUS):
+        raise argparse.ArgumentTypeError(f"{printable(text)!r} is not a radius in metres (0 < r <= {MAX_RADIUS:g})")
     return r
 
 
@@ -61,16 +60,22 @@ def run(args: argparse.Namespace) -> int:
     """Build the behavior map and write it; returns the exit code."""
     from kgcop.runtime.behavior_map import BehaviorMap, bas_to_geojson
 
+    _args.check_output_file(Path(args.out), "--out")
+    if args.png:
+        _args.check_output_file(Path(args.png), "--png")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             bm = BehaviorMap.from_files([args.map, *args.behaviors], robot_radius=args.robot_radius)
-            if args.goal:
-                bm.set_destination(args.goal)
+        except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+            raise exc.locate([args.map, *args.behaviors]) from None
+        if args.goal:
+            set_goal(bm, args.goal)
+        try:
             if args.robot:
                 bm.set_robot_pose(*args.robot)
             bas = bm.bas
-        except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+        except KgcopError as exc:
             raise exc.locate([args.map, *args.behaviors]) from None
     notes = list(dict.fromkeys(str(w.message) for w in caught))
     if bm.destination is None:
@@ -78,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     if bm.robot_id is None:
         notes.append("the map has no robot, so SBs that filter on kg:Robot yield no BA (use --robot X,Y,THETA)")
     for note in notes:
-        print(f"kgcop behavior-map: warning: {note}", file=sys.stderr)
+        print(printable(f"kgcop behavior-map: warning: {note}"), file=sys.stderr)
 
     doc = bas_to_geojson(bas)
     doc = {"type": "FeatureCollection", "name": f"behavior map of {Path(args.map).name}",
@@ -99,5 +104,19 @@ def run(args: argparse.Namespace) -> int:
                          fix="choose a writable --out / --png path") from None
     counts = Counter(b.EB_type for b in bas)
     summary = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "none"
-    print(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else ""))
+    print(printable(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else "")))
     return 0
+
+
+def set_goal(bm: object, goal: str) -> None:
+    """Make ``goal`` (from ``--goal``) the destination; an unknown id is an error of the option, not of a file
+    (it used to be "located" in the map file by its text, e.g. at line 2 for ``--goal Feature``)."""
+    from kgcop.runtime.behavior_map import BehaviorMap
+
+    assert isinstance(bm, BehaviorMap)
+    try:
+        bm.set_destination(goal)
+    except InvalidInput as exc:
+        goals = sorted(sa.id for sa in bm.store.static_by_class("https://w3id.org/kgcop#Goal"))
+        raise InvalidInput(f"{goal!r}: {exc.problem.message}", node="--goal",
+                           fix=f"name a Goal of the map: {', '.join(goals) or '(the map has none)'}") from None

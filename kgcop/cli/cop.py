@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
-from kgcop.errors import EXIT_OK, InvalidInput, KgcopError
+from kgcop.cli import _args
+from kgcop.errors import EXIT_OK, InvalidInput, KgcopError, printable
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,15 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _pose(text: str) -> tuple[float, float, float]:
-    parts = [p.strip() for p in text.split(",")]
     try:
-        vals = tuple(float(p) for p in parts)
-    except ValueError:
-        vals = ()
-    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise InvalidInput(f"--robot {text!r} is not X,Y,THETA", fix="write e.g. --robot 2.5,11.25,0 "
-                           "(metres, metres, radians)")
-    return vals  # type: ignore[return-value]
+        return _args.pose(text)
+    except ValueError as exc:
+        raise InvalidInput(f"--robot: {exc}", node="--robot",
+                           fix="write e.g. --robot 2.5,11.25,0 (metres, metres, radians)") from None
 
 
 def _priority(text: str, known: set[str]) -> tuple[str, ...]:
@@ -63,26 +59,32 @@ def run(args: argparse.Namespace) -> int:
     """Print the COP for the pose; return the exit code."""
     from rdflib.namespace import RDF
 
+    from kgcop.cli.behavior_map import set_goal
+    from kgcop.knowledge.graph import load_application, local_name, priority_order
+    from kgcop.knowledge.vocab import KG
     from kgcop.runtime.behavior_map import BehaviorMap
     from kgcop.runtime.cop import build_cop
     from kgcop.runtime.spec import load_control_spec, lookahead_region, robot_footprint
-    from kgcop.knowledge.graph import load_application, local_name, priority_order
-    from kgcop.knowledge.vocab import KG
 
     x, y, theta = _pose(args.robot)
-    if not (args.radius > 0 and args.v_max >= 0 and args.horizon >= 1 and args.dt > 0):
-        raise InvalidInput("--radius and --dt must be positive, --v-max not negative, --horizon >= 1")
-    graph = load_application([*args.maps, *args.behaviors])
+    if not (0 < args.radius <= 5 and 0 <= args.v_max <= 20 and 1 <= args.horizon <= 200 and 0.01 <= args.dt <= 1):
+        raise InvalidInput("--radius, --v-max, --horizon or --dt is out of range",
+                           fix="0 < --radius <= 5 m, 0 <= --v-max <= 20 m/s, 1 <= --horizon <= 200, "
+                               "0.01 <= --dt <= 1 s (as in scenario files)")
+    graph = load_application([*args.maps, *args.behaviors])  # load_application names the file itself
     spec = load_control_spec(graph)
     intentions = {local_name(i) for i in graph.subjects(RDF.type, KG.Intention)}
     priority = _priority(args.priority, intentions) if args.priority else tuple(priority_order(graph))
     try:
         bm = BehaviorMap(graph, robot_radius=args.radius)
-        if args.goal:
-            bm.set_destination(args.goal)
+    except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+        raise exc.locate([*args.maps, *args.behaviors]) from None
+    if args.goal:
+        set_goal(bm, args.goal)
+    try:
         bm.set_robot_pose(x, y, theta, args.radius)
         bas = bm.tick(0.0)
-    except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+    except KgcopError as exc:
         raise exc.locate([*args.maps, *args.behaviors]) from None
     footprint = robot_footprint(x, y, args.radius)
     region = lookahead_region(x, y, args.v_max, args.horizon, args.dt, args.radius)
@@ -94,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
                **cop.to_dict()}
         print(json.dumps(out, indent=2))
     else:
-        print(f"robot at ({x:g}, {y:g}, {theta:g} rad), radius {args.radius:g} m, "
-              f"destination {bm.destination or '(none)'}")
-        print(cop)
+        print(printable(f"robot at ({x:g}, {y:g}, {theta:g} rad), radius {args.radius:g} m, "
+                        f"destination {bm.destination or '(none)'}"))
+        print(printable(str(cop)))
     return EXIT_OK

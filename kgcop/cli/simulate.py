@@ -37,9 +37,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from kgcop.cli._args import check_output_dir
+    from kgcop.errors import printable
     from kgcop.sim.runner import run_scenario, write_outputs
     from kgcop.sim.scenario import load_scenario
 
+    check_output_dir(args.out, "--out")     # before the run, not after it
     scn = load_scenario(args.scenario)
     priority = parse_priority(args.priority)
     try:
@@ -47,14 +50,18 @@ def run(args: argparse.Namespace) -> int:
                               frame_every=2 if args.animate else 0, solver=args.solver)
     except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
         raise exc.locate([str(scn.map), *(str(b) for b in scn.behaviors)]) from None
-    written = write_outputs(result, args.out, animate=args.animate)
+    try:
+        written = write_outputs(result, args.out, animate=args.animate)
+    except OSError as exc:
+        raise KgcopError(f"cannot write the outputs: {exc.strerror or exc}", file=str(exc.filename or args.out),
+                         fix="choose a writable --out folder") from None
     s = result.summary
     reached = ", ".join(f"{g['id']} at {g['t']:.1f} s" for g in s["goals_reached"]) or "none"
-    print(f"{scn.name}: goals reached {reached}; collisions {s['collisions']['ticks']}; "
-          f"no-enter entries {s['no_enter']['entries']}; fallbacks {s['solver']['fallbacks']}; "
-          f"tick median {s['tick_time_ms']['median']:.1f} ms, p95 {s['tick_time_ms']['p95']:.1f} ms")
+    print(printable(f"{scn.name}: goals reached {reached}; collisions {s['collisions']['ticks']}; "
+                    f"no-enter entries {s['no_enter']['entries']}; fallbacks {s['solver']['fallbacks']}; "
+                    f"tick median {s['tick_time_ms']['median']:.1f} ms, p95 {s['tick_time_ms']['p95']:.1f} ms"))
     for f in written:
-        print(f"  wrote {f}")
+        print(printable(f"  wrote {f}"))
     for failure in result.failures:
-        print(f"  EXPECTATION FAILED: {failure}")
+        print(printable(f"  EXPECTATION FAILED: {failure}"))
     return EXIT_OK if result.ok else EXIT_INVALID

@@ -35,11 +35,13 @@ Relative IRIs resolve against :data:`kgcop.knowledge.vocab.APP`, so files loaded
 from __future__ import annotations
 
 import copy
+import errno
 import json
 import logging
 import math
 import os
 import re
+import stat
 import sys
 import warnings
 from collections.abc import Iterator
@@ -78,7 +80,8 @@ _XML_EXTENSIONS = {".rdf", ".owl", ".xml", ".rdfxml", ".owx", ".xsd", ".svg"}
 #: The paper's JSON keys whose GeoJSON property values are passed on to the graph unchanged.
 _GEOJSON_RESERVED = {"id", "SA_type", "displaceable"}
 
-_BAD_IRI_CHARS = re.compile(r'[\s<>"{}|\\^`]')
+#: characters no IRI may hold (RFC 3987): spaces, delimiters and control characters
+_BAD_IRI_CHARS = re.compile(r'[\s<>"{}|\\^`\x00-\x1f\x7f-\x9f]')
 
 _FIX_CONTEXT = f'use "@context": "{resources.CONTEXT_IRI}" (resolved offline from the kgcop package)'
 
@@ -186,18 +189,34 @@ def _syntax_position(exc: BadSyntax) -> tuple[int, int, str]:
     return line, col, ""
 
 
+def normalise_newlines(text: str) -> str:
+    """Line ends as ``\\n`` whatever the file used (``\\r\\n``, or a lone ``\\r`` as old Mac editors write):
+    Turtle's comments run to the end of a line, so with CR-only line ends the first comment swallowed the
+    whole file ("holds no statements"), and line numbers were wrong."""
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
 def _read_text(path: Path) -> str:
-    """Read ``path`` as UTF-8 text after the size check; raise UnreadableInput/UnsafeInput."""
+    """Read ``path`` as UTF-8 text after the size check; raise UnreadableInput/UnsafeInput. Line ends are
+    normalised (:func:`normalise_newlines`)."""
     name = str(path)
     try:
-        if not path.is_file():
-            raise UnreadableInput(
-                "no such file" if not path.exists() else "not a regular file",
-                file=name, fix="check the path",
-            )
-        size = path.stat().st_size
+        st = os.stat(path)
     except OSError as exc:
-        raise UnreadableInput(f"cannot read file: {exc.strerror}", file=name, fix="check the path and permissions") from None
+        if exc.errno == errno.ELOOP:
+            what, fix = "the path is a loop of symbolic links", "point the link at the file itself"
+        elif exc.errno == errno.ENOENT:
+            dangling = os.path.islink(path)
+            what = "the symbolic link points to a missing file" if dangling else "no such file"
+            fix = "check the path" + (f" (the link points to {os.readlink(path)})" if dangling else "")
+        else:
+            what, fix = f"cannot read file: {exc.strerror or exc}", "check the path and permissions"
+        raise UnreadableInput(what, file=name, fix=fix) from None
+    except ValueError:  # a NUL character in the path
+        raise UnreadableInput("the path contains a NUL character", file=repr(name), fix="check the path") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise UnreadableInput("not a regular file", file=name, fix="check the path")
+    size = st.st_size
     if size > MAX_FILE_BYTES:
         raise UnreadableInput(
             f"file is {size} bytes, larger than the limit of {MAX_FILE_BYTES} bytes (32 MiB)",
@@ -218,6 +237,7 @@ def _read_text(path: Path) -> str:
         line, col = _line_col(prefix, len(prefix))
         raise UnreadableInput(f"not valid UTF-8 text (byte 0x{data[exc.start]:02x})", file=name, line=line,
                               column=col, fix="save the file as UTF-8") from None
+    text = normalise_newlines(text)
     if not text.strip():
         raise UnreadableInput("the file is empty", file=name,
                               fix="check that you named the right file and that it was saved")
@@ -354,8 +374,17 @@ def _json_loads(text: str, name: str) -> Any:
             obj[key] = value
         return obj
 
+    def number(lexical: str) -> float:
+        value = float(lexical)
+        if value == 0.0 and _NONZERO_MANTISSA.match(lexical):   # 1e-400 would silently become 0
+            line, col = _line_col(text, m.start()) if (m := re.search(re.escape(lexical), text)) else (None, None)
+            raise UnreadableInput(f"the number {lexical} is too small to be represented: it would be read as 0",
+                                  file=name, line=line, column=col,
+                                  fix="write 0 if you mean zero, else a number of ordinary size (SI units)")
+        return value
+
     try:
-        return json.loads(text, object_pairs_hook=no_duplicates)
+        return json.loads(text, object_pairs_hook=no_duplicates, parse_float=number)
     except json.JSONDecodeError as exc:
         raise UnreadableInput(f"JSON syntax error: {exc.msg}", file=name, line=exc.lineno, column=exc.colno,
                               fix="fix the JSON syntax at that position") from None
@@ -439,7 +468,7 @@ def _check_id(value: Any, name: str) -> None:
     _check_text(value, name, None)
     if _BAD_IRI_CHARS.search(value):
         raise UnreadableInput(
-            f"@id {value!r} is not a valid IRI (it contains spaces or one of <>\"{{}}|\\^`), so JSON-LD would "
+            f"@id {value!r} is not a valid IRI (it contains spaces, control characters or one of <>\"{{}}|\\^`), so JSON-LD would "
             "silently drop the entity", file=name, node=value,
             fix="use letters, digits, '_', '-' and '.' in names, e.g. SB_stop_at_goal")
 
@@ -454,6 +483,7 @@ _KEYWORD_FORM = re.compile(r"@[A-Za-z]+")
 _VALUE_KEYS = frozenset({"@value", "@language", "@type", "@direction", "@index", "@context"})
 _LANGUAGE_TAG = re.compile(r"[A-Za-z]{1,8}(?:-[A-Za-z0-9]{1,8})*")
 _SURROGATES = re.compile("[\ud800-\udfff]")
+_NONZERO_MANTISSA = re.compile(r"^[^eE]*[1-9]")
 
 
 def _check_text(text: str, name: str, node: str | None) -> None:
@@ -742,7 +772,7 @@ def _geojson_to_jsonld(doc: Any, name: str) -> dict[str, Any]:
                                   fix='add "id": "L1" (a name for the semantic annotation) to its properties')
         where = f"feature #{i} ({fid})"
         if _BAD_IRI_CHARS.search(fid):
-            raise UnreadableInput(f'{where}: id {fid!r} contains spaces or one of <>"{{}}|\\^`', file=name,
+            raise UnreadableInput(f'{where}: id {fid!r} contains spaces, control characters or one of <>"{{}}|\\^`', file=name,
                                   node=fid, fix="use letters, digits, '_', '-' and '.' in ids, e.g. L1 or wall_3")
         if fid in seen:
             raise UnreadableInput(f'{where}: id {fid!r} is used by two features', file=name, node=fid,
@@ -827,6 +857,7 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
             raise UnreadableInput(f"Turtle could not be parsed: {exc}", file=name,
                                   fix="fix the Turtle syntax") from None
         _unbound(graph)
+        _check_turtle_underflow(text, graph, name)
     else:
         doc = _json_loads(text, name)
         if fmt == "geojson" or (isinstance(doc, dict) and doc.get("type") == "FeatureCollection"
@@ -846,7 +877,7 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
             if isinstance(term, rdflib.URIRef) and _BAD_IRI_CHARS.search(term):
                 # rdflib keeps such IRIs; SHACL reports and serialisation then fail on them
                 raise UnreadableInput(
-                    f"{_short(term)!r} is not a valid IRI (it contains spaces or one of <>\"{{}}|\\^`)",
+                    f"{_short(term)!r} is not a valid IRI (it contains spaces, control characters or one of <>\"{{}}|\\^`)",
                     file=name, node=_node_name(graph, s) if term is not s else None,
                     fix="check the spelling of names and keys: no spaces; a key starting with @ must be a "
                         "JSON-LD keyword such as @id")
@@ -867,6 +898,33 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
     return graph
 
 
+#: Turtle tokens, scanned left to right: strings, IRIs and comments (skipped whole), and doubles written with
+#: an exponent as whole tokens (not part of a name)
+_TURTLE_TOKENS = re.compile(
+    r'(?P<skip>"""(?:[^"\\]|\\.|"(?!""))*"""'
+    r"|'''(?:[^'\\]|\\.|'(?!''))*'''"
+    r'|"(?:[^"\\\n]|\\.)*"'
+    r"|'(?:[^'\\\n]|\\.)*'"
+    r"|<[^>\n]*>|#[^\n]*)"
+    r"|(?<![\w:.\-])(?P<num>[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+)[eE][-+]?[0-9]+)(?![\w.:\-])")
+
+
+def _check_turtle_underflow(text: str, graph: Graph, name: str) -> None:
+    """Refuse a Turtle double such as ``1e-400`` that is not zero as written but zero as a float: rdflib
+    normalises the literal to "0.0" at once, so this scans the text (strings, IRIs and comments skipped),
+    and only when the graph holds a double equal to 0."""
+    if not any(isinstance(o, rdflib.Literal) and o.datatype == rdflib.XSD.double and o.value == 0
+               for o in graph.objects()):
+        return
+    for m in _TURTLE_TOKENS.finditer(text):
+        token = m.group("num")
+        if token is not None and float(token) == 0.0 and _NONZERO_MANTISSA.match(token):
+            line, col = _line_col(text, m.start("num"))
+            raise UnreadableInput(f"the number {token} is too small to be represented: it would be read as 0",
+                                  file=name, line=line, column=col,
+                                  fix="write 0 if you mean zero, else a number of ordinary size (SI units)")
+
+
 def load_bundled(path: str | os.PathLike[str]) -> Graph:
     """Load one of kgcop's own bundled Turtle files (ontology, control knowledge, shapes).
 
@@ -885,4 +943,4 @@ def load_bundled(path: str | os.PathLike[str]) -> Graph:
 
 
 __all__ = ["FORMATS", "MAX_FILE_BYTES", "MAX_STATEMENTS", "MAX_WKT_NESTING", "geojson_to_wkt", "harden_sparql",
-           "load_bundled", "load_file", "short", "wkt_nesting"]
+           "load_bundled", "load_file", "normalise_newlines", "short", "wkt_nesting"]

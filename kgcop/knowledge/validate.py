@@ -256,7 +256,8 @@ class _Where:
     def _lines(self, file: str) -> list[str]:
         if file not in self._texts:
             try:
-                self._texts[file] = Path(file).read_text(encoding="utf-8-sig").split("\n")  # lines as io counts them
+                text = Path(file).read_text(encoding="utf-8-sig")
+                self._texts[file] = io.normalise_newlines(text).split("\n")  # lines as io counts them
             except (OSError, UnicodeDecodeError):
                 self._texts[file] = []
         return self._texts[file]
@@ -464,6 +465,9 @@ class _Checker:
                 return "NaN or infinite component", hint, "error"
             if nums[0] == 0 and nums[1] == 0:
                 return "the zero vector has no direction", hint, "error"
+            if math.hypot(float(nums[0]), float(nums[1])) < units.MIN_DIRECTION_NORM:
+                return (f"[{nums[0]}, {nums[1]}] is too short to have a direction (its length is below "
+                        f"{units.MIN_DIRECTION_NORM:g})"), hint, "error"
             return None
         if kind not in units.KINDS:
             return None  # unknown kind: the shapes report the parameter type itself
@@ -643,6 +647,12 @@ class _Checker:
                 return  # reported by the shapes
             try:
                 items = read_list(g, head)
+            except _TooLong:
+                n_intentions = len(set(g.subjects(RDF.type, KG.Intention)))
+                self.add(chosen, f"priority_order has more than {_LIST_LIMIT} items, but it lists the "
+                                 f"{n_intentions} intentions, each once",
+                         "write priority_order ( kg:NoDamage kg:CompleteTask kg:Safety kg:Progress ), highest first")
+                return
             except _NotAList:
                 self.add(chosen, "priority_order is not a list", "write priority_order ( kg:NoDamage kg:Safety ... )")
                 return

@@ -35,7 +35,7 @@ from kgcop.sim.scenario import (
     SetGoal,
     SetPriority,
 )
-from kgcop.sim.world import Obstacle, World
+from kgcop.sim.world import KIND_HUMAN, KIND_UNKNOWN, Obstacle, World
 from kgcop.knowledge import graph as kgraph
 from kgcop.knowledge import vocab
 
@@ -124,6 +124,37 @@ def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
     return out
 
 
+#: penetration (m) beyond which the robot's start footprint counts as inside a body (as for collisions)
+START_TOLERANCE = 1e-3
+
+
+def check_start(scn: Scenario, world: World, bm: BehaviorMap) -> None:
+    """Refuse a run whose robot starts inside a wall, pillar or unknown obstacle (its footprint overlaps
+    the body by more than :data:`START_TOLERANCE`), or with its centre inside a no-enter area of the
+    behavior map: the run would begin with a collision or a violated constraint. Raises
+    :class:`~kgcop.errors.InvalidInput` (exit 1) naming the body or area and the scenario's robot.start."""
+    from shapely.geometry import Point
+
+    from kgcop.errors import InvalidInput
+
+    x, y, theta = scn.robot.start
+    r = scn.robot.radius
+    where = f"the robot starts at ({x:g}, {y:g}) with radius {r:g} m"
+    fix = "start the robot in free space (robot.start: [x, y, theta], metres in the map frame)"
+    for c in world.footprint_collisions(START_TOLERANCE):
+        if c.kind != KIND_HUMAN:
+            kind = "obstacle" if c.kind == KIND_UNKNOWN else c.kind
+            raise InvalidInput(f"{where} inside the {kind} {c.id} (overlapping it by {c.depth:.3f} m)",
+                               file=str(scn.path), node="robot.start", fix=fix)
+    bm.set_robot_pose(x, y, theta, r)
+    centre = Point(x, y)
+    for ba in bm.bas:
+        if ba.EB_type == "no_enter" and bm.robot_id not in ba.source_sas and ba.polygon.covers(centre):
+            made = f" (of {ba.semantic_behavior} on {', '.join(ba.source_sas)})" if ba.semantic_behavior else ""
+            raise InvalidInput(f"{where} inside the no-enter area {ba.id}{made}", file=str(scn.path),
+                               node="robot.start", fix=fix)
+
+
 def build_loop(scn: Scenario, priority: Sequence[str] | None = None, *, solver: str = "ipopt",
                graph: Any = None) -> ControlLoop:
     """The control loop for a scenario: behavior map of its map and SBs, controller for its robot."""
@@ -179,6 +210,7 @@ def run_scenario(scn: Scenario, *, priority: Sequence[str] | None = None, progre
     goal_index = 0
     if goals:
         loop.set_destination(goals[0])
+    check_start(scn, world, bm)
     records: list[TickRecord] = []
     frames: list[dict[str, Any]] = []
     show = sys.stderr.isatty() if progress is None else progress

@@ -47,7 +47,7 @@ from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput, Uns
 from kgcop.resources import data_dir, schema_path
 from kgcop.sim.laser import LaserConfig, LaserScanner
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, Pose, ScriptedHuman, World
-from kgcop.units import MAX_COORDINATE, to_si
+from kgcop.units import MAX_COORDINATE, MIN_DIRECTION_NORM, to_si
 
 #: Largest scenario file read (bytes).
 MAX_SCENARIO_BYTES = 1 << 20
@@ -60,6 +60,16 @@ MAX_TICKS = 100_000
 #: digits, and 100 characters keep every integer within the float range.
 _MAX_INT_CHARS = 100
 _INT_TAG = "tag:yaml.org,2002:int"
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+
+
+def _underflows(text: str) -> bool:
+    """A YAML float such as 1.0e-400 that is not zero as written but zero as a float."""
+    try:
+        value = float(text.replace("_", ""))
+    except ValueError:   # .inf, .nan
+        return False
+    return value == 0.0 and bool(re.match(r"^[^eE]*[1-9]", text))
 INTENTIONS = ("Progress", "Safety", "NoDamage", "CompleteTask")
 MAP_SUFFIXES = (".ttl", ".jsonld", ".json", ".geojson")
 BEHAVIOR_SUFFIXES = (".ttl", ".jsonld", ".json")
@@ -343,6 +353,8 @@ def _walk_marks(node: yaml.Node, path: tuple[Any, ...], marks: Marks, key_marks:
     marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
     if isinstance(node, yaml.ScalarNode) and node.tag == _INT_TAG and len(node.value) > _MAX_INT_CHARS:
         long_ints.append((path, node))
+    if isinstance(node, yaml.ScalarNode) and node.tag == _FLOAT_TAG and _underflows(node.value):
+        long_ints.append((path, node))   # reported with the too-long integers: a number that cannot be read
     if isinstance(node, yaml.MappingNode):
         seen: set[Any] = set()
         for k, v in node.value:
@@ -414,7 +426,9 @@ def _read_yaml(path: Path) -> tuple[Any, Marks, Marks]:
         _walk_marks(node, (), marks, key_marks, dups, bad_keys, long_ints)
         if long_ints:
             p, n = long_ints[0]
-            raise InvalidInput(f"a number of {len(n.value)} characters", file=f, node=yaml_path(p),
+            what = (f"the number {n.value} is too small to be represented: it would be read as 0"
+                    if n.tag == _FLOAT_TAG else f"a number of {len(n.value)} characters")
+            raise InvalidInput(what, file=f, node=yaml_path(p),
                                line=n.start_mark.line + 1, column=n.start_mark.column + 1,
                                fix="write a plain number of a few digits; numbers are SI (m, s, m/s, rad, rad/s)")
         if bad_keys:
@@ -605,6 +619,11 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
                 f"use '{near[0]}'" if near else f"write one of: {', '.join(map(str, options))}")
         return
     if v == "anyOf" and any(s.get("const") == "toward_destination" for s in sch["anyOf"]):
+        foreign = next((c for c in inst if c.isdigit() and not c.isascii()), None) if isinstance(inst, str) else None
+        if foreign is not None:
+            out.add(path, f"{inst!r} has the digit {foreign!r} (U+{ord(foreign):04X}), which is not an ASCII digit",
+                    'write the number with the digits 0-9, e.g. "0.2 m/s"')
+            return
         out.add(path, f"{_describe(inst)} is not an EB parameter value",
                 'write a number (SI), a number with a unit such as "0.2 m/s" or "40 deg/s", a direction '
                 '[dx, dy], or "toward_destination"')
@@ -766,8 +785,8 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
                 if t == DIRECTION_ARRAY:
                     if not (val == "toward_destination" or isinstance(val, list)):
                         out.add(vp, f"a direction array is [dx, dy] or \"toward_destination\", got {_describe(val)}")
-                    elif isinstance(val, list) and math.hypot(*val) == 0.0:
-                        out.add(vp, "the direction [0, 0] has no direction", "give a non-zero [dx, dy]")
+                    elif isinstance(val, list) and math.hypot(*val) < MIN_DIRECTION_NORM:
+                        out.add(vp, f"the direction {val} is too short to have a direction", "give a non-zero [dx, dy]")
                 elif isinstance(val, list) or val == "toward_destination":
                     out.add(vp, f"'{t}' is a speed, got {_describe(val)}",
                             'write a number (SI) or a number with a unit, e.g. "0.2 m/s"')

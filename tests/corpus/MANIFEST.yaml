@@ -1519,3 +1519,157 @@ cases:
     covers: [scenario-root, scenario-missing-file]
     what: "a symbolic link in the scenario's folder to a file of the folder above"
     generate: symlink_out
+  # clean errors: lone surrogates
+  - file: rdf/jsonld_lone_surrogate_id.jsonld
+    run: validate
+    exit: 2
+    words: ["the text 'SB_\\ud800' contains a lone surrogate"]
+    covers: [lone-surrogate, malformed-jsonld]
+    what: "a lone surrogate escape in an @id: the text report crashed with UnicodeEncodeError"
+  - file: rdf/turtle_lone_surrogate_iri.ttl
+    run: validate
+    exit: 2
+    words: ["contains a lone surrogate (\\ud800)"]
+    covers: [lone-surrogate, malformed-turtle]
+    what: "a lone surrogate escape in a Turtle IRI"
+  - file: rdf/turtle_lone_surrogate_literal.ttl
+    run: validate
+    exit: 2
+    words: ["node SA_wall", "contains a lone surrogate (\\udfff)"]
+    covers: [lone-surrogate, malformed-turtle]
+    what: "a lone surrogate escape in a Turtle string"
+  - file: geometry/geojson_lone_surrogate_id.geojson
+    run: validate
+    exit: 2
+    words: ["the text 'P\\ud8001' contains a lone surrogate"]
+    covers: [lone-surrogate]
+    what: "a lone surrogate in a GeoJSON feature id"
+  # clean errors: messages safe to print
+  - file: geometry/geojson_osc_sa_type.geojson
+    run: validate
+    exit: 2
+    words: ["node W_south", "Wall\\x1b[2J\\x1b[H\\x1b]0;owned\\x07", "control characters"]
+    covers: [unprintable]
+    what: "ESC and OSC sequences in an SA_type: echoed raw, they cleared the screen and retitled the terminal"
+  - file: geometry/geojson_control_char_id.geojson
+    run: validate
+    exit: 2
+    words: ["node W_north\\x1b[8m", "contains spaces, control characters"]
+    covers: [unprintable]
+    what: "an id ending in ESC[8m (concealed text): hid the fix line"
+  - file: behaviors/unit_bidi_override.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "unknown unit 'm/s\\u202e'"]
+    covers: [unprintable, parameter-unit]
+    what: "a right-to-left override after a unit: the message was shown reversed"
+  - file: geometry/geojson_sa_type_5mb.geojson
+    run: validate
+    exit: 1
+    words: ["unknown class 'WWWWW", "characters]..."]
+    covers: [unprintable, huge-file]
+    what: "a 5 MB SA_type: the whole value was echoed (5 MB of output)"
+    generate: geojson_sa_type_5mb
+  - file: behaviors/turtle_intention_10mb.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "AAAAA", "characters]..."]
+    covers: [unprintable, huge-file]
+    what: "a 10 MB intention string: echoed in full"
+    generate: turtle_intention_10mb
+  # clean errors: CR-only line ends
+  - file: behaviors/cr_only_unknown_eb.ttl
+    run: validate
+    exit: 1
+    words: ["line 5, node SB_x", "unknown elementary behavior (found: kg:EB_teleport"]
+    covers: [cr-line-ends]
+    what: "CR-only line ends: the first comment swallowed the file ('holds no statements')"
+  - file: rdf/turtle_cr_only_syntax_error.ttl
+    run: validate
+    exit: 2
+    words: ["line 6, column", "newline found in string literal"]
+    covers: [cr-line-ends, malformed-turtle]
+    what: "CR-only line ends and a syntax error: the line was wrong"
+  - file: rdf/jsonld_cr_only_syntax_error.jsonld
+    run: validate
+    exit: 2
+    words: ["line 4, column", "JSON syntax error"]
+    covers: [cr-line-ends, malformed-jsonld]
+    what: "CR-only JSON-LD with a trailing comma on line 4"
+  # clean errors: ASCII numerals only
+  - file: behaviors/unit_arabic_indic_digit.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "has the digit '٣' (U+0663), which is not an ASCII digit"]
+    covers: [unicode-digits, parameter-unit]
+    what: "\"٣ m/s\" was read as 3 m/s"
+  - file: behaviors/unit_fullwidth_digits.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_x", "(U+FF14), which is not an ASCII digit"]
+    covers: [unicode-digits, parameter-unit]
+    what: "fullwidth \"４０ deg/s\" was read as 40 deg/s"
+  - file: behaviors/unit_devanagari_buffer.ttl
+    run: validate
+    exit: 1
+    words: ["node AE_x", "(U+0966), which is not an ASCII digit"]
+    covers: [unicode-digits, parameter-unit]
+    what: "a buffer width in Devanagari digits"
+  - file: scenarios/ba_fullwidth_digits.yaml
+    run: scenario
+    exit: 1
+    words: ["node events[0].add_behavior_area.EB_parameter_value[0]", "(U+FF10), which is not an ASCII digit"]
+    covers: [unicode-digits]
+    what: "an injected BA speed limit in fullwidth digits"
+  # clean errors: values that underflow to zero
+  - file: behaviors/unit_underflow.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "'1e-400 rad/s' is too small to be represented: it would be read as 0"]
+    covers: [underflow, parameter-unit]
+    what: "\"1e-400 rad/s\" silently became a rotational limit of 0"
+  - file: rdf/jsonld_number_underflow.jsonld
+    run: validate
+    exit: 2
+    words: ["line 2, column", "the number 1e-400 is too small to be represented"]
+    covers: [underflow, malformed-jsonld]
+    what: "a JSON number 1e-400: read as 0"
+  - file: scenarios/limits_underflow.yaml
+    run: scenario
+    exit: 1
+    words: ["node robot.limits[0]", "the number 1.0e-400 is too small to be represented"]
+    covers: [underflow]
+    what: "a speed limit of 1.0e-400 in the scenario: read as 0 (and then called 'out of range')"
+  # clean errors: the real problem named
+  - file: rdf/priority_40000_items.ttl
+    run: validate
+    exit: 1
+    words: ["node P", "priority_order has more than 10000 items"]
+    covers: [real-problem, long-list]
+    what: "a priority list of 40,000 items was called 'not a list'"
+    generate: priority_40000
+  - file: geometry/geojson_lane_direction_denormal.geojson
+    run: validate
+    exit: 1
+    words: ["node L1", "[5e-324, 0] is too short to have a direction"]
+    covers: [real-problem]
+    what: "a lane direction [5e-324, 0]: passed validate, refused later as 'not a 2-vector'"
+  - file: behaviors/direction_denormal.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "[5e-324, 0] is too short to have a direction"]
+    covers: [real-problem]
+    what: "a drive direction of length 5e-324"
+  - file: rdf/symlink_loop.ttl
+    run: validate
+    exit: 2
+    words: ["the path is a loop of symbolic links"]
+    covers: [real-problem, missing-file]
+    what: "a symbolic link to itself was called 'no such file'"
+    generate: symlink_loop
+  - file: behaviors/turtle_double_underflow.ttl
+    run: validate
+    exit: 2
+    words: ["line 5, column", "the number 1e-400 is too small to be represented"]
+    covers: [underflow, malformed-turtle]
+    what: "a plain Turtle double 1e-400 (the same text in a label on the line above is not taken for it)"
