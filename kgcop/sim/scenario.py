@@ -786,7 +786,8 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
                     if not (val == "toward_destination" or isinstance(val, list)):
                         out.add(vp, f"a direction array is [dx, dy] or \"toward_destination\", got {_describe(val)}")
                     elif isinstance(val, list) and math.hypot(*val) < MIN_DIRECTION_NORM:
-                        out.add(vp, f"the direction {val} is too short to have a direction", "give a non-zero [dx, dy]")
+                        out.add(vp, f"the direction {val} has no direction (its length is below {MIN_DIRECTION_NORM:g})",
+                                "give a non-zero [dx, dy]")
                 elif isinstance(val, list) or val == "toward_destination":
                     out.add(vp, f"'{t}' is a speed, got {_describe(val)}",
                             'write a number (SI) or a number with a unit, e.g. "0.2 m/s"')
