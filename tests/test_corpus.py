@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -35,7 +36,7 @@ from kgcop.sim.scenario import MAX_SCENARIO_BYTES, load_scenario
 CORPUS = Path(__file__).parent / "corpus"
 MANIFEST = yaml.safe_load((CORPUS / "MANIFEST.yaml").read_text(encoding="utf-8"))
 CASES: list[dict] = MANIFEST["cases"]
-SUPPORT = CORPUS / "support"
+SUPPORT = CORPUS / "scenarios" / "support"
 
 #: the issue's list (issue 7, item 3) and the careless-user additions; every entry needs a case
 REQUIRED = {
@@ -46,6 +47,15 @@ REQUIRED = {
     "scenario-missing-file",
     "bom", "crlf", "empty-file", "binary-garbage", "deep-nesting", "long-list", "geojson-feature-incomplete",
 }
+
+#: issue 13 (hardening v2): each class of hostile input it lists needs several cases
+ISSUE13 = {
+    "jsonld-dropped-statements", "geometry-no-area", "filter-not-tree", "inference-blowup", "scenario-size", "scenario-root",
+    "lone-surrogate", "unprintable", "cr-line-ends", "unicode-digits", "underflow", "real-problem",
+}
+REQUIRED |= ISSUE13
+#: cases each issue-13 class needs at least
+ISSUE13_MIN_CASES = 3
 
 CTX = "https://w3id.org/kgcop/context.jsonld"
 TTL_HEAD = "@prefix : <https://w3id.org/kgcop/app/> .\n@prefix kg: <https://w3id.org/kgcop#> .\n" \
@@ -74,6 +84,26 @@ def _deep_nodes(depth: int) -> str:
     for i in range(depth):
         node = {"@id": f"n{i}", "relations": {"first_argument": node}}
     return json.dumps({"@context": CTX, "@graph": [node]})
+
+
+def _filter_chain(levels: int) -> str:
+    """An SB whose filtered SA is a chain of ``levels`` Intersects filters down to the walls."""
+    return (TTL_HEAD + ":SB_x kg:execute_EB kg:EB_avoid ; kg:EB_parameter_value ( 0.4 \"30 deg/s\" ) ;\n"
+            "    kg:intention_type kg:Safety ; kg:description_geometry_BA :AE_x .\n"
+            ":AE_x kg:transformation_query kg:SQ_EqualArea ; kg:transformation_parameter_value () ;\n"
+            "    kg:execute_transformation_on :f0 .\n"
+            + "".join(f":f{i} kg:filter_SQ kg:Intersects ; kg:first_argument :f{i + 1} ; kg:second_argument :SA_lane .\n"
+                      for i in range(levels))
+            + f":f{levels} kg:SA_type kg:Wall ; kg:displaceable false .\n:SA_lane kg:SA_type kg:Lane .\n")
+
+
+def _symlink_out(p: Path) -> None:
+    """A scenario whose map is a symbolic link, in its own folder, to a file of the folder above."""
+    secret = p.parent.parent / "secret.geojson"
+    secret.write_text((SUPPORT / "lab.geojson").read_text())
+    (p.parent / "support_link.geojson").symlink_to(secret)
+    (p.parent / "behaviors.ttl").write_text((SUPPORT / "behaviors.ttl").read_text())
+    p.write_text(_scenario_base().replace("map: lab.geojson", "map: support_link.geojson"))
 
 
 def _scenario_base() -> str:
@@ -107,6 +137,35 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
     "yaml_deep_nesting": lambda p: p.write_text(
         _scenario_base() + "description: " + "[" * 100_000 + "]" * 100_000 + "\n"),
     "oversize_scenario": lambda p: _sparse(p, MAX_SCENARIO_BYTES + 1),
+    "filter_chain_1200": lambda p: p.write_text(_filter_chain(1200)),
+    "symlink_out": _symlink_out,
+    "symlink_loop": lambda p: p.symlink_to(p.name),
+    "geojson_sa_type_5mb": lambda p: p.write_text((SUPPORT / "lab.geojson").read_text().replace(
+        '"SA_type": "Wall"', '"SA_type": "' + "W" * 5_000_000 + '"', 1)),
+    "turtle_intention_10mb": lambda p: p.write_text(
+        TTL_HEAD + ':SB_x kg:execute_EB kg:EB_stop ; kg:EB_parameter_value () ; kg:intention_type "'
+        + "A" * 10_000_000 + '" ;\n    kg:description_geometry_BA :AE .\n'
+        ":AE kg:transformation_query kg:SQ_EqualArea ; kg:execute_transformation_on :S .\n:S kg:SA_type kg:Goal .\n"),
+    "priority_40000": lambda p: p.write_text(
+        TTL_HEAD + ":P a kg:PriorityBetweenIntentions ; kg:priority_order ( "
+        + " ".join(["kg:NoDamage", "kg:CompleteTask", "kg:Safety", "kg:Progress"] * 10_000) + " ) .\n"),
+    "behaviors_3000_times": lambda p: p.write_text(_scenario_base().replace(
+        "behaviors: [behaviors.ttl]", "behaviors: [" + ", ".join(["support/behaviors.ttl"] * 3000) + "]")),
+    "humans_1000": lambda p: p.write_text(_scenario_base() + "humans:\n" + "".join(
+        f"  - {{path: [[{2 + 0.005 * i:.3f}, 2.0], [9.0, 2.0]], radius: 0.2}}\n" for i in range(1000))),
+    "obstacle_5000_vertices": lambda p: p.write_text(_scenario_base() + "obstacles:\n  - polygon: [" + ", ".join(
+        f"[{5 + 0.3 * __import__('math').cos(k / 800):.6f}, {1.2 + 0.3 * __import__('math').sin(k / 800):.6f}]"
+        for k in range(5000)) + "]\n"),
+    "events_2000": lambda p: p.write_text(_scenario_base() + "events:\n" + "".join(
+        f"  - {{at: {0.01 * i:.2f}, set_goal: G1}}\n" for i in range(2000))),
+    "inference_wide_hierarchy": lambda p: p.write_text(
+        TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+        + "".join(f":C{i} rdfs:subClassOf kg:Wall .\n" for i in range(60_000))),
+    "inference_derived_blowup": lambda p: p.write_text(
+        TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+        + "".join(f":S{i} rdfs:subClassOf kg:Wall .\n" for i in range(30))
+        + ":C " + " ; ".join(f"rdfs:subClassOf :S{i}" for i in range(30)) + " .\n"
+        + "".join(f":w{i} a :C .\n" for i in range(20_000))),
 }
 
 
@@ -127,7 +186,7 @@ def test_manifest_matches_the_corpus_folder():
     listed = [c["file"] for c in CASES]
     assert len(listed) == len(set(listed)), "a file is listed twice"
     committed = {str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*") if p.is_file()} - {"MANIFEST.yaml"}
-    committed = {f for f in committed if not f.startswith("support/")}
+    committed = {f for f in committed if not f.startswith("scenarios/support/")}
     generated = {c["file"] for c in CASES if "generate" in c}
     assert committed == set(listed) - generated, "every corpus file is a case in the manifest, and vice versa"
     assert not generated & committed, "generated cases are made at test time, not committed"
@@ -143,6 +202,9 @@ def test_manifest_entries_are_complete_and_cover_the_issue_list():
         assert (c["run"] == "scenario") == c["file"].startswith("scenarios/"), c
     covered = {tag for c in CASES for tag in c["covers"]}
     assert REQUIRED <= covered, f"not covered: {sorted(REQUIRED - covered)}"
+    for tag in sorted(ISSUE13):
+        n = sum(tag in c["covers"] for c in CASES)
+        assert n >= ISSUE13_MIN_CASES, f"issue 13 class {tag} has {n} case(s), needs {ISSUE13_MIN_CASES}"
     for tag in sorted(t for t in REQUIRED if t.startswith("geometry-")):  # each in WKT and in GeoJSON
         suffixes = {Path(c["file"]).suffix for c in CASES if tag in c["covers"] and c["file"].startswith("geometry/")}
         assert {".ttl", ".geojson"} <= suffixes, (tag, suffixes)
@@ -178,6 +240,7 @@ def _run_validate(case: dict, path: Path, capsys) -> None:
     assert violations == [], f"network or foreign file access: {violations}"
     assert "Traceback" not in text
     assert rc == case["exit"], f"exit {rc}, expected {case['exit']}:\n{text}"
+    _assert_printable(text)
     if rc == EXIT_UNREADABLE:
         assert err.startswith(f"kgcop validate: {path}"), err  # the message starts with the file
         assert "fix:" in err
@@ -194,6 +257,18 @@ def _run_validate(case: dict, path: Path, capsys) -> None:
     data = json.loads(capsys.readouterr().out)
     assert violations == [] and rc_json == rc and data["conforms"] is False
     assert data["problems"] and all(p.get("file") in files for p in data["problems"] if p["severity"] == "error")
+
+
+#: what a message may not contain: terminal control characters (ESC/OSC sequences clear the screen or
+#: hide the fix line), bidirectional overrides, lone surrogates (they cannot be written)
+_UNPRINTABLE = re.compile("[\x00-\x09\x0b-\x1f\x7f-\x9f\u202a-\u202e\u2066-\u2069\ud800-\udfff]")
+
+
+def _assert_printable(text: str) -> None:
+    """Every message is safe to print and of a readable size, whatever the input held."""
+    m = _UNPRINTABLE.search(text)
+    assert m is None, f"unprintable character {m.group()!r} in: {text[:500]!r}"
+    assert len(text) < 20_000, f"a message of {len(text)} characters: {text[:500]!r}"
 
 
 _KNOWLEDGE: dict[tuple[str, ...], Any] = {}
@@ -224,6 +299,7 @@ def _run_scenario(case: dict, path: Path) -> None:
     assert error is not None, f"{case['file']} loaded without error: {scenario}"
     text = str(error)
     assert "Traceback" not in text
+    _assert_printable(text)
     assert error.exit_code == case["exit"], f"exit {error.exit_code}, expected {case['exit']}: {text}"
     assert error.problem.file is not None and Path(error.problem.file).name == path.name, text
     assert text.startswith(error.problem.file), text  # the message starts with the scenario file

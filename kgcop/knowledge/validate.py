@@ -39,8 +39,8 @@ from rdflib.namespace import RDF, RDFS
 
 from kgcop import resources, units
 from kgcop.errors import InvalidInput, Problem, UnreadableInput
+from kgcop.knowledge import checks, io
 from kgcop.knowledge import graph as kgraph
-from kgcop.knowledge import io
 from kgcop.knowledge.names import display
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
 
@@ -255,7 +255,8 @@ class _Where:
     def _lines(self, file: str) -> list[str]:
         if file not in self._texts:
             try:
-                self._texts[file] = Path(file).read_text(encoding="utf-8-sig").split("\n")  # lines as io counts them
+                text = Path(file).read_text(encoding="utf-8-sig")
+                self._texts[file] = io.normalise_newlines(text).split("\n")  # lines as io counts them
             except (OSError, UnicodeDecodeError):
                 self._texts[file] = []
         return self._texts[file]
@@ -467,6 +468,9 @@ class _Checker:
                 return "NaN or infinite component", hint, "error"
             if nums[0] == 0 and nums[1] == 0:
                 return "the zero vector has no direction", hint, "error"
+            if math.hypot(float(nums[0]), float(nums[1])) < units.MIN_DIRECTION_NORM:
+                return (f"[{nums[0]}, {nums[1]}] is too short to have a direction (its length is below "
+                        f"{units.MIN_DIRECTION_NORM:g})"), hint, "error"
             return None
         if kind not in units.KINDS:
             return None  # unknown kind: the shapes report the parameter type itself
@@ -589,6 +593,11 @@ class _Checker:
                     path.append(nxt)
                     stack.append((nxt, iter(edges[nxt])))
 
+    # -- structure the loaders refuse: geometry without area, filtered-SA expressions beyond the bounds -----
+    def structure(self) -> None:
+        for f in checks.areal_geometry(self.g) + checks.filter_expressions(self.g):
+            self.add(f.node, f.message, f.fix, source="structure")
+
     # -- geometry ----------------------------------------------------------------------------------------
     def geometry(self) -> None:
         g = self.g
@@ -641,6 +650,12 @@ class _Checker:
                 return  # reported by the shapes
             try:
                 items = read_list(g, head)
+            except _TooLong:
+                n_intentions = len(set(g.subjects(RDF.type, KG.Intention)))
+                self.add(chosen, f"priority_order has more than {_LIST_LIMIT} items, but it lists the "
+                                 f"{n_intentions} intentions, each once",
+                         "write priority_order ( kg:NoDamage kg:CompleteTask kg:Safety kg:Progress ), highest first")
+                return
             except _NotAList:
                 self.add(chosen, "priority_order is not a list", "write priority_order ( kg:NoDamage kg:Safety ... )")
                 return
@@ -781,7 +796,10 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     bundled = kgraph.bundled_parts()
     parts = bundled + [(f, io.load_file(f)) for f in files]
     g = kgraph.merge(parts)
-    kgraph.expand(g)
+    try:
+        kgraph.expand(g)
+    except kgraph.InferenceTooLarge as exc:
+        raise exc.locate(files) from None
     checker = _Checker(parts, len(bundled), g)
     checker.empty_files()
     checker.unknown_terms()
@@ -789,6 +807,7 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     checker.eb_parameters()
     checker.tsq_parameters()
     checker.cycles()
+    checker.structure()
     checker.geometry()
     checker.directions()
     checker.priority()

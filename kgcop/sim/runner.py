@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import shapely
+
 from kgcop.assembly import RobotDescription, assemble, compile_sources
 from kgcop.errors import InvalidInput, KgcopError
 from kgcop.runtime.behavior_area import BehaviorArea
@@ -35,10 +37,13 @@ from kgcop.sim.scenario import (
     SetGoal,
     SetPriority,
 )
-from kgcop.sim.world import Obstacle, World
+from kgcop.sim.world import KIND_HUMAN, KIND_UNKNOWN, Obstacle, World
 
-#: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide)
+#: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide);
+#: their subclasses are bodies too
 PHYSICAL_CLASSES = {KG + "Wall": "wall", KG + "Pillar": "pillar"}
+#: half-thickness (m) given to a physical body drawn without area (a line or point), so that it is solid
+SOLID_HALF_THICKNESS = 0.01
 #: the robot counts as stopped in its goal below these speeds (m/s, rad/s)
 STOPPED_V, STOPPED_OMEGA = 0.02, 0.05
 
@@ -102,13 +107,54 @@ class Step:
 
 
 def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
-    """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator."""
+    """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator.
+
+    Every one is solid, whatever its geometry: a body drawn as a line or a point (which the loaders refuse,
+    since the controller cannot keep the robot out of it) becomes a strip or disc of
+    :data:`SOLID_HALF_THICKNESS`, so that the simulator's collision metrics see what the controller ignored.
+    """
     out = []
     for sa in bm.store.static:
         kind = next((k for c, k in PHYSICAL_CLASSES.items() if c in sa.classes), None)
-        if kind is not None and sa.geometry.area > 0:
-            out.append(Obstacle(id=sa.id, kind=kind, polygon=sa.geometry))
+        if kind is None:
+            continue
+        body = sa.geometry
+        if body.area <= 0 or body.geom_type not in ("Polygon", "MultiPolygon"):
+            body = shapely.make_valid(body).buffer(SOLID_HALF_THICKNESS, quad_segs=4)
+        out.append(Obstacle(id=sa.id, kind=kind, polygon=body))
     return out
+
+
+#: penetration (m) beyond which the robot's start footprint counts as inside a body (as for collisions)
+START_TOLERANCE = 1e-3
+
+
+def check_start(scn: Scenario, world: World, bm: BehaviorMap) -> None:
+    """Refuse a run whose robot starts inside a wall, pillar or unknown obstacle (its footprint overlaps
+    the body by more than :data:`START_TOLERANCE`), or with its centre inside a no-enter area of the
+    behavior map: the run would begin with a collision or a violated constraint. Raises
+    :class:`~kgcop.errors.InvalidInput` (exit 1) naming the body or area and the scenario's robot.start."""
+    from shapely.geometry import Point
+
+    from kgcop.errors import InvalidInput
+
+    x, y, theta = scn.robot.start
+    r = scn.robot.radius
+    where = f"the robot starts at ({x:g}, {y:g}) with radius {r:g} m"
+    fix = "start the robot in free space (robot.start: [x, y, theta], metres in the map frame)"
+    for c in world.footprint_collisions(START_TOLERANCE):
+        if c.kind != KIND_HUMAN:
+            kind = "obstacle" if c.kind == KIND_UNKNOWN else c.kind
+            raise InvalidInput(f"{where} inside the {kind} {c.id} (overlapping it by {c.depth:.3f} m)",
+                               file=str(scn.path), node="robot.start", fix=fix)
+    bm.set_robot_pose(x, y, theta, r)
+    centre = Point(x, y)
+    keep_out = bm.knowledge.control.keep_out_types
+    for ba in bm.bas:
+        if ba.EB_type in keep_out and bm.robot_id not in ba.source_sas and ba.polygon.covers(centre):
+            made = f" (of {ba.semantic_behavior} on {', '.join(ba.source_sas)})" if ba.semantic_behavior else ""
+            raise InvalidInput(f"{where} inside the no-enter area {ba.id}{made}", file=str(scn.path),
+                               node="robot.start", fix=fix)
 
 
 def robot_description(scn: Scenario) -> RobotDescription:
@@ -222,6 +268,7 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
     goal_index = 0
     if goals:
         loop.set_destination(goals[0])
+    check_start(scn, world, bm)
     records: list[TickRecord] = []
     frames: list[dict[str, Any]] = []
     show = sys.stderr.isatty() if progress is None else progress

@@ -18,10 +18,12 @@ say how to fix it; every problem found is reported at once (``exc.problems`` hol
 Path policy
 -----------
 Paths (``map``, ``behaviors``) must be **relative**; they are resolved against the scenario file's folder,
-symbolic links included, and the resolved file must lie inside the **parent** of that folder. So a layout
-``scenarios/x.yaml`` + ``maps/lab.geojson`` + ``behaviors/sb.ttl`` works with ``../maps/lab.geojson``, while
-``../../etc/x`` or ``/etc/x`` is refused. This keeps a scenario and its data shippable as one folder and keeps
-a scenario from reading arbitrary files.
+symbolic links included, and the resolved file must lie inside **that folder** (or below it), or inside
+kgcop's bundled data (``kgcop/data``, whose scenarios name ``../maps/...``). So a project
+``x.yaml`` + ``maps/lab.geojson`` + ``behaviors/sb.ttl`` works with ``maps/lab.geojson``, while
+``../other_project/map.ttl``, ``../../etc/x`` or ``/etc/x`` is refused. This keeps a scenario and its data
+shippable as one folder and keeps a scenario from reading the files of a neighbouring project (a scenario
+at the top of a temporary folder could otherwise name almost any file on the machine).
 """
 from __future__ import annotations
 
@@ -41,18 +43,32 @@ import yaml
 from shapely.geometry import Polygon
 
 from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput, UnsafeInput
-from kgcop.resources import schema_path
+from kgcop.resources import data_dir, schema_path
 from kgcop.sim.laser import LaserConfig, LaserScanner
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman, World
-from kgcop.units import MAX_COORDINATE
+from kgcop.units import MAX_COORDINATE, MIN_DIRECTION_NORM
 
 #: Largest scenario file read (bytes).
 MAX_SCENARIO_BYTES = 1 << 20
+#: Most control ticks of a run (duration / dt); the schema also bounds dt below (0.01 s) and the number of
+#: behaviors files (64, once each: the same file named twice is read once), humans (50), obstacles (200),
+#: events (1000) and vertices (1000 per polygon or path).
+MAX_TICKS = 100_000
 # positions (m, map frame) are bounded by kgcop.units.MAX_COORDINATE, as map geometry is
 #: Longest integer accepted, in characters: Python cannot convert or print integers of more than 4300
 #: digits, and 100 characters keep every integer within the float range.
 _MAX_INT_CHARS = 100
 _INT_TAG = "tag:yaml.org,2002:int"
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+
+
+def _underflows(text: str) -> bool:
+    """A YAML float such as 1.0e-400 that is not zero as written but zero as a float."""
+    try:
+        value = float(text.replace("_", ""))
+    except ValueError:   # .inf, .nan
+        return False
+    return value == 0.0 and bool(re.match(r"^[^eE]*[1-9]", text))
 MAP_SUFFIXES = (".ttl", ".jsonld", ".json", ".geojson")
 BEHAVIOR_SUFFIXES = (".ttl", ".jsonld", ".json")
 EVENT_ACTIONS = ("add_behavior_area", "set_priority", "set_goal", "remove_behavior_area", "laser_dropout")
@@ -282,6 +298,8 @@ def _walk_marks(node: yaml.Node, path: tuple[Any, ...], marks: Marks, key_marks:
     marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
     if isinstance(node, yaml.ScalarNode) and node.tag == _INT_TAG and len(node.value) > _MAX_INT_CHARS:
         long_ints.append((path, node))
+    if isinstance(node, yaml.ScalarNode) and node.tag == _FLOAT_TAG and _underflows(node.value):
+        long_ints.append((path, node))   # reported with the too-long integers: a number that cannot be read
     if isinstance(node, yaml.MappingNode):
         seen: set[Any] = set()
         for k, v in node.value:
@@ -353,7 +371,9 @@ def _read_yaml(path: Path) -> tuple[Any, Marks, Marks]:
         _walk_marks(node, (), marks, key_marks, dups, bad_keys, long_ints)
         if long_ints:
             p, n = long_ints[0]
-            raise InvalidInput(f"a number of {len(n.value)} characters", file=f, node=yaml_path(p),
+            what = (f"the number {n.value} is too small to be represented: it would be read as 0"
+                    if n.tag == _FLOAT_TAG else f"a number of {len(n.value)} characters")
+            raise InvalidInput(what, file=f, node=yaml_path(p),
                                line=n.start_mark.line + 1, column=n.start_mark.column + 1,
                                fix="write a plain number of a few digits; numbers are SI (m, s, m/s, rad, rad/s)")
         if bad_keys:
@@ -544,6 +564,11 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
                 f"use '{near[0]}'" if near else f"write one of: {', '.join(map(str, options))}")
         return
     if v == "anyOf" and any(s.get("const") == "toward_destination" for s in sch["anyOf"]):
+        foreign = next((c for c in inst if c.isdigit() and not c.isascii()), None) if isinstance(inst, str) else None
+        if foreign is not None:
+            out.add(path, f"{inst!r} has the digit {foreign!r} (U+{ord(foreign):04X}), which is not an ASCII digit",
+                    'write the number with the digits 0-9, e.g. "0.2 m/s"')
+            return
         out.add(path, f"{_describe(inst)} is not an EB parameter value",
                 'write a number (SI), a number with a unit such as "0.2 m/s" or "40 deg/s", a direction '
                 '[dx, dy], or "toward_destination"')
@@ -655,8 +680,9 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
     duration = d["duration"]
     if d["dt"] > duration:
         out.add(("dt",), f"dt {d['dt']} s is longer than the duration {duration} s", "use a smaller dt")
-    elif duration / d["dt"] > 1_000_000:
-        out.add(("duration",), "more than 1,000,000 ticks", "shorten the duration or use a larger dt")
+    elif duration / d["dt"] > MAX_TICKS:
+        out.add(("duration",), f"duration {duration:g} s at dt {d['dt']:g} s is {duration / d['dt']:.0f} ticks, more "
+                f"than the {MAX_TICKS} kgcop simulates", "shorten the duration or use a larger dt")
     laser = d.get("laser", {})
     if laser.get("range_min", 0.0) >= laser.get("range_max", 30.0):
         out.add(("laser", "range_min"), "range_min must be smaller than range_max", "lower range_min")
@@ -692,6 +718,12 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
                 out.add(bp + ("EB_parameter_value",), f"{len(ba['EB_parameter_value'])} value(s) for "
                         f"{len(ba['EB_parameter_type'])} parameter type(s)",
                         "give one value per entry of EB_parameter_type, in the same order")
+            for j, (t, val) in enumerate(zip(ba["EB_parameter_type"], ba["EB_parameter_value"])):
+                if isinstance(val, list) and len(val) == 2 and all(isinstance(v, (int, float)) for v in val) \
+                        and math.hypot(*val) < MIN_DIRECTION_NORM:
+                    out.add(bp + ("EB_parameter_value", j),
+                            f"the direction {val} has no direction (its length is below {MIN_DIRECTION_NORM:g})",
+                            "give a non-zero [dx, dy]")
         if "remove_behavior_area" in ev:
             rid = ev["remove_behavior_area"]
             if rid not in known_ids or known_ids[rid] > ev["at"]:
@@ -733,7 +765,7 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
         out.add(("expect", "min_time"), "min_time is larger than max_time", "swap or correct them")
 
 
-def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base: Path, root: Path,
+def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base: Path, roots: Sequence[Path],
                 out: _Collector) -> Path | None:
     """Resolve one path per the path policy; returns the resolved file or None (problem recorded)."""
     if "://" in raw:
@@ -757,9 +789,10 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
     except (OSError, RuntimeError) as exc:
         out.add(path, f"cannot resolve '{raw}': {exc}", "check for symbolic link loops", kind=UnreadableInput)
         return None
-    if not resolved.is_relative_to(root):
-        out.add(path, f"'{raw}' resolves to {resolved}, outside {root}",
-                f"keep the scenario's files inside {root} (the scenario folder's parent)", kind=UnsafeInput)
+    if not any(resolved.is_relative_to(r) for r in roots):
+        out.add(path, f"'{raw}' resolves to {resolved}, outside the scenario's folder {base}",
+                f"put the file in {base} or a folder below it and name it relative to the scenario "
+                "(or name a file of kgcop's bundled data)", kind=UnsafeInput)
         return None
     try:
         exists, is_file = resolved.exists(), resolved.is_file()
@@ -854,10 +887,13 @@ def load_scenario(path: str | Path) -> Scenario:
     out.raise_if_any()
     _check_content(data, out)
     out.raise_if_any()
-    base, top = file.parent, file.parent.parent
-    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, top, out)
-    behaviors = [_check_file(b, ("behaviors", i), BEHAVIOR_SUFFIXES, base, top, out)
+    base = file.parent
+    roots = (base, data_dir().resolve())   # the scenario's own folder, and kgcop's bundled data
+    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, roots, out)
+    behaviors = [_check_file(b, ("behaviors", i), BEHAVIOR_SUFFIXES, base, roots, out)
                  for i, b in enumerate(data["behaviors"])]
     out.raise_if_any()
     assert map_path is not None and all(b is not None for b in behaviors)
-    return _build(data, file, map_path, [b for b in behaviors if b is not None], marks)
+    # a file named twice (or also as the map), under any name, is read once
+    unique = [b for b in dict.fromkeys(b for b in behaviors if b is not None) if b != map_path]
+    return _build(data, file, map_path, unique, marks)
