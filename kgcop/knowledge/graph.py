@@ -63,10 +63,11 @@ from kgcop.knowledge.vocab import APP, GEO, KG, OWL
 #: owlrl's closure of a chain of n classes costs about n³ rule applications (250 classes took 36 s).
 MAX_CLASS_DEPTH = 32
 #: Most rule applications (candidate triples and triples scanned) an OWL-RL closure by owlrl may take, about
-#: 7 µs each (3.5 s). Measured: the bundled TBox takes 15,000, the bundled knowledge under full owlrl 37,000,
-#: the paper's map and Table 1 57,000, a synthetic map of 1000 SAs 325,000; an owl:sameAs chain of 100 links
-#: or a transitive chain of 200 takes millions. Past the bound the files are refused, naming the construct.
-MAX_INFERENCE_STEPS = 500_000
+#: 7 µs each (2 s). Measured: the bundled TBox takes 15,000, the bundled knowledge under full owlrl 37,000,
+#: the paper's map and Table 1 57,000, a synthetic map of 150 SAs 81,000 (of 1000 SAs 325,000: such maps
+#: stay on the fast path unless they use OWL outside it); an owl:sameAs chain of 100 links or a transitive
+#: chain of 200 takes millions. Past the bound the files are refused, naming the construct.
+MAX_INFERENCE_STEPS = 300_000
 #: Most schema statements (class and property definitions: rdfs:subClassOf, domains, owl: axioms, ...) of all
 #: files together; the bundled knowledge has 140. owlrl's rules look up every class's sub- and superclasses,
 #: so a wide hierarchy costs more than its rule applications show (5000 classes under kg:Wall: 4 s).

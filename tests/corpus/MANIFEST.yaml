@@ -1429,13 +1429,13 @@ cases:
   - file: rdf/inference_sameas_chain_100.ttl
     run: validate
     exit: 2
-    words: ["node n0", "more than 500000 rule applications", "owl:sameAs"]
+    words: ["node n0", "more than 300000 rule applications", "owl:sameAs"]
     covers: [inference-blowup]
     what: "an owl:sameAs chain of 100 links: validate took 35 s"
   - file: rdf/inference_transitive_chain_200.ttl
     run: validate
     exit: 2
-    words: ["node next_to", "more than 500000 rule applications", "owl:TransitiveProperty"]
+    words: ["node next_to", "more than 300000 rule applications", "owl:TransitiveProperty"]
     covers: [inference-blowup]
     what: "an owl:TransitiveProperty chain of 200 links: validate took 18 s"
   - file: rdf/inference_wide_hierarchy.ttl
