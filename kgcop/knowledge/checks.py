@@ -18,16 +18,14 @@ geometry checks of :mod:`kgcop.knowledge.validate`).
 """
 from __future__ import annotations
 
-import math
 import re
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import shapely
-import shapely.errors
-import shapely.wkt
 from rdflib import Graph, Literal
 from rdflib.namespace import RDF, RDFS
 
@@ -72,28 +70,27 @@ def subclasses(g: Graph, classes: Iterable[Any]) -> set[Any]:
     return out
 
 
-def _instances(g: Graph, classes: set[Any]) -> set[Any]:
-    """Map SAs (nodes with a geometry) typed with one of ``classes``."""
-    return {s for s in set(g.subjects(GEO.hasGeometry, None)) if any(t in classes for t in g.objects(s, RDF.type))}
-
-
-def _geometry(g: Graph, sa: Any) -> Any | None:
-    """The shapely geometry of map SA ``sa`` if it has exactly one parseable, finite WKT; else None."""
-    wkts = [w for geom in g.objects(sa, GEO.hasGeometry) for w in g.objects(geom, GEO.asWKT)]
-    if len(wkts) != 1:
-        return None
-    text = str(wkts[0]).strip()
-    if io.wkt_nesting(text) > 3 or re.search(r"(?i)\b(nan|inf|infinity)\b", text) or text.startswith("<"):
-        return None
+def _arealess(g: Graph) -> dict[Any, Any]:
+    """Map SAs (nodes with one WKT geometry) whose geometry parses and has no area, with that geometry.
+    One vectorised parse of all geometries; what cannot be parsed safely is left to validate's checks."""
+    wkts: dict[Any, list[str]] = {}
+    for sa, geom in g.subject_objects(GEO.hasGeometry):
+        for w in g.objects(geom, GEO.asWKT):
+            wkts.setdefault(sa, []).append(str(w).strip())
+    candidates = [(sa, ws[0]) for sa, ws in wkts.items() if len(ws) == 1 and io.wkt_nesting(ws[0]) <= 3
+                  and not ws[0].startswith("<") and not re.search(r"(?i)\b(nan|inf|infinity)\b", ws[0])]
+    if not candidates:
+        return {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        try:
-            geom = shapely.wkt.loads(text)
-        except (shapely.errors.ShapelyError, ValueError, TypeError):
-            return None
-    if geom.is_empty or not all(math.isfinite(v) for v in shapely.get_coordinates(geom).ravel()):
-        return None
-    return geom
+        geoms = shapely.from_wkt([w for _, w in candidates], on_invalid="ignore")
+    out = {}
+    for (sa, _), geom in zip(candidates, geoms):
+        if geom is None or geom.is_empty or not np.isfinite(shapely.get_coordinates(geom)).all():
+            continue
+        if not _has_area(geom):
+            out[sa] = geom
+    return out
 
 
 def _has_area(geom: Any) -> bool:
@@ -132,16 +129,21 @@ def _sb_targets(g: Graph) -> Iterator[tuple[Any, Any, Any]]:
 def areal_geometry(g: Graph) -> list[Finding]:
     """Physical SAs without an area, and SAs that an area-preserving TSQ (``SQ_EqualArea``) would turn
     into nothing for an SB that targets them."""
+    arealess = _arealess(g)
+    if not arealess:
+        return []
+    types = {sa: set(g.objects(sa, RDF.type)) for sa in arealess}
     out: list[Finding] = []
     physical = subclasses(g, PHYSICAL_CLASSES)
-    for sa in sorted(_instances(g, physical), key=str):
-        geom = _geometry(g, sa)
-        if geom is None or _has_area(geom):
+    for sa in sorted(arealess, key=str):
+        # the user's own subclass if there is one (GlassWall rather than kg:Wall)
+        cls = next((t for t in sorted(types[sa], key=lambda t: (t in PHYSICAL_CLASSES, str(t))) if t in physical),
+                   None)
+        if cls is None:
             continue
-        cls = next((t for t in g.objects(sa, RDF.type) if t in physical), KG.Wall)
         out.append(Finding(
-            sa, f"{short(sa)} is a {short(cls)} (a physical body) drawn as {_drawn_as(geom)}, which has no area: "
-                "the controller keeps the robot out of areas only, so it would drive through it",
+            sa, f"{short(sa)} is a {short(cls)} (a physical body) drawn as {_drawn_as(arealess[sa])}, which has "
+                "no area: the controller keeps the robot out of areas only, so it would drive through it",
             "draw it as a polygon (its footprint), e.g. buffer the line or point by half the body's thickness "
             "(shapely: geom.buffer(0.1); QGIS: Vector > Geoprocessing > Buffer)"))
     reported = {f.node for f in out}
@@ -150,7 +152,7 @@ def areal_geometry(g: Graph) -> list[Finding]:
     for sb, tsq, leaf in _sb_targets(g):
         if tsq is None or str(g.value(tsq, KG.transformation_type) or "") != "EqualArea":
             continue
-        if (leaf, GEO.hasGeometry, None) in g:
+        if leaf in arealess:
             targets = {leaf}
         else:
             classes = set(g.objects(leaf, KG.SA_type))
@@ -158,14 +160,11 @@ def areal_geometry(g: Graph) -> list[Finding]:
                 continue
             # the Destination is whichever Goal is driven to: every Goal may become it
             wanted = subclasses(g, classes) | (goals if classes & destination else set())
-            targets = _instances(g, wanted)
+            targets = {sa for sa, ts in types.items() if ts & wanted}
         for sa in sorted(targets - reported, key=str):
-            geom = _geometry(g, sa)
-            if geom is None or _has_area(geom):
-                continue
             out.append(Finding(
-                sb, f"{short(sb)} executes {short(tsq)} on {short(sa)}, drawn as {_drawn_as(geom)}, which has no "
-                    f"area: {short(sb)} would yield no behavior area for it",
+                sb, f"{short(sb)} executes {short(tsq)} on {short(sa)}, drawn as {_drawn_as(arealess[sa])}, which "
+                    f"has no area: {short(sb)} would yield no behavior area for it",
                 f"draw {short(sa)} as a polygon, or give it an area with SQ_BufferArea"))
     return out
 
