@@ -141,9 +141,9 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
         TTL_HEAD + ':SB_x kg:execute_EB kg:EB_stop ; kg:EB_parameter_value () ; kg:intention_type "'
         + "A" * 10_000_000 + '" ;\n    kg:description_geometry_BA :AE .\n'
         ":AE kg:transformation_query kg:SQ_EqualArea ; kg:execute_transformation_on :S .\n:S kg:SA_type kg:Goal .\n"),
-    "priority_40000": lambda p: p.write_text(
+    "priority_12000": lambda p: p.write_text(
         TTL_HEAD + ":P a kg:PriorityBetweenIntentions ; kg:priority_order ( "
-        + " ".join(["kg:NoDamage", "kg:CompleteTask", "kg:Safety", "kg:Progress"] * 10_000) + " ) .\n"),
+        + " ".join(["kg:NoDamage", "kg:CompleteTask", "kg:Safety", "kg:Progress"] * 3_000) + " ) .\n"),
     "behaviors_3000_times": lambda p: p.write_text(_scenario_base().replace(
         "behaviors: [behaviors.ttl]", "behaviors: [" + ", ".join(["support/behaviors.ttl"] * 3000) + "]")),
     "humans_1000": lambda p: p.write_text(_scenario_base() + "humans:\n" + "".join(
@@ -155,12 +155,12 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
         f"  - {{at: {0.01 * i:.2f}, set_goal: G1}}\n" for i in range(2000))),
     "inference_wide_hierarchy": lambda p: p.write_text(
         TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
-        + "".join(f":C{i} rdfs:subClassOf kg:Wall .\n" for i in range(60_000))),
+        + "".join(f":C{i} rdfs:subClassOf kg:Wall .\n" for i in range(6_000))),
     "inference_derived_blowup": lambda p: p.write_text(
         TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
-        + "".join(f":S{i} rdfs:subClassOf kg:Wall .\n" for i in range(30))
-        + ":C " + " ; ".join(f"rdfs:subClassOf :S{i}" for i in range(30)) + " .\n"
-        + "".join(f":w{i} a :C .\n" for i in range(20_000))),
+        + "".join(f":S{i} rdfs:subClassOf kg:Wall .\n" for i in range(60))
+        + ":C " + " ; ".join(f"rdfs:subClassOf :S{i}" for i in range(60)) + " .\n"
+        + "".join(f":w{i} a :C .\n" for i in range(6_000))),
 }
 
 

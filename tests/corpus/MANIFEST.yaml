@@ -1443,14 +1443,14 @@ cases:
     exit: 2
     words: ["more than 5000 schema statements"]
     covers: [inference-blowup, huge-file]
-    what: "60,000 classes directly under kg:Wall: owlrl's TBox closure ran for minutes"
+    what: "6,000 classes directly under kg:Wall (60,000: owlrl's TBox closure ran for minutes)"
     generate: inference_wide_hierarchy
   - file: rdf/inference_derived_blowup.ttl
     run: validate
     exit: 2
     words: ["would derive more than 300000 statements"]
     covers: [inference-blowup, huge-file]
-    what: "20,000 walls of a class with 30 superclasses: 600,000 derived types"
+    what: "6,000 walls of a class with 60 superclasses: 360,000 derived types"
     generate: inference_derived_blowup
   # scenario size: bounded lists, ticks and dt
   - file: scenarios/behaviors_3000_times.yaml
@@ -1641,13 +1641,13 @@ cases:
     covers: [underflow]
     what: "a speed limit of 1.0e-400 in the scenario: read as 0 (and then called 'out of range')"
   # clean errors: the real problem named
-  - file: rdf/priority_40000_items.ttl
+  - file: rdf/priority_12000_items.ttl
     run: validate
     exit: 1
     words: ["node P", "priority_order has more than 10000 items"]
     covers: [real-problem, long-list]
-    what: "a priority list of 40,000 items was called 'not a list'"
-    generate: priority_40000
+    what: "a priority list of 12,000 items was called 'not a list' (the issue's 40,000 the same, in 4x the time)"
+    generate: priority_12000
   - file: geometry/geojson_lane_direction_denormal.geojson
     run: validate
     exit: 1
