@@ -165,7 +165,8 @@ def build_controller(spec: ControlSpec, robot: RobotDescription | None = None, *
     base = mpc or MPCSettings()
     ms = replace(base, dt=robot.dt, model=robot.kinematics, radius=robot.radius, solver=solver,
                  **({"max_wall_time": _NO_WALL_CLOCK} if not wall_clock else {}))
-    ss = safety or SafetySettings()
+    # the per-tick deadline is half the control period (50 ms at the paper's 0.1 s), unless given
+    ss = safety or SafetySettings(time_budget=min(SafetySettings().time_budget, 0.5 * robot.dt))
     if not wall_clock:
         ss = replace(ss, time_budget=_NO_WALL_CLOCK)
     return Controller(spec, ControllerSettings(mpc=ms, safety=ss, robot=robot.limits))

@@ -159,3 +159,13 @@ def test_the_readme_python_example_runs(monkeypatch, capsys):
     exec(compile(block, "README.md", "exec"), {})  # noqa: S102 - the README, our own file
     out = capsys.readouterr().out
     assert "Command(" in out and "MaximizeTranslationalSpeed" in out
+
+
+def test_the_deadline_follows_the_control_period():
+    from kgcop.assembly import RobotDescription, build_controller
+    from kgcop.testing import bundled_control
+
+    assert build_controller(bundled_control(), RobotDescription(dt=0.1)).settings.safety.time_budget == 0.05
+    assert build_controller(bundled_control(), RobotDescription(dt=0.02)).settings.safety.time_budget == 0.01
+    assert build_controller(bundled_control(), RobotDescription(dt=0.02), wall_clock=False
+                            ).settings.safety.time_budget >= 1.0
