@@ -23,6 +23,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("kgcop.cli.demo", "run the paper's experiments on the bundled data"),
     "bench": ("kgcop.cli.bench", "benchmark the control loop and its stages"),
     "campaign": ("kgcop.cli.campaign", "randomized closed-loop safety campaign"),
+    # ecosystem (issue 17): formats of other tools
+    "export": ("kgcop.cli.export", "export the behavior map as Nav2 costmap-filter masks or a VDA 5050 zone set"),
+    "import": ("kgcop.cli.import_", "import a map from another tool (Lanelet2 OSM) as a GeoJSON semantic map"),
 }
 
 

@@ -6,7 +6,9 @@ The output is a GeoJSON FeatureCollection with one Feature per behavior area: it
 polygon (metres, map frame) and its properties are the paper's BA fields (``EB_type``,
 ``EB_parameter_type``, ``EB_parameter_value`` in SI, ``intention_type``, ``coordinates_x``,
 ``coordinates_y``, ``remove_at_every_loop``) plus ``semantic_behavior``, ``source_sas`` and ``id``.
-``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
+``--crs`` names the projected CRS (metres) the map is in
+(default: the map's own GeoJSON ``crs`` member); it is written as the output's ``crs`` member, so QGIS
+places the behavior map where the map is. ``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
 destination. Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
 """
 from __future__ import annotations
@@ -43,6 +45,18 @@ def _radius(text: str) -> float:
     return r
 
 
+def _crs_members(args: argparse.Namespace, bm: object) -> dict:
+    """The output's ``crs`` member (GeoJSON 2008, as GDAL / QGIS read it) and a ``frame`` note (issue 17)."""
+    from kgcop.crs import resolve_crs
+    sas = [sa.geometry.bounds for sa in bm.store if not sa.displaceable and not sa.geometry.is_empty]  # type: ignore[attr-defined]
+    at = None if not sas else ((min(b[0] for b in sas) + max(b[2] for b in sas)) / 2,
+                               (min(b[1] for b in sas) + max(b[3] for b in sas)) / 2)
+    crs = resolve_crs(getattr(args, "crs", None), args.maps, at=at)
+    if crs is None:
+        return {"frame": "the map frame of the semantic map (metres, no CRS given)"}
+    return {"crs": crs.geojson_member(), "frame": crs.label}
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``kgcop behavior-map``."""
     parser.add_argument("--map", dest="maps", action="extend", nargs="+", required=True, metavar="MAP",
@@ -56,6 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", metavar="ID", help="id of the Goal SA that is the current destination")
     parser.add_argument("--out", required=True, metavar="BM.geojson", help="where to write the behavior map")
     parser.add_argument("--png", metavar="BM.png", help="also draw the semantic map and the BAs into a PNG")
+    parser.add_argument("--crs", metavar="CRS", help="projected CRS (metres) the map coordinates are in, e.g. "
+                        "EPSG:25832; written as the output's crs member (default: the map's own crs member)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -83,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
 
     doc = bas_to_geojson(bas)
     doc = {"type": "FeatureCollection", "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
-           "destination": bm.destination, "features": doc["features"]}
+           "destination": bm.destination, **_crs_members(args, bm), "features": doc["features"]}
     out = Path(args.out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
