@@ -37,6 +37,11 @@ def context_path() -> Path:
     return _path("ontology", "context.jsonld")
 
 
+def lanelet2_classes_path() -> Path:
+    """The SA classes of maps imported from Lanelet2 (``kgcop import lanelet2``), Turtle."""
+    return _path("ontology", "lanelet2.ttl")
+
+
 def shapes_path() -> Path:
     """The SHACL shapes graph used by ``kgcop validate``."""
     return _path("shapes", "kgcop-shapes.ttl")

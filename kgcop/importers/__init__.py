@@ -1,0 +1,1 @@
+"""Maps people already have, as kgcop semantic maps (GeoJSON): :mod:`kgcop.importers.lanelet2`."""
