@@ -1,7 +1,10 @@
 """``kgcop simulate SCENARIO --out DIR [--animate] [--priority A,B,C,D] [--solver ipopt|sqpmethod]``.
 
 Runs the scenario in closed loop and writes ``trajectory.csv``, ``summary.json``, ``trajectory.png`` (and
-``animation.gif``) to DIR. Exit 0 when the run finished and the scenario's ``expect`` block holds, 1 when
+``animation.gif``) to DIR. ``--mcap run.mcap`` also logs the run for Foxglove (the behavior map as a
+scene, the robot, the scan, people, commands, the COP per tick, fallbacks and standstills);
+``--live`` serves the same stream to Foxglove over its WebSocket protocol on 127.0.0.1:8765 (``--host``,
+``--port``), paced to real time (``--live-rate``). Exit 0 when the run finished and the scenario's ``expect`` block holds, 1 when
 an expectation failed, 2 when the scenario or its files could not be read.
 """
 from __future__ import annotations
@@ -19,6 +22,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--priority", help="override the scenario's priority, e.g. NoDamage,CompleteTask,Safety,Progress")
     p.add_argument("--solver", choices=("ipopt", "sqpmethod"), default="ipopt", help="MPC solver (default ipopt)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
+    # Foxglove (issue 17): kgcop.sim.foxglove
+    fx = p.add_argument_group("Foxglove")
+    fx.add_argument("--mcap", type=Path, metavar="RUN.mcap", help="also write the run as an MCAP log for Foxglove")
+    fx.add_argument("--live", action="store_true", help="serve the run live to Foxglove (WebSocket)")
+    fx.add_argument("--host", default="127.0.0.1", help="address the live server binds to (default 127.0.0.1)")
+    fx.add_argument("--port", type=int, default=8765, help="port of the live server (default 8765; 0: any free one)")
+    fx.add_argument("--live-rate", type=float, default=1.0, metavar="X",
+                    help="live: simulated seconds per wall-clock second (default 1; 0: as fast as it computes)")
+    fx.add_argument("--live-hold", type=float, default=0.0, metavar="S",
+                    help="live: keep serving the final scene for S seconds after the run (default 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,11 +39,22 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.sim.scenario import load_scenario
 
     scn = load_scenario(args.scenario)
+    recorder = _recorder(args, scn)
     try:
         result = run_scenario(scn, priority=args.priority, progress=None if not args.no_progress else False,
-                              frame_every=2 if args.animate else 0, solver=args.solver)
+                              frame_every=2 if args.animate else 0, solver=args.solver,
+                              observer=None if recorder is None else recorder.observer)
+        if recorder is not None:
+            recorder.finish(result)
+            if recorder.server is not None and args.live_hold > 0:
+                print(f"  serving the final scene on ws://{args.host}:{recorder.port} for {args.live_hold:g} s "
+                      "(Ctrl-C to stop)")
+                recorder.hold(args.live_hold)
     except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
         raise exc.locate([str(scn.map), *(str(b) for b in scn.behaviors)]) from None
+    finally:
+        if recorder is not None:
+            recorder.close()
     written = write_outputs(result, args.out, animate=args.animate)
     s = result.summary
     reached = ", ".join(f"{g['id']} at {g['t']:.1f} s" for g in s["goals_reached"]) or "none"
@@ -39,6 +63,22 @@ def run(args: argparse.Namespace) -> int:
           f"tick median {s['tick_time_ms']['median']:.1f} ms, p95 {s['tick_time_ms']['p95']:.1f} ms")
     for f in written:
         print(f"  wrote {f}")
+    if args.mcap:
+        print(f"  wrote {args.mcap} ({recorder.messages} messages; open it in Foxglove)")
     for failure in result.failures:
         print(f"  EXPECTATION FAILED: {failure}")
     return EXIT_OK if result.ok else EXIT_INVALID
+
+
+def _recorder(args: argparse.Namespace, scn: object) -> object:
+    """The Foxglove recorder of ``--mcap`` / ``--live``, or None."""
+    if not args.mcap and not args.live:
+        return None
+    from kgcop.errors import InvalidInput
+    if not 0 <= args.port <= 65535:
+        raise InvalidInput(f"port {args.port} is not 0..65535", node="--port")
+    from kgcop.sim.foxglove import FoxgloveRecorder
+    rec = FoxgloveRecorder(scn, mcap=args.mcap, live=args.live, host=args.host, port=args.port, rate=args.live_rate)
+    if rec.server is not None:
+        print(f"  live: Foxglove can connect to ws://{args.host}:{rec.port} (Open connection > Foxglove WebSocket)")
+    return rec

@@ -99,6 +99,10 @@ class Step:
     measured: Any
     #: every goal of the sequence has been reached
     done: bool
+    #: what the sensors gave this tick: the simulated laser scan (:class:`kgcop.sim.laser.Scan`, None in a
+    #: dropout) and the perception passed to the loop (for recorders such as :mod:`kgcop.sim.foxglove`)
+    scan: Any = None
+    perception: Perception | None = None
 
 
 def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
@@ -286,7 +290,7 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
             _progress(i, n, world.t, started)
         if observer is not None:
             ended = observer(Step(index=i, loop=loop, world=world, before=before, command=command, diag=diag,
-                                  measured=measured, done=done_at is not None))
+                                  measured=measured, done=done_at is not None, scan=scan, perception=perception))
         if ended is None and stop_when_done and done_at is not None and world.t >= done_at + 1.0:
             ended = "all goals reached"
         if ended is not None:
