@@ -314,12 +314,11 @@ def _assemble(params: NodeParameters) -> Any:
 def _ros() -> Any:
     try:
         import rclpy
+        return rclpy
     except ImportError:
         raise InvalidInput("the ROS 2 node needs rclpy, which comes with ROS 2, not from PyPI", node="rclpy",
                            fix="install ROS 2 (Humble or newer), source /opt/ros/<distro>/setup.bash and run kgcop "
                                "from a Python that sees both (e.g. a venv made with --system-site-packages)") from None
-    import rclpy
-    return rclpy
 
 
 def make_node(args: Sequence[str] | None = None) -> Any:  # pragma: no cover - needs ROS 2

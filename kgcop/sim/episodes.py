@@ -40,7 +40,7 @@ def reason_of(fallback: str | None, function_ids: Sequence[str], stop_area: str 
         return f"stop area: {stop_area}" if stop_area else "stop area: the COP holds Standstill"
     if not function_ids:
         return "controller: no behavior area applies"
-    return "controller: the COP's optimum is to stand still (" + ", ".join(dict.fromkeys(function_ids)) + ")"
+    return "controller: the COP's optimum is to stand still"
 
 
 class StandstillTracker:
