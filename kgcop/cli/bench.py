@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 from pathlib import Path
 
 from kgcop.errors import EXIT_INVALID, EXIT_OK, InvalidInput
@@ -114,11 +113,13 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise InvalidInput(str(exc), fix="see kgcop bench --help") from None
 
+    from kgcop.progress import write
+
     def log(msg: str) -> None:
         if not args.no_progress:
-            print(msg, file=sys.stderr, flush=True)
+            write(msg)     # above the bars of run_bench (tqdm)
 
-    report = bench.run_bench(cfg, log=log, command=command_line(args))
+    report = bench.run_bench(cfg, log=log, command=command_line(args), progress=not args.no_progress)
     print(bench.render_text(report), end="")
     if args.out:
         bench.write_json(report, args.out)

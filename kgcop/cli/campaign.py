@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from kgcop.errors import EXIT_INVALID, EXIT_OK, InvalidInput
@@ -53,24 +52,17 @@ def run(args: argparse.Namespace) -> int:
             p = campaign.export_case(campaign.generate_case(s, profile=args.profile), args.export)
             print(f"wrote {p}  (run: kgcop simulate {p} --out <dir>)")
         return EXIT_OK
-    show = not args.no_progress and sys.stderr.isatty()
-    started = time.perf_counter()
+    from kgcop.progress import bar
+    runs_bar = bar(len(args.case) if args.case else args.runs, desc="campaign", unit="run",
+                   enabled=not args.no_progress and sys.stderr.isatty())
 
     def progress(done: int, total: int, rec: dict) -> None:
-        if not show:
-            return
-        rate = done / max(time.perf_counter() - started, 1e-9)
-        left = (total - done) / rate if rate > 0 else 0.0
-        flag = " FAILED" if rec.get("failed") else ""
-        sys.stderr.write(f"\r  {done}/{total} runs, {left / 60:4.1f} min left; last: {rec['kind']} "
-                         f"{rec['outcome']}{flag}          ")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        runs_bar.update(1, last=f"{rec['kind']} {rec['outcome']}" + (" FAILED" if rec.get("failed") else ""))
 
     summary = campaign.run_campaign(args.runs, args.seed, workers=args.workers, profile=args.profile,
                                     solver=args.solver, progress=progress, seeds=args.case,
                                     wall_clock=not args.no_wall_clock)
+    runs_bar.close()
     summary["command"] = "kgcop campaign " + " ".join(sys.argv[sys.argv.index("campaign") + 1:]) \
         if "campaign" in sys.argv else "kgcop campaign"
     print(campaign.format_table(summary))

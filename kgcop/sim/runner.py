@@ -12,7 +12,6 @@ import csv
 import json
 import math
 import sys
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -180,16 +179,6 @@ def _check_goal(scn: Scenario, bm: BehaviorMap, goal: str, path: tuple[Any, ...]
                                                          else "the map has no Goal SA")), path)
 
 
-def _progress(i: int, n: int, t: float, started: float) -> None:
-    width = 30
-    done = int(width * (i + 1) / n)
-    rate = (i + 1) / max(time.perf_counter() - started, 1e-9)
-    sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] t={t:5.1f} s  {rate:5.0f} ticks/s")
-    if i + 1 == n:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
-
-
 def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, progress: bool | None = None,
                  frame_every: int = 0, solver: str = "ipopt", stop_when_done: bool = True,
                  on_tick: Callable[[TickDiagnostics], None] | None = None, graph: Any = None,
@@ -218,11 +207,12 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
     records: list[TickRecord] = []
     frames: list[dict[str, Any]] = []
     show = sys.stderr.isatty() if progress is None else progress
+    from kgcop.progress import bar
+    progress_bar = bar(scn.n_ticks, desc=scn.name, unit="tick", enabled=show)
     injected: dict[str, str] = {}  # scenario BA id -> behavior map id
     n = scn.n_ticks
     dt = scn.dt
     done_at: float | None = None
-    started = time.perf_counter()
     stopped_ticks = 0
     ended: str | None = None
     for i in range(n):
@@ -286,17 +276,15 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
                     loop.set_destination(goals[goal_index])
                 else:
                     done_at = world.t
-        if show:
-            _progress(i, n, world.t, started)
+        progress_bar.update(1, t=f"{world.t:.1f} s")
         if observer is not None:
             ended = observer(Step(index=i, loop=loop, world=world, before=before, command=command, diag=diag,
                                   measured=measured, done=done_at is not None, scan=scan, perception=perception))
         if ended is None and stop_when_done and done_at is not None and world.t >= done_at + 1.0:
             ended = "all goals reached"
         if ended is not None:
-            if show:
-                _progress(n - 1, n, world.t, started)
             break
+    progress_bar.close()
     summary = metrics.summary()
     summary = {"scenario": scn.name, "file": str(scn.path), "priority": list(loop.priority),
                "goals": list(goals), "all_goals_reached": goal_index >= len(goals) and bool(goals),

@@ -885,8 +885,11 @@ def _paper_graph_sparql(cfg: BenchConfig) -> dict[str, Any]:
 
 
 # ============================================================================ the whole run
-def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -> dict[str, Any]:
-    """Run the sections of ``cfg`` and return the report (JSON-serialisable dict)."""
+def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None,
+              progress: bool = False) -> dict[str, Any]:
+    """Run the sections of ``cfg`` and return the report (JSON-serialisable dict); ``progress`` shows
+    progress bars (kgcop.progress) over the scenarios and the map sizes on stderr."""
+    from kgcop.progress import bar
     started = time.time()
     t_start, c_start = time.perf_counter(), time.process_time()
     machine = machine_info()
@@ -901,12 +904,15 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
         t0, c0 = time.perf_counter(), time.process_time()
         log("(1) tick breakdown on the paper scenarios")
         rows = []
-        for path in (cfg.scenarios or tuple(bundled_scenarios())):
-            for solver in cfg.tick_solvers:
-                row = scenario_ticks(Path(path), max_ticks=cfg.max_ticks, warmup=cfg.warmup_ticks, solver=solver)
-                log(f"  {row['name']} ({solver}): {row['ticks_run']} ticks, whole tick median "
-                    f"{row['stages']['tick']['median']:.2f} ms, p95 {row['stages']['tick']['p95']:.2f} ms")
-                rows.append(row)
+        paths = cfg.scenarios or tuple(bundled_scenarios())
+        with bar(len(paths) * len(cfg.tick_solvers), desc="(1) ticks", unit="run", enabled=progress) as b:
+            for path in paths:
+                for solver in cfg.tick_solvers:
+                    row = scenario_ticks(Path(path), max_ticks=cfg.max_ticks, warmup=cfg.warmup_ticks, solver=solver)
+                    log(f"  {row['name']} ({solver}): {row['ticks_run']} ticks, whole tick median "
+                        f"{row['stages']['tick']['median']:.2f} ms, p95 {row['stages']['tick']['p95']:.2f} ms")
+                    rows.append(row)
+                    b.update(1)
         sections["ticks"] = {"warmup_ticks": cfg.warmup_ticks, "max_ticks": cfg.max_ticks, "scenarios": rows}
         done("ticks", t0, c0)
     sparql_rows: list[dict[str, Any]] = []
@@ -922,14 +928,16 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
         rows = []
         with tempfile.TemporaryDirectory(prefix="kgcop-bench-") as d:
             _warm_scaling(Path(d))
-            for n in sorted(cfg.sizes):
-                if "scaling" in cfg.sections:
-                    row, srow = scaling_size(n, cfg, Path(d), log, sparql="sparql" in cfg.sections)
-                    rows.append(row)
-                else:
-                    srow = _sparql_only(n, cfg, Path(d))
-                if srow is not None:
-                    sparql_rows.append(srow)
+            with bar(len(cfg.sizes), desc="(2) sizes", unit="map", enabled=progress) as b:
+                for n in sorted(cfg.sizes):
+                    if "scaling" in cfg.sections:
+                        row, srow = scaling_size(n, cfg, Path(d), log, sparql="sparql" in cfg.sections)
+                        rows.append(row)
+                    else:
+                        srow = _sparql_only(n, cfg, Path(d))
+                    if srow is not None:
+                        sparql_rows.append(srow)
+                    b.update(1)
         if "scaling" in cfg.sections:
             sections["scaling"] = {
                 "behaviors": "kgcop.tools.synthetic.WAREHOUSE_BEHAVIORS_TTL (8 non-continuous, 3 continuous SBs)",
