@@ -34,7 +34,9 @@ KIND_NAMES: dict[str, str] = {
 }
 
 _NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
-_VALUE_RE = re.compile(rf"^\s*(?P<num>{_NUMBER})\s*(?P<unit>\S.*?)?\s*$")
+#: ASCII only: Python's \d and \s would also take Arabic-Indic or full-width digits and no-break spaces
+_VALUE_RE = re.compile(rf"^\s*(?P<num>{_NUMBER})\s*(?P<unit>\S.*?)?\s*$", re.ASCII)
+_DECIMAL_COMMA_RE = re.compile(r"^\s*[+-]?\d+,\d+", re.ASCII)
 
 
 def si_unit(kind: str) -> str:
@@ -80,6 +82,18 @@ def to_si(value: Any, kind: str) -> float:
             fix=f"write a number in {si_unit(kind)} or a string \"<number> <unit>\" with a unit in: {accepted}",
         )
     if isinstance(value, str):
+        if not value.isascii():
+            odd = "".join(dict.fromkeys(c for c in value if not c.isascii()))
+            raise InvalidInput(
+                f"{value!r} is not {KIND_NAMES[kind]}: it contains the non-ASCII character(s) {odd!r}",
+                fix=f"write the number with the digits 0-9 and a point and the unit in ASCII, "
+                    f"e.g. \"1.5 {si_unit(kind)}\"; accepted units: {accepted}",
+            )
+        if _DECIMAL_COMMA_RE.match(value):
+            raise InvalidInput(
+                f"{value!r} is not {KIND_NAMES[kind]}: it has a decimal comma",
+                fix=f"write a decimal point, e.g. \"{value.strip().replace(',', '.', 1)}\"",
+            )
         m = _VALUE_RE.match(value)
         if not m:
             raise InvalidInput(

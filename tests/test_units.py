@@ -84,3 +84,16 @@ def test_unit_strings_agree_with_factors(x):
     assert to_si(f"{x!r} km/h", "speed") == pytest.approx(x / 3.6, rel=1e-12, abs=1e-12)
     assert to_si(f"{x!r} deg", "angle") == pytest.approx(math.radians(x), rel=1e-12, abs=1e-12)
     assert to_si(x, "length") == x
+
+
+@pytest.mark.parametrize(("bad", "words"), [
+    ("\u0664\u0660 deg/s", "non-ASCII"),      # Arabic-Indic digits: float() would read 40
+    ("\uff14\uff10 deg/s", "non-ASCII"),      # full-width digits
+    ("40\u00a0deg/s", "non-ASCII"),           # a no-break space
+    ("40 deg\u00b2", "non-ASCII"),
+    ("1,5 deg/s", "decimal comma"),
+])
+def test_ascii_only_and_no_decimal_comma(bad, words):
+    with pytest.raises(InvalidInput, match=words) as e:
+        to_si(bad, "angular_speed")
+    assert "rad/s, deg/s" in e.value.problem.fix or "decimal point" in e.value.problem.fix
