@@ -118,17 +118,20 @@ class Grid:
         if len(pts):
             ci = np.floor((pts[:, 0] - ox) / res).astype(np.int64)
             cj = np.floor((pts[:, 1] - oy) / res).astype(np.int64)
-            cand = {(i + di, j + dj) for i, j in zip(ci.tolist(), cj.tolist())
-                    for di in (-1, 0, 1) for dj in (-1, 0, 1)}
-            cand_a = np.array([c for c in cand if 0 <= c[0] < self.width and 0 <= c[1] < self.height
-                               and not out[c[1], c[0]]], dtype=np.int64).reshape(-1, 2)
-            if len(cand_a):
+            offsets = np.array([(di, dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)], dtype=np.int64)
+            ni = (ci[:, None] + offsets[None, :, 0]).ravel()
+            nj = (cj[:, None] + offsets[None, :, 1]).ravel()
+            ok = (ni >= 0) & (ni < self.width) & (nj >= 0) & (nj < self.height)
+            flat = np.unique(nj[ok] * self.width + ni[ok])
+            flat = flat[~out.ravel()[flat]]
+            if len(flat):
+                cand_i, cand_j = flat % self.width, flat // self.width
                 e = res * 1e-6
-                bx0 = ox + cand_a[:, 0] * res + e
-                by0 = oy + cand_a[:, 1] * res + e
+                bx0 = ox + cand_i * res + e
+                by0 = oy + cand_j * res + e
                 boxes = shapely.box(bx0, by0, bx0 + res - 2 * e, by0 + res - 2 * e)
                 hit = shapely.intersects(geom, boxes)
-                out[cand_a[hit, 1], cand_a[hit, 0]] = True
+                out[cand_j[hit], cand_i[hit]] = True
         return out
 
 
@@ -257,10 +260,12 @@ def _resolve_speeds(snap: Snapshot, grid: Grid, limited: list[tuple[BehaviorArea
         return values, step
     relevant = np.stack([cells for _, cells in limited], axis=-1)          # (h, w, k)
     flat = relevant.reshape(-1, len(limited))
-    packed = np.packbits(flat, axis=1)
-    combos, inverse = np.unique(packed, axis=0, return_inverse=True)
+    packed = np.ascontiguousarray(np.packbits(flat, axis=1))
+    rows = packed.view(np.dtype((np.void, packed.shape[1]))).ravel()   # one bytes key per cell: fast to sort
+    keys, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+    combos = packed[first]
     inverse = inverse.reshape(-1)
-    cell_values = np.zeros(len(combos), dtype=np.uint8)
+    cell_values = np.zeros(len(keys), dtype=np.uint8)
     terms = [snap.term(ba, SPEED_TRANS) for ba, _ in limited]
     rounded: set[str] = set()
     for n, combo in enumerate(combos):
