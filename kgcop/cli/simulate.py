@@ -81,4 +81,8 @@ def _recorder(args: argparse.Namespace, scn: object) -> object:
     rec = FoxgloveRecorder(scn, mcap=args.mcap, live=args.live, host=args.host, port=args.port, rate=args.live_rate)
     if rec.server is not None:
         print(f"  live: Foxglove can connect to ws://{args.host}:{rec.port} (Open connection > Foxglove WebSocket)")
+        if args.host not in ("127.0.0.1", "localhost", "::1"):
+            import sys
+            print(f"kgcop simulate: warning: the live server listens on {args.host}, not only on this machine; "
+                  "anyone who can reach it sees the run", file=sys.stderr)
     return rec
