@@ -274,15 +274,20 @@ def trajectory_figure(result: RunResult) -> Any:
 
 def save_comparison_png(path: str | Path, results: Sequence[RunResult], labels: Sequence[str],
                         *, title: str = "", dpi: int = 130) -> Path:
-    """Several runs on one behavior map (that of the first run), each path in its own colour (Figure 11)."""
+    """Several runs on one behavior map (that of the first run), each path in its own colour (Figure 11);
+    the runs' legend inside, the map's legend (every element in its drawn colour) beside the map."""
+    from shapely.geometry import MultiLineString
     fig, ax = plt.subplots(figsize=(11, 7))
-    plot.draw_behavior_map(ax, results[0].behavior_map, legend=False)
-    for res, label, colour in zip(results, labels, COMPARE_COLOURS):
-        xyv = _path(res)
+    paths = [_path(res) for res in results]
+    avoid = MultiLineString([p[:, :2] for p in paths if len(p) > 1]) if any(len(p) > 1 for p in paths) else None
+    map_handles = plot.draw_behavior_map(ax, results[0].behavior_map, legend=False, avoid=avoid)
+    lines = []
+    for res, label, colour, xyv in zip(results, labels, COMPARE_COLOURS, paths):
         t_end = res.summary.get("goals_reached", [{}])[-1].get("t") if res.summary.get("goals_reached") else None
         text = f"{label}: " + (f"{t_end:.1f} s" if t_end is not None else "goal not reached")
-        ax.plot(xyv[:, 0], xyv[:, 1], color=colour, linewidth=2.5, zorder=8, label=text)
-    ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+        lines += ax.plot(xyv[:, 0], xyv[:, 1], color=colour, linewidth=2.5, zorder=8, label=text)
+    ax.add_artist(ax.legend(handles=lines, loc="upper left", fontsize=8, framealpha=0.9))
+    ax.legend(handles=map_handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     if title:
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
