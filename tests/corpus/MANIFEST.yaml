@@ -1560,7 +1560,7 @@ cases:
   - file: behaviors/unit_bidi_override.ttl
     run: validate
     exit: 1
-    words: ["node SB_x", "unknown unit 'm/s\\u202e'"]
+    words: ["node SB_x", "non-ASCII character(s) '\\u202e'"]
     covers: [unprintable, parameter-unit]
     what: "a right-to-left override after a unit: the message was shown reversed"
   - file: geometry/geojson_sa_type_5mb.geojson
