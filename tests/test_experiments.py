@@ -23,7 +23,8 @@ _RUNS: dict[str, object] = {}
 def _run(key: str):
     if key not in _RUNS:
         exp = next(e for e in EXPERIMENTS if e.key == key)
-        _RUNS[key] = (exp, run_scenario(load_scenario(exp.path), priority=exp.priority, progress=False))
+        _RUNS[key] = (exp, run_scenario(load_scenario(exp.path), priority=exp.priority, progress=False,
+                                                 wall_clock=False))
     return _RUNS[key]
 
 
