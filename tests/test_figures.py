@@ -166,3 +166,32 @@ def test_behavior_map_png_of_an_imported_map_lists_its_classes(tmp_path):
     finally:
         plt.close(fig)
     assert Path(plot.save_behavior_map_png(tmp_path / "x.png", sas)).stat().st_size > 0
+
+
+def test_the_animation_is_streamed_frame_by_frame_with_the_legend(tmp_path, monkeypatch):
+    """--animate writes one GIF frame per kept frame as it is rendered (Pillow's save_all, which keeps every
+    frame in memory, is not used), loops, and shows the robot moving on the map with a legend beside it."""
+    from PIL import Image
+
+    d = tmp_path / "run"
+    d.mkdir()
+    data = resources.data_dir()
+    shutil.copy(data / "maps" / "paper_lab.geojson", d)
+    shutil.copy(data / "behaviors" / "paper_table1.ttl", d)
+    (d / "scn.yaml").write_text(SCENARIO.replace("duration: 12.0", "duration: 4.0"), encoding="utf-8")
+    res = run_scenario(load_scenario(d / "scn.yaml"), progress=False, wall_clock=False, frame_every=4)
+
+    def refuse(*a, **k):
+        raise AssertionError("the animation must not hold all frames for Image.save(save_all=True)")
+    real_save = Image.Image.save
+    monkeypatch.setattr(Image.Image, "save", lambda self, *a, **k: refuse() if k.get("save_all") else
+                        real_save(self, *a, **k))
+    out = figures.save_animation_gif(tmp_path / "a.gif", res, dpi=50)
+    im = Image.open(out)
+    assert im.n_frames == len(res.frames) > 5 and im.info["loop"] == 0 and im.info["duration"] == 100
+    first = np.asarray(im.convert("RGB"))
+    im.seek(im.n_frames - 1)
+    last = np.asarray(im.convert("RGB"))
+    assert first.shape == last.shape and (first != last).any()          # the robot moved
+    legend = first[:, int(first.shape[1] * 0.8):]                      # the legend column on the right
+    assert (legend.min(axis=2) < 128).mean() > 0.01                    # it holds text and swatches

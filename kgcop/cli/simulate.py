@@ -10,6 +10,7 @@ an expectation failed, 2 when the scenario or its files could not be read.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from kgcop.errors import EXIT_INVALID, EXIT_OK, KgcopError
@@ -59,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
         if recorder is not None:
             recorder.close()
     try:
-        written = write_outputs(result, args.out, animate=args.animate)
+        written = write_outputs(result, args.out, animate=args.animate,
+                                progress=args.animate and not args.no_progress and sys.stderr.isatty())
     except OSError as exc:
         raise KgcopError(f"cannot write the outputs: {exc.strerror or exc}", file=str(exc.filename or args.out),
                          fix="choose a writable --out folder") from None

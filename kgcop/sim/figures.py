@@ -301,36 +301,133 @@ def save_comparison_png(path: str | Path, results: Sequence[RunResult], labels: 
 
 
 @plot.default_style()   # independent of ./matplotlibrc
-def save_animation_gif(path: str | Path, result: RunResult, *, fps: int = 10, dpi: int = 70) -> Path:
+class _GifStream:
+    """A GIF written frame by frame as frames arrive (every frame a P-mode image on one palette): the
+    header with the first frame, then each frame's block, then the trailer. Pillow's ``save_all`` keeps
+    every frame in memory until the end; this keeps none."""
+
+    def __init__(self, path: Path, duration_ms: int) -> None:
+        self.path, self.duration = path, duration_ms
+        self._fp: Any = None
+
+    def write(self, frame: Any) -> None:
+        from PIL import GifImagePlugin
+        if self._fp is None:
+            self._fp = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+            header, _ = GifImagePlugin.getheader(frame, info={"loop": 0, "duration": self.duration})
+            self._fp.write(b"".join(header))
+        for chunk in GifImagePlugin.getdata(frame, duration=self.duration):
+            self._fp.write(chunk)
+
+    def close(self) -> None:
+        if self._fp is not None:
+            self._fp.write(b";")
+            self._fp.close()
+            self._fp = None
+
+    def __enter__(self) -> _GifStream:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _patch(geom: Any, **style: Any) -> Any:
+    """A patch for a polygon (or its largest part) that is not added to an axes (for blitting)."""
+    from matplotlib.patches import PathPatch
+    poly = geom if geom.geom_type == "Polygon" else max(getattr(geom, "geoms", [geom]), key=lambda g: g.area)
+    return PathPatch(plot._polygon_path(poly), **style)
+
+
+def save_animation_gif(path: str | Path, result: RunResult, *, fps: int = 10, dpi: int = 70,
+                       progress: bool = False) -> Path:
     """An animation of the run from the frames kept by ``run_scenario(frame_every=...)``: the behavior map
-    of each frame (BAs relevant to the robot drawn opaque), the robot and the humans."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    of each frame (BAs relevant to the robot drawn opaque), the path so far, the robot and the people, with
+    the same legend as ``trajectory.png``.
+
+    Streamed: the semantic map and the BAs that stay the same object in every frame are drawn once; per
+    frame only what moves is redrawn, rendered, reduced to a 256-colour palette and kept as compressed PNG
+    bytes (tens of kB), and the GIF is written from them one frame at a time. Memory stays bounded by the
+    compressed frames, not by the RGBA images. ``progress`` shows a bar on stderr.
+    """
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    from PIL import Image
+
+    from kgcop.progress import bar
 
     frames = result.frames
     if not frames:
         raise ValueError("the run kept no frames: call run_scenario(..., frame_every=k) to animate")
-    fig, ax = plt.subplots(figsize=(9, 5.5))
-    xyv = _path(result)
-    store = [sa for sa in result.behavior_map.store if not sa.displaceable]
-
-    def draw(k: int) -> list[Any]:
-        ax.clear()
-        fr = frames[k]
-        plot.draw_behavior_map(ax, store, fr["bas"], legend=False, labels=False)
-        _draw_world_extras(ax, result)
-        n = int(np.searchsorted([r.t for r in result.records], fr["t"])) + 1
-        ax.plot(xyv[:n, 0], xyv[:n, 1], color="black", linewidth=1.2, zorder=8)
-        x, y, th = fr["pose"]
+    with plot.default_style():
+        fig, ax = plt.subplots(figsize=(10.5, 5.5), dpi=dpi)
+        store = [sa for sa in result.behavior_map.store if not sa.displaceable]
+        common = set.intersection(*({id(b) for b in fr["bas"]} for fr in frames))
+        static = [b for b in frames[0]["bas"] if id(b) in common]
+        handles = plot.draw_behavior_map(ax, store, static, legend=False, labels=True, ba_labels=False)
+        handles += _draw_world_extras(ax, result)
+        moving_types = sorted({b.EB_type for fr in frames for b in fr["bas"] if id(b) not in common})
+        have = {h.get_label() for h in handles}
+        for eb in moving_types:   # areas that exist only in some frames (people, laser points, injected)
+            label = plot.BA_LABELS.get(eb, f"{eb} area")
+            if label not in have:
+                colour = plot.BA_COLORS.get(eb, "#969696")
+                handles.append(Patch(facecolor=colour, edgecolor=colour, alpha=plot.BA_ALPHA, label=label))
+        handles += [Patch(facecolor="none", edgecolor="black", linewidth=1.4, label="relevant to the robot now"),
+                    Line2D([], [], color="black", linewidth=1.2, label="path so far"),
+                    Line2D([], [], marker="o", color="none", markerfacecolor="#e7298a", markeredgecolor="black",
+                           markersize=8, label="robot (white: heading)"),
+                    Line2D([], [], marker="o", color="none", markerfacecolor=PERSON_COLOUR, markeredgecolor="black",
+                           markersize=7, label="person")]
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
+        title = ax.set_title(f"{result.scenario.name}   t = 0.0 s", fontsize=9, animated=True)
+        fig.tight_layout()
+        xyv = _path(result)
+        times = [r.t for r in result.records]
+        (trail,) = ax.plot([], [], color="black", linewidth=1.2, zorder=8, animated=True)
         r = result.scenario.robot.radius
-        ax.add_patch(Circle((x, y), r, facecolor="#e7298a", edgecolor="black", zorder=9))
-        ax.plot([x, x + r * np.cos(th)], [y, y + r * np.sin(th)], color="white", linewidth=1.5, zorder=10)
-        for hx, hy, hr in fr["humans"]:
-            ax.add_patch(Circle((hx, hy), hr, facecolor="#8c510a", edgecolor="black", zorder=9))
-        ax.set_title(f"{result.scenario.name}   t = {fr['t']:.1f} s", fontsize=9)
-        return []
-
-    anim = FuncAnimation(fig, draw, frames=len(frames), blit=False)
-    out = Path(path)
-    anim.save(out, writer=PillowWriter(fps=fps), dpi=dpi)
-    plt.close(fig)
+        robot = Circle((0, 0), r, facecolor="#e7298a", edgecolor="black", zorder=9, animated=True)
+        ax.add_patch(robot)
+        (heading,) = ax.plot([], [], color="white", linewidth=1.5, zorder=10, animated=True)
+        # blitting: the static layer is rendered once; each frame restores it and draws what moves
+        fig.canvas.draw()
+        background = fig.canvas.copy_from_bbox(fig.bbox)
+        out = Path(path)
+        gif = _GifStream(out, duration_ms=int(1000 / fps))
+        palette: Image.Image | None = None
+        with gif, bar(len(frames), desc="animation", unit="frame", enabled=progress) as b:
+            for fr in frames:
+                fig.canvas.restore_region(background)
+                movers: list[Any] = []
+                for ba in fr["bas"]:
+                    if id(ba) not in common:
+                        colour = plot.BA_COLORS.get(ba.EB_type, plot.OTHER_BA_COLOR)
+                        movers.append(_patch(ba.polygon, facecolor=colour, edgecolor=colour, alpha=plot.BA_ALPHA,
+                                             linewidth=0.6, zorder=6))
+                    if ba.id in fr["relevant"]:
+                        movers.append(_patch(ba.polygon, facecolor="none", edgecolor="black", linewidth=1.4,
+                                             zorder=7))
+                movers += [Circle((hx, hy), hr, facecolor=PERSON_COLOUR, edgecolor="black", zorder=9)
+                           for hx, hy, hr in fr["humans"]]
+                k = int(np.searchsorted(times, fr["t"])) + 1
+                trail.set_data(xyv[:k, 0], xyv[:k, 1])
+                x, y, th = fr["pose"]
+                robot.center = (x, y)
+                heading.set_data([x, x + r * np.cos(th)], [y, y + r * np.sin(th)])
+                title.set_text(f"{result.scenario.name}   t = {fr['t']:.1f} s")
+                for art in sorted(movers, key=lambda a: a.get_zorder()):
+                    art.set_transform(ax.transData)
+                    art.set_clip_path(ax.patch)
+                    art.figure = fig
+                    art.axes = ax
+                    ax.draw_artist(art)
+                for art in (trail, robot, heading):
+                    ax.draw_artist(art)
+                fig.draw_artist(title)
+                rgb = Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[..., :3])
+                if palette is None:   # one palette for the whole animation (the first frame has every colour
+                    palette = rgb.quantize(colors=255, method=Image.Quantize.MEDIANCUT)   # of the map)
+                gif.write(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
+                b.update(1)
+        plt.close(fig)
     return out

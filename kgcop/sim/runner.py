@@ -371,7 +371,7 @@ CSV_FIELDS = ["t", "x", "y", "theta", "v", "omega", "vy", "destination", "active
               "solver_status", "fallback", "tick_ms", "unclassified_points"]
 
 
-def write_outputs(result: RunResult, out_dir: Path, *, animate: bool = False) -> list[Path]:
+def write_outputs(result: RunResult, out_dir: Path, *, animate: bool = False, progress: bool = False) -> list[Path]:
     """Write ``trajectory.csv``, ``summary.json``, ``trajectory.png`` (and ``animation.gif``) to ``out_dir``."""
     from kgcop.sim import figures
 
@@ -395,7 +395,7 @@ def write_outputs(result: RunResult, out_dir: Path, *, animate: bool = False) ->
     written.append(p)
     if animate:
         p = out_dir / "animation.gif"
-        figures.save_animation_gif(p, result)
+        figures.save_animation_gif(p, result, progress=progress)
         written.append(p)
     return written
 
