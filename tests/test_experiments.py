@@ -72,3 +72,32 @@ def test_simulate_cli_priority_override_and_bad_priority(tmp_path, capsys):
     assert main(["simulate", str(exp.path), "--out", str(tmp_path), "--priority", "Safety,Progress"]) == 1
     err = capsys.readouterr().err
     assert "--priority" in err and "exactly once" in err and "Traceback" not in err
+
+
+def test_the_claim_windows_follow_the_scenario(tmp_path):
+    """§5.2.2's claims take their times and limits from the scenario's events: moved two seconds later and
+    with another limit, the claims still hold and name the new times."""
+    import shutil
+
+    import yaml
+
+    from kgcop.resources import data_dir
+    from kgcop.tools.experiments import _exp2
+
+    src = data_dir() / "scenarios" / "exp2_injected_areas.yaml"
+    doc = yaml.safe_load(src.read_text())
+    for ev in doc["events"]:
+        ev["at"] = ev["at"] + 2.0
+        if ev["add_behavior_area"]["EB_type"] == "avoid":
+            ev["add_behavior_area"]["EB_parameter_value"][0] = "0.25 m/s"
+    doc["duration"] = 40.0
+    for sub in ("maps", "behaviors"):
+        shutil.copytree(data_dir() / sub, tmp_path / sub)
+    doc["map"] = doc["map"].replace("../", "")
+    doc["behaviors"] = [b.replace("../", "") for b in doc["behaviors"]]
+    p = tmp_path / "moved.yaml"
+    p.write_text(yaml.safe_dump(doc))
+    claims = {c.text: c for c in _exp2(run_scenario(load_scenario(p), progress=False, wall_clock=False))}
+    texts = " | ".join(claims)
+    assert "added at 5 s" in texts and "0.25 m/s" in texts and "(11-15 s)" in texts, texts
+    assert all(c.holds for t, c in claims.items() if not t.startswith("reaches")), claims

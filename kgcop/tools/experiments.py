@@ -13,6 +13,7 @@ from pathlib import Path
 
 from kgcop.resources import data_dir
 from kgcop.sim.runner import RunResult, TickRecord
+from kgcop.sim.scenario import AddBehaviorArea
 
 SAFETY_FIRST = ("NoDamage", "CompleteTask", "Safety", "Progress")
 PROGRESS_FIRST = ("NoDamage", "CompleteTask", "Progress", "Safety")
@@ -73,24 +74,39 @@ def _exp1(result: RunResult) -> list[Claim]:
     return reached(result, ["G1"]) + safe_run_claims(result)
 
 
+def injected(result: RunResult, eb_type: str) -> list[AddBehaviorArea]:
+    """The scenario's add_behavior_area events of ``eb_type``, in time order."""
+    return [e for e in result.scenario.events if isinstance(e, AddBehaviorArea) and e.area.get("EB_type") == eb_type]
+
+
 def _exp2(result: RunResult) -> list[Claim]:
+    """§5.2.2, with every time and limit taken from the scenario's two injected BAs (the avoid area and the
+    temporary stop area on the robot): the windows follow the events wherever a user moves them."""
     out = reached(result, ["G1"]) + safe_run_claims(result)
-    slow = window(result, 4.0, 9.0)
+    avoid, stop = injected(result, "avoid")[0], injected(result, "stop")[0]
+    ba = result.behavior_map.check_injection({k: v for k, v in avoid.area.items() if k != "id"}, resolve=False)
+    v_lim = float(ba.parameter("translational speed limit"))
+    t_a, t_s = avoid.at, stop.at
+    t_free = stop.at + (stop.duration or 0.0)
+    settle = 1.0   # the robot brakes at a_max from its cruise speed: the limit holds a second later
+    slow = window(result, t_a + settle, t_s)
     vmax = max((abs(r.v) for r in slow), default=math.nan)
-    out.append(Claim("after the avoid BA_1 is added at 3 s the robot keeps to its 0.2 m/s",
-                     bool(slow) and vmax <= 0.2 + 1e-6, f"max |v| in 4-9 s = {vmax:.3f} m/s"))
-    y3 = window(result, 3.0, 3.1)
-    y9 = window(result, 8.9, 9.0)
-    turned = bool(y3 and y9) and y9[0].y - y3[0].y > 0.2
-    out.append(Claim("and turns anticlockwise, away from BA_1", turned,
-                     f"y {y3[0].y:.2f} m at 3 s -> {y9[0].y:.2f} m at 9 s" if y3 and y9 else "no samples"))
-    stop = window(result, 9.3, 13.0)
-    vstop = max((max(abs(r.v), abs(r.omega)) for r in stop), default=math.nan)
-    out.append(Claim("stands still while the 4 s stop BA_2 is on it (9-13 s)", bool(stop) and vstop < 1e-3,
-                     f"max |v|, |omega| in 9.3-13 s = {vstop:.4f}"))
-    after = window(result, 13.2, 20.0)
+    out.append(Claim(f"after the avoid {avoid.area['id']} is added at {t_a:g} s the robot keeps to its {v_lim:g} m/s",
+                     bool(slow) and vmax <= v_lim + 1e-6, f"max |v| in {t_a + settle:g}-{t_s:g} s = {vmax:.3f} m/s"))
+    y_a = window(result, t_a, t_a + result.scenario.dt * 1.5)
+    y_s = window(result, t_s - result.scenario.dt * 1.5, t_s)
+    turned = bool(y_a and y_s) and y_s[-1].y - y_a[0].y > 0.2
+    out.append(Claim(f"and turns anticlockwise, away from {avoid.area['id']}", turned,
+                     f"y {y_a[0].y:.2f} m at {t_a:g} s -> {y_s[-1].y:.2f} m at {t_s:g} s" if y_a and y_s else "no samples"))
+    brake = 0.3    # one or two ticks until the stop area is relevant and the command is zero
+    held = window(result, t_s + brake, t_free)
+    vstop = max((max(abs(r.v), abs(r.omega)) for r in held), default=math.nan)
+    out.append(Claim(f"stands still while the {stop.duration:g} s stop {stop.area['id']} is on it "
+                     f"({t_s:g}-{t_free:g} s)", bool(held) and vstop < 1e-3,
+                     f"max |v|, |omega| in {t_s + brake:g}-{t_free:g} s = {vstop:.4f}"))
+    after = window(result, t_free + 0.2, t_free + 7.0)
     vafter = max((abs(r.v) for r in after), default=0.0)
-    out.append(Claim("then drives on", vafter > 0.05, f"max |v| in 13.2-20 s = {vafter:.2f} m/s"))
+    out.append(Claim("then drives on", vafter > 0.05, f"max |v| in {t_free + 0.2:g}-{t_free + 7:g} s = {vafter:.2f} m/s"))
     return out
 
 
