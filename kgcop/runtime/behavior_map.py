@@ -28,7 +28,7 @@ import math
 import time
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from typing import Any, Protocol
 
 import shapely
 from shapely.geometry import Point, Polygon
@@ -42,6 +42,7 @@ from kgcop.runtime.compiled import (
     KG,
     TOWARD_DESTINATION,
     ClassLeaf,
+    FilterNode,
     Knowledge,
     Node,
     Plan,
@@ -52,7 +53,7 @@ from kgcop.runtime.compiled import (
 )
 from kgcop.runtime.values import check_geometry, convert_value, new_ba, parse_wkt, ring_polygon
 
-__all__ = ["DEFAULT_ROBOT_ID", "BehaviorMap", "BehaviorMapWarning", "bas_to_geojson"]
+__all__ = ["DEFAULT_ROBOT_ID", "BehaviorMap", "BehaviorMapWarning", "FilterEvaluator", "bas_to_geojson"]
 
 #: id of the robot SA created by :meth:`BehaviorMap.set_robot_pose` when the map has none.
 DEFAULT_ROBOT_ID = "robot"
@@ -66,6 +67,27 @@ _APP = APP
 class BehaviorMapWarning(UserWarning):
     """Something in the application yields no behavior area, but is not an error (e.g. an SB whose filter
     names a map SA that does not exist, or ``toward_destination`` without a destination)."""
+
+
+class FilterEvaluator(Protocol):
+    """Evaluates the static part of the compiled plans somewhere else than in process (e.g. in PostGIS:
+    :class:`kgcop.store.evaluator.PostGISEvaluator`), at full regenerations only; per-tick work never
+    reaches it. Every method may return None: the behavior map then evaluates in process, with shapely.
+
+    * ``begin(bm)`` — a full regeneration of ``bm`` starts (``bm.store`` holds the SAs as they are now);
+    * ``filter(node, bm)`` — the value of a static :class:`~kgcop.runtime.compiled.FilterNode` (one that
+      depends on no displaceable SA): the members of its first argument that pass, as an
+      :class:`~kgcop.runtime.spatial.SASet` of ``bm.store``'s SA objects in the first argument's order;
+    * ``transform(plan, sas, bm)`` — for an SB whose whole filter is static, its TSQ applied to each SA of
+      ``sas``: one list of simple polygons per SA (:func:`kgcop.runtime.spatial.simple_polygons`), an entry
+      None for an SA to transform in process.
+    """
+
+    def begin(self, bm: BehaviorMap) -> None: ...
+
+    def filter(self, node: FilterNode, bm: BehaviorMap) -> spatial.SASet | None: ...
+
+    def transform(self, plan: Plan, sas: spatial.SASet, bm: BehaviorMap) -> list[list[Polygon] | None] | None: ...
 
 
 class BehaviorMap:
@@ -85,10 +107,18 @@ class BehaviorMap:
       when their lifetime ends, or at the next tick if ``remove_at_every_loop`` is true.
     * A static sub-expression of a continuous SB's filter (one that depends on no displaceable SA) is
       evaluated once per full regeneration and reused, with its STRtree, on every tick.
+
+    ``evaluator`` (optional, also settable as :attr:`evaluator`) evaluates those static sub-expressions,
+    and the TSQs of SBs whose whole filter is static, at full regenerations only — e.g.
+    :class:`kgcop.store.evaluator.PostGISEvaluator` runs them in PostGIS. See :class:`FilterEvaluator`.
     """
 
-    def __init__(self, knowledge: Knowledge, *, robot_radius: float = DEFAULT_ROBOT_RADIUS):
+    def __init__(self, knowledge: Knowledge, *, robot_radius: float = DEFAULT_ROBOT_RADIUS,
+                 evaluator: FilterEvaluator | None = None):
         self.knowledge = knowledge
+        #: evaluates static filter sub-expressions at full regenerations (None: in process, with shapely)
+        self.evaluator: FilterEvaluator | None = evaluator
+        self._regenerating = False
         self._vocab = knowledge.vocabulary
         self.robot_radius = float(robot_radius)
         self.stats: dict[str, int] = {
@@ -593,11 +623,18 @@ class BehaviorMap:
         continuous: dict[str, list[BehaviorArea]] = {}
         self._continuous_inputs = {}
         for sid in sorted(self._plans):
-            plan = self._plans[sid]
-            self._mark_static(plan.tree)
-            if plan.continuous:
-                self._continuous_inputs[sid] = self._inputs_version(plan)
-            (continuous if plan.continuous else static)[sid] = self._evaluate(plan)
+            self._mark_static(self._plans[sid].tree)
+        if self.evaluator is not None:
+            self.evaluator.begin(self)
+        self._regenerating = True
+        try:
+            for sid in sorted(self._plans):
+                plan = self._plans[sid]
+                if plan.continuous:
+                    self._continuous_inputs[sid] = self._inputs_version(plan)
+                (continuous if plan.continuous else static)[sid] = self._evaluate(plan)
+        finally:
+            self._regenerating = False
         self._static_bas, self._continuous_bas = static, continuous
         self._static_index = None
         self._generated = True
@@ -673,7 +710,11 @@ class BehaviorMap:
         hit = self._static_values.get(key)
         if hit is not None:
             return hit
-        value = spatial.FSQS[node.fsq](self._eval(node.first), self._eval(node.second))
+        value = None
+        if self.evaluator is not None and self._regenerating and self._node_static.get(key, False):
+            value = self.evaluator.filter(node, self)
+        if value is None:
+            value = spatial.FSQS[node.fsq](self._eval(node.first), self._eval(node.second))
         if self._node_static.get(key, False):
             self._static_values[key] = value
         return value
@@ -690,8 +731,11 @@ class BehaviorMap:
         if not sas:
             return []
         toward = self._robot_xy() if spatial.TSQS[plan.tsq].needs_robot else None
+        areas = None
+        if self.evaluator is not None and self._regenerating and self._node_static.get(id(plan.tree), False):
+            areas = self.evaluator.transform(plan, sas, self)
         out: list[BehaviorArea] = []
-        for sa in sas:
+        for i, sa in enumerate(sas):
             tparams, ebvalues = plan.tsq_parameters, plan.eb_parameter_value
             if plan.has_tokens:
                 resolved = self._resolve_tokens(plan, sa)
@@ -699,7 +743,8 @@ class BehaviorMap:
                     continue
                 tparams, ebvalues = resolved
             try:
-                polys = spatial.apply_tsq(plan.tsq, sa.geometry, tparams, toward)
+                polys = areas[i] if areas is not None and areas[i] is not None else \
+                    spatial.apply_tsq(plan.tsq, sa.geometry, tparams, toward)
             except (shapely.errors.GEOSException, ValueError, FloatingPointError, OverflowError) as exc:
                 raise InvalidInput(f"SB {plan.sb}: its transformation of SA {sa.id} failed ({exc})", node=plan.sb,
                                    fix="check the SB's transformation parameters and the SA's geometry "
