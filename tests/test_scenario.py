@@ -202,7 +202,8 @@ def test_schema_is_shipped_and_valid() -> None:
     schema = json.loads(schema_path("scenario").read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     assert schema["$schema"].endswith("2020-12/schema")
-    assert set(schema["required"]) == {"name", "map", "behaviors", "priority", "robot", "goals", "duration", "dt"}
+    assert set(schema["required"]) == {"name", "behaviors", "priority", "robot", "goals", "duration", "dt"}
+    assert schema["then"] == {"required": ["map"]}      # map is required unless store: names a database
     for key, sub in schema["properties"].items():
         assert sub.get("description") or "$ref" in sub, key
 

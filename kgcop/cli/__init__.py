@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("kgcop.cli.demo", "run the paper's experiments on the bundled data"),
     "bench": ("kgcop.cli.bench", "benchmark the control loop and its stages"),
     "campaign": ("kgcop.cli.campaign", "randomized closed-loop safety campaign"),
+    "map": ("kgcop.cli.map", "the shared semantic map in PostGIS: push a map, inject behavior areas"),
 }
 
 

@@ -1,6 +1,7 @@
 """``kgcop behavior-map``: the behavior map of a semantic map and SB files, as GeoJSON (and a PNG).
 
     kgcop behavior-map --map MAP... --behaviors FILE... [--robot X,Y,THETA] [--goal ID] --out BM.geojson [--png BM.png]
+    kgcop behavior-map --db URL --behaviors FILE... [--tsq shapely|postgis] ...   (the map in PostGIS)
 
 The output is a GeoJSON FeatureCollection with one Feature per behavior area: its geometry is the BA's
 polygon (metres, map frame) and its properties are the paper's BA fields (``EB_type``,
@@ -8,6 +9,9 @@ polygon (metres, map frame) and its properties are the paper's BA fields (``EB_t
 ``coordinates_y``, ``remove_at_every_loop``) plus ``semantic_behavior``, ``source_sas`` and ``id``.
 ``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
 destination. Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
+
+With ``--db URL`` the SAs come from a PostGIS database (``kgcop map push``) and the static spatial queries
+run there (``docs/postgis.md``); the output is the same as with the map files.
 """
 from __future__ import annotations
 
@@ -45,8 +49,12 @@ def _radius(text: str) -> float:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``kgcop behavior-map``."""
-    parser.add_argument("--map", dest="maps", action="extend", nargs="+", required=True, metavar="MAP",
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--map", dest="maps", action="extend", nargs="+", metavar="MAP",
                         help="semantic map file(s) (.geojson, .ttl or .jsonld)")
+    source.add_argument("--db", metavar="URL", help="read the semantic map from this PostGIS database instead")
+    parser.add_argument("--tsq", choices=("shapely", "postgis"), default="shapely",
+                        help="with --db: where static BufferArea/AroundArea run (default shapely, on the fetched geometry)")
     parser.add_argument("--behaviors", required=True, nargs="+", metavar="FILE",
                         help="semantic behavior files (.ttl or .jsonld)")
     parser.add_argument("--robot", type=_pose, metavar="X,Y,THETA",
@@ -63,11 +71,20 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.assembly import build_behavior_map
     from kgcop.runtime.behavior_map import bas_to_geojson
 
-    files = [*args.maps, *args.behaviors]
+    files = [*(args.maps or []), *args.behaviors]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            bm = build_behavior_map(files, robot_radius=args.robot_radius, goal=args.goal)
+            if args.db:   # --- PostGIS store hook (issue 16) ---
+                from kgcop.store.evaluator import PostGISEvaluator
+                from kgcop.store.knowledge import compile_with_store
+                from kgcop.store.postgis import PostGISMap
+                db = PostGISMap(args.db, purpose="kgcop-behavior-map")
+                bm = build_behavior_map(compile_with_store(args.behaviors, db), robot_radius=args.robot_radius,
+                                        goal=args.goal)
+                bm.evaluator = PostGISEvaluator(db, tsq=args.tsq)
+            else:
+                bm = build_behavior_map(files, robot_radius=args.robot_radius, goal=args.goal)
             if args.robot:
                 bm.set_robot_pose(*args.robot)
             bas = bm.bas
@@ -82,7 +99,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"kgcop behavior-map: warning: {note}", file=sys.stderr)
 
     doc = bas_to_geojson(bas)
-    doc = {"type": "FeatureCollection", "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
+    if args.db:
+        from kgcop.store.db import redact
+        db.close()
+    source = redact(args.db) if args.db else ", ".join(Path(m).name for m in args.maps)
+    doc = {"type": "FeatureCollection", "name": "behavior map of " + source,
            "destination": bm.destination, "features": doc["features"]}
     out = Path(args.out)
     try:
@@ -90,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         if args.png:
             from kgcop.plot import save_behavior_map_png
-            title = ", ".join(Path(m).name for m in args.maps) + f": {len(bas)} behavior areas"
+            title = source + f": {len(bas)} behavior areas"
             if bm.destination:
                 title += f", destination {bm.destination}"
             Path(args.png).parent.mkdir(parents=True, exist_ok=True)

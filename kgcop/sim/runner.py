@@ -34,6 +34,7 @@ from kgcop.sim.scenario import (
     Scenario,
     SetGoal,
     SetPriority,
+    StoreSpec,
 )
 from kgcop.sim.world import Obstacle, World
 
@@ -119,13 +120,18 @@ def robot_description(scn: Scenario) -> RobotDescription:
 
 
 def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, solver: str = "ipopt",
-               graph: Any = None, wall_clock: bool = True) -> ControlLoop:
+               graph: Any = None, wall_clock: bool = True, store: StoreSpec | None = None) -> ControlLoop:
     """The control loop for a scenario, through :func:`kgcop.assembly.assemble`: the knowledge of its map and
     SB files (``graph``: an application graph or compiled knowledge to use instead), its robot, its SB
     subset, its priority (``priority`` overrides it). Everything the scenario names that depends on the
     knowledge — the priorities, the injected BAs of its events, the goals — is checked here, before the
-    first tick, and an error names the scenario file and the YAML path."""
-    files = [str(scn.map), *(str(b) for b in scn.behaviors)]
+    first tick, and an error names the scenario file and the YAML path. ``store`` (default the scenario's
+    ``store:``) reads the map from a PostGIS database instead of the map file (:mod:`kgcop.store`)."""
+    files = [*([str(scn.map)] if scn.map is not None else []), *(str(b) for b in scn.behaviors)]
+    store = store if store is not None else scn.store
+    if graph is None and store is not None:   # --- PostGIS store hook (issue 16) ---
+        from kgcop.store.knowledge import scenario_knowledge
+        graph = scenario_knowledge(scn, store)
     knowledge = compile_sources(files if graph is None else graph)
     intentions = knowledge.intentions
     try:
@@ -171,7 +177,8 @@ def _check_goal(scn: Scenario, bm: BehaviorMap, goal: str, path: tuple[Any, ...]
     import difflib
     near = difflib.get_close_matches(goal, goals, n=1, cutoff=0.5)
     what = "is not in the map" if goal not in bm.store else "is not a Goal SA"
-    raise scn.located(InvalidInput(f"goal {goal!r} {what} {Path(str(scn.map)).name}", fix=(
+    source = Path(str(scn.map)).name if scn.map is not None else "(the database's map)"
+    raise scn.located(InvalidInput(f"goal {goal!r} {what} {source}", fix=(
         f"did you mean {near[0]!r}? " if near else "") + (f"the map's goals are {', '.join(goals)}" if goals
                                                          else "the map has no Goal SA")), path)
 
@@ -189,7 +196,8 @@ def _progress(i: int, n: int, t: float, started: float) -> None:
 def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, progress: bool | None = None,
                  frame_every: int = 0, solver: str = "ipopt", stop_when_done: bool = True,
                  on_tick: Callable[[TickDiagnostics], None] | None = None, graph: Any = None,
-                 observer: Callable[[Step], str | None] | None = None, wall_clock: bool = True) -> RunResult:
+                 observer: Callable[[Step], str | None] | None = None, wall_clock: bool = True,
+                 store: StoreSpec | None = None) -> RunResult:
     """Simulate ``scn`` in closed loop and measure it.
 
     ``priority`` overrides the scenario's priority; ``progress`` shows a progress bar (default: when
@@ -199,10 +207,17 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
     the scenario's files; ``observer(step)`` is called after each step (:class:`Step`) and may end the run
     by returning the reason (recorded in :attr:`RunResult.ended`). ``wall_clock=False`` lifts the per-tick
     deadline and the solver's time limit (:func:`kgcop.assembly.assemble`), so that outcomes do not depend
-    on the machine's load.
+    on the machine's load. ``store`` (default the scenario's ``store:``): the map comes from a PostGIS
+    database shared with other robots (:class:`kgcop.store.sync.SharedMap`: changes of others are applied
+    between ticks, this robot's footprint and humans are published after each tick, never waiting).
     """
-    loop = build_loop(scn, priority, solver=solver, graph=graph, wall_clock=wall_clock)
+    store = store if store is not None else scn.store
+    loop = build_loop(scn, priority, solver=solver, graph=graph, wall_clock=wall_clock, store=store)
     bm = loop.behavior_map
+    shared = None
+    if store is not None:   # --- PostGIS store hook (issue 16) ---
+        from kgcop.store.sync import SharedMap
+        shared = SharedMap(store.url, bm, robot_id=store.robot_id, tsq=store.tsq).start(now=0.0)
     world = scn.build_world(map_obstacles(bm))
     laser = scn.build_laser()
     spec = loop.controller.spec
@@ -246,7 +261,11 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
                   for h in world.visible_humans(max_range=scn.laser.range_max)]
         state = RobotState(x=s.x, y=s.y, theta=s.theta, v=s.v, omega=s.omega, vy=getattr(s, "vy", 0.0), stamp=t)
         perception = Perception(stamp=t, scan=None if scan is None else scan.points, humans=humans)
+        if shared is not None:
+            shared.poll(t)          # others' changes, fetched by a background thread: never waits
         command, diag = loop.tick(state, perception, t)
+        if shared is not None:
+            shared.publish()        # this robot's footprint and humans, to a background writer
         if on_tick is not None:
             on_tick(diag)
         bas = bm.bas
@@ -297,6 +316,8 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
     summary = {"scenario": scn.name, "file": str(scn.path), "priority": list(loop.priority),
                "goals": list(goals), "all_goals_reached": goal_index >= len(goals) and bool(goals),
                **summary}
+    if shared is not None:
+        summary["store"] = shared.close()
     failures = scn.expect.check(summary) if scn.expect is not None else []
     summary["expectations_failed"] = failures
     return RunResult(scenario=scn, priority=tuple(loop.priority), summary=summary, records=records,

@@ -75,6 +75,16 @@ class RobotSpec:
 
 
 @dataclass(frozen=True)
+class StoreSpec:
+    """``store:``: the semantic map is read from the PostGIS database at ``url`` (see ``docs/postgis.md``);
+    ``robot_id`` names this robot in the fleet; ``tsq`` says where static BufferArea/AroundArea run."""
+
+    url: str
+    robot_id: str = "robot"
+    tsq: str = "shapely"
+
+
+@dataclass(frozen=True)
 class Event:
     """A scheduled event: applies at time ``at`` (s); ``index`` is its position in the file's ``events``."""
 
@@ -193,7 +203,8 @@ class Scenario:
 
     name: str
     path: Path
-    map: Path
+    #: the map file; None when the map comes from a database (``store``)
+    map: Path | None
     behaviors: tuple[Path, ...]
     priority: tuple[str, ...]
     robot: RobotSpec
@@ -210,6 +221,8 @@ class Scenario:
     behavior_subset: tuple[str, ...] | None = None
     #: line and column (1-based) of every value in the file, by YAML path
     marks: Mapping[tuple[Any, ...], tuple[int, int]] = field(default_factory=dict, repr=False, compare=False)
+    #: ``store:``: read the map from a PostGIS database (None: from ``map``)
+    store: StoreSpec | None = None
 
     def located(self, exc: KgcopError, path: Sequence[Any]) -> KgcopError:
         """``exc`` placed at YAML ``path`` of this file (file, path, line and column); returns it."""
@@ -781,7 +794,7 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
     return resolved
 
 
-def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path], marks: Marks) -> Scenario:
+def _build(d: dict[str, Any], file: Path, map_path: Path | None, behaviors: list[Path], marks: Marks) -> Scenario:
     rob = d["robot"]
     robot = RobotSpec(start=tuple(float(v) for v in rob["start"]), radius=float(rob["radius"]),  # type: ignore
                       v_max=float(rob["limits"][0]), omega_max=float(rob["limits"][1]),
@@ -832,7 +845,7 @@ def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path],
                     duration=float(d["duration"]), dt=float(d["dt"]), events=tuple(events), humans=humans,
                     obstacles=obstacles, laser=laser, expect=expect, description=d.get("description", ""),
                     behavior_subset=tuple(d["behavior_subset"]) if "behavior_subset" in d else None,
-                    marks=marks)
+                    marks=marks, store=StoreSpec(**d["store"]) if "store" in d else None)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -860,9 +873,13 @@ def load_scenario(path: str | Path) -> Scenario:
     _check_content(data, out)
     out.raise_if_any()
     base, top = file.parent, file.parent.parent
-    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, top, out)
+    if "map" in data and "store" in data:   # (neither: the schema's "missing key 'map'")
+        out.add(("store",), "give either 'map' (a file) or 'store' (a PostGIS database), not both",
+                "name the map file with map:, or the database with store: {url: postgresql://...}", key=True)
+        out.raise_if_any()
+    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, top, out) if "map" in data else None
     behaviors = [_check_file(b, ("behaviors", i), BEHAVIOR_SUFFIXES, base, top, out)
                  for i, b in enumerate(data["behaviors"])]
     out.raise_if_any()
-    assert map_path is not None and all(b is not None for b in behaviors)
+    assert ("map" not in data or map_path is not None) and all(b is not None for b in behaviors)
     return _build(data, file, map_path, [b for b in behaviors if b is not None], marks)
