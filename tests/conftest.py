@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import pytest
 from _guards import Audit
+from _postgres import pg_cluster, pg_url  # noqa: F401 - fixtures of the PostGIS tests (a real, throwaway server)
 
 
 @pytest.fixture
