@@ -449,15 +449,12 @@ def test_two_control_loops_share_one_map(paper_db):
             sm.close()
 
 
-def test_the_tick_never_waits_on_a_database_that_is_gone(tmp_path):
+def test_the_tick_never_waits_on_a_database_that_is_gone(pg_cluster):
     """A server of its own, killed in the middle: poll() and publish() stay non-blocking, the writer counts
     errors, and a regeneration (goal change) falls back to in-process evaluation with the same result."""
-    from kgcop.store.cluster import LocalCluster, find_bindir
+    from kgcop.store.cluster import LocalCluster
     from kgcop.store.evaluator import StoreWarning
-    bindir = find_bindir()
-    if bindir is None:
-        pytest.skip("no server binaries")
-    with LocalCluster(bindir) as cluster:
+    with LocalCluster(pg_cluster.bindir) as cluster:
         url = cluster.create_database("gone")
         assert main(["map", "push", MAP, "--db", url]) == 0
         (bm, shared), = _robot_maps(url, 1, [(2.5, 11.25, 0.0)])

@@ -209,6 +209,7 @@ class _Change:
     row: Any                         # SA / StoredBA, or None: deleted
     sent: float | None = None        # perf_counter when the notification arrived
     fetched: float = 0.0             # perf_counter when the row was fetched
+    fetched_wall: float = 0.0        # time.time() then
 
 
 @dataclass
@@ -351,9 +352,9 @@ class ChangeListener:
             found = self._sas(rows)
         else:
             found = {b.id: b for b in db.load_bas(ids)}
-        now = time.perf_counter()
+        now, wall = time.perf_counter(), time.time()
         self.stats["rows_fetched"] += len(found)
-        self._put(_Change(table, i, found.get(i), arrived, now) for i in ids)
+        self._put(_Change(table, i, found.get(i), arrived, now, wall) for i in ids)
 
     def _reload(self, table: str, arrived: float | None = None) -> None:
         db = self._db
@@ -365,9 +366,9 @@ class ChangeListener:
             found = self._sas(rows)
         else:
             found = {b.id: b for b in db.load_bas()}
-        now = time.perf_counter()
+        now, wall = time.perf_counter(), time.time()
         self.stats["rows_fetched"] += len(found)
-        self._put((_Change(table, i, row, arrived, now) for i, row in found.items()),
+        self._put((_Change(table, i, row, arrived, now, wall) for i, row in found.items()),
                   _Snapshot(table, frozenset(found), now))
 
     def _sas(self, rows: list[Any]) -> dict[str, tuple[SA, str | None]]:
@@ -398,6 +399,8 @@ class SharedStats:
     #: injected BA committed (the row's created_at, database clock) -> in this robot's behavior map
     #: (wall clock; the database runs on the same machine in the tests and benchmarks)
     inject_latency: list[float] = field(default_factory=list)
+    #: the same, up to the row being fetched into the mailbox (without the wait for the next poll)
+    inject_transport: list[float] = field(default_factory=list)
     #: time spent inside poll() / publish(), per call
     poll_time: list[float] = field(default_factory=list)
     publish_time: list[float] = field(default_factory=list)
@@ -454,6 +457,8 @@ class SharedMap:
             return self
         self.listener.start()      # LISTEN first: nothing committed after this point is missed
         self.writer.start()
+        if self.evaluator is not None:
+            self.evaluator.db.execute("select 1")   # connect now, not in the tick of the first regeneration
         self._started = True
         db = PostGISMap(self.url, purpose=f"kgcop-start-{self.robot_id}")
         try:
@@ -641,6 +646,7 @@ class SharedMap:
             raise exc.at(redact(self.url) + " (kgcop.behavior_area)", stored.id) from None
         if c.sent is not None and stored.created is not None:
             self.stats.inject_latency.append(time.time() - stored.created)
+            self.stats.inject_transport.append(c.fetched_wall - stored.created)
         return n + 1
 
     def _remove_ba(self, bid: str) -> int:
@@ -660,6 +666,7 @@ class SharedMap:
             "rejected": list(self.stats.rejected),
             "apply_latency_ms": ms(self.stats.apply_latency),
             "inject_latency_ms": ms(self.stats.inject_latency),
+            "inject_transport_ms": ms(self.stats.inject_transport),
             "poll_ms": ms(self.stats.poll_time), "publish_ms": ms(self.stats.publish_time),
             "write_latency_ms": ms(self.writer.latencies),
             "writer": dict(self.writer.stats), "listener": {k: v for k, v in self.listener.stats.items()
