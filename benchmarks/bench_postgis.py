@@ -9,7 +9,7 @@ measures, on the synthetic warehouse of :func:`kgcop.tools.synthetic.make_wareho
    then the database part alone) and start from the database (:func:`kgcop.store.compile_with_store`: SB
    files compiled, SAs read from the table) against start from the files;
 2. **regeneration** — a full regeneration of the behavior map in process against through PostGIS (TSQs in
-   shapely, and in PostGIS), median of 5, with the time spent in the database;
+   shapely, and in PostGIS), the three interleaved, median of 7, with the time spent in the database;
 3. **fleet** — ``--robots`` processes, each a closed control loop at 10 Hz on the paper's map (MPC and all,
    a kinematic integrator as the world) with a :class:`kgcop.store.SharedMap`: publish after each tick,
    poll before; as many loops without a store at the same time (the same machine load, for the tick
@@ -107,21 +107,27 @@ def bench_map(cluster: Any, n: int, reps: int) -> dict[str, Any]:
         out["start_from_database_s"] = round(time.perf_counter() - t0, 3)
         size = db.execute("select pg_total_relation_size('kgcop.sa')").fetchone()[0]
         out["table_mb"] = round(size / 2**20, 1)
-        for label, tsq in (("in_process", None), ("postgis_tsq_shapely", "shapely"), ("postgis_tsq_postgis", "postgis")):
+        configs = (("in_process", None), ("postgis_tsq_shapely", "shapely"), ("postgis_tsq_postgis", "postgis"))
+        maps = {}
+        for label, tsq in configs:
             bm = build_behavior_map(stored, goal=goal)
-            ev = PostGISEvaluator(db, tsq=tsq) if tsq else None
-            bm.evaluator = ev
+            bm.evaluator = PostGISEvaluator(db, tsq=tsq) if tsq else None
             bm.set_robot_pose(*start)
-            times = []
-            for _ in range(reps):
+            bm.generate()                      # warm: caches, connection
+            maps[label] = (bm, [], bm.evaluator.stats["seconds"] if bm.evaluator else 0.0)
+        for _ in range(reps):                  # interleaved, so that the machine's load hits all alike
+            for label, _ in configs:
+                bm, times, _ = maps[label]
                 t0 = time.perf_counter()
                 bas = bm.generate()
                 times.append(time.perf_counter() - t0)
+        for label, _ in configs:
+            bm, times, before = maps[label]
             out[f"regeneration_{label}_ms"] = round(statistics.median(times) * 1e3, 1)
-            if ev is not None:
-                out[f"regeneration_{label}_database_ms"] = round(ev.stats["seconds"] / reps * 1e3, 1)
-                out[f"regeneration_{label}_queries"] = ev.stats["queries"] // reps
-            out["bas"] = len(bas)
+            if bm.evaluator is not None:
+                out[f"regeneration_{label}_database_ms"] = round((bm.evaluator.stats["seconds"] - before) / reps * 1e3, 1)
+                out[f"regeneration_{label}_queries"] = bm.evaluator.stats["queries"] // (reps + 1)
+        out["bas"] = len(bas)
     cluster.drop_database(f"bench_{n}")
     return out
 
@@ -252,7 +258,7 @@ def bench_fleet(cluster: Any, robots: int, seconds: float) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="*", default=[10_000])
-    ap.add_argument("--reps", type=int, default=5)
+    ap.add_argument("--reps", type=int, default=7)
     ap.add_argument("--robots", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--out", type=Path)

@@ -280,6 +280,9 @@ def test_an_unreachable_database_is_exit_2_with_the_password_elided(tmp_path, ca
     assert main(["map", "info", "--db", "postgresql://kg@127.0.0.1:1/x?password=s3cr3t-pw&sslmode=disable"]) == 2
     err = capsys.readouterr().err
     assert "password=***" in err and "s3cr3t" not in err
+    assert main(["map", "info", "--db", "postgresql://kg:s3cr3t-pw@[bad/site"]) == 2    # malformed: not even tried
+    err = capsys.readouterr().err
+    assert "not a usable database URL" in err and "s3cr3t" not in err and "kg:***@" in err
     from kgcop.store.db import redact
     assert redact("host=db password='a b' dbname=x") == "host=db password=*** dbname=x"
 

@@ -26,6 +26,7 @@ __all__ = ["DatabaseUnavailable", "connect", "driver", "is_db_error", "redact"]
 CONNECT_TIMEOUT = 5
 
 _KV_PASSWORD = re.compile(r"(\bpassword\s*=\s*)('(?:[^'\\]|\\.)*'|\S+)", re.IGNORECASE)
+_URI_PASSWORD = re.compile(r"(\w+://[^\s/@:]*):[^\s@/]*@")
 
 
 class DatabaseUnavailable(UnreadableInput):
@@ -40,7 +41,7 @@ def redact(url: str) -> str:
     try:
         parts = urllib.parse.urlsplit(text)
     except ValueError:
-        return re.sub(r"(://[^/@:]*):[^@/]*@", r"\1:***@", _KV_PASSWORD.sub(lambda m: m.group(1) + "***", text))
+        return _URI_PASSWORD.sub(r"\1:***@", _KV_PASSWORD.sub(lambda m: m.group(1) + "***", text))
     netloc = parts.netloc
     if "@" in netloc:
         userinfo, host = netloc.rsplit("@", 1)
@@ -67,10 +68,13 @@ def _password_of(url: str) -> str | None:
 
 def scrub(message: str, url: str) -> str:
     """``message`` (from the driver) with the URL's password, if it appears, replaced by ``***``."""
-    pw = _password_of(url)
     text = str(message).strip()
-    if pw and len(pw) >= 1:
+    if url:
+        text = text.replace(str(url), redact(url))
+    pw = _password_of(url)
+    if pw:
         text = text.replace(pw, "***")
+    text = _URI_PASSWORD.sub(r"\1:***@", text)
     return _KV_PASSWORD.sub(lambda m: m.group(1) + "***", text)
 
 
