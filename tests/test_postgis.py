@@ -401,6 +401,39 @@ def test_robots_see_each_other_and_leave_no_rows_behind(paper_db):
         assert c.execute("select count(*) from kgcop.sa where owner is not null").fetchone()[0] == 0
 
 
+def test_a_map_pushed_again_reaches_the_robots(paper_db, tmp_path):
+    """A fleet manager pushes a changed map (a pillar moved, a functional area gone) while two robots run:
+    both regenerate (static FSQs in PostGIS again) and hold the behavior areas of the new map files."""
+    doc = json.loads(Path(MAP).read_text())
+    doc["features"] = [f for f in doc["features"] if f["properties"]["id"] != "FA_bench"]
+    pillar = next(f for f in doc["features"] if f["properties"]["id"] == "P2")
+    pillar["geometry"]["coordinates"] = [[[x + 0.5, y] for x, y in ring] for ring in pillar["geometry"]["coordinates"]]
+    changed = tmp_path / "changed.geojson"
+    changed.write_text(json.dumps(doc))
+    poses = [(2.5, 11.25, 0.0), (14.0, 11.25, 0.0)]
+    robots = _robot_maps(paper_db, 2, poses)
+    try:
+        for bm, _ in robots:
+            assert bm.bas                                        # generated from the first map
+        before = [bm.stats["regenerations"] for bm, _ in robots]
+        assert main(["map", "push", str(changed), "--db", paper_db]) == 0
+        moved = shape(pillar["geometry"])
+
+        def arrived():
+            return all("FA_bench" not in bm.store and bm.store.get("P2").geometry.equals(moved) for bm, _ in robots)
+        _deadline_poll(arrived, step=lambda: [shared.poll() for _, shared in robots])
+        reference = compile_sources([str(changed), SBS])
+        for (bm, shared), pose, n in zip(robots, poses, before):
+            expected = build_behavior_map(reference, goal="G1")
+            expected.set_robot_pose(*pose)
+            _same_bas(expected.bas, bm.bas)
+            assert bm.stats["regenerations"] == n + 1       # one regeneration for the whole push
+            assert shared.evaluator.stats["regenerations"] >= 2
+    finally:
+        for _, shared in robots:
+            shared.close()
+
+
 def test_two_control_loops_share_one_map(paper_db):
     """Two closed control loops (MPC and all) on one database: each tick polls, ticks and publishes; each
     robot's behavior map holds the other robot where it is, and a BA injected meanwhile reaches both."""

@@ -29,7 +29,8 @@ shared: another robot's laser sees this robot's body, and would fence it in.
 
 Stale rows: a robot that stops (:meth:`SharedMap.close`, also run at interpreter exit) deletes its rows; a
 robot that is killed leaves its last footprint, which the others keep avoiding until it is removed
-(``kgcop map`` has no command for that yet: ``DELETE FROM kgcop.sa WHERE owner = 'r1'``).
+(``kgcop map`` has no command for that yet: ``DELETE FROM kgcop.sa WHERE owner = 'r1'``) or a robot of the
+same id starts (:meth:`SharedMap.start` deletes them first).
 """
 from __future__ import annotations
 
@@ -455,6 +456,8 @@ class SharedMap:
         injected BAs). Blocks (once, before the first tick); DatabaseUnavailable if unreachable."""
         if self._started:
             return self
+        with PostGISMap(self.url, purpose=f"kgcop-start-{self.robot_id}") as db:
+            db.remove_owned(self.robot_id)   # rows a robot of this id left behind (it was killed)
         self.listener.start()      # LISTEN first: nothing committed after this point is missed
         self.writer.start()
         if self.evaluator is not None:
@@ -602,20 +605,24 @@ class SharedMap:
             self._remote.add(sa.id)
             return 1
         # a static SA of the map: keep the robot's own destination
-        self.reference[sa.id] = sa
         if sa.id in self._remote:
             bm.remove_displaceable(sa.id)
             self._remote.discard(sa.id)
         dest = bm.vocabulary.closure(KG + "Destination") - bm.vocabulary.closure(KG + "Goal")
-        if sa.id in store:
-            local = store.get(sa.id)
+        ref = self.reference.get(sa.id)
+        if ref is not None and ref.classes == sa.classes and ref.annotations == sa.annotations and \
+                bool(shapely.equals_exact(ref.geometry, sa.geometry, tolerance=0.0)):
+            return 0          # unchanged (a reload after a push of the same map): nothing to regenerate
+        self.reference[sa.id] = sa
+        local = store.get(sa.id) if sa.id in store else None
+        if local is not None and not local.displaceable:
             classes = sa.classes | (local.classes & dest if KG + "Destination" in local.classes else frozenset())
-            if local.geometry is sa.geometry and local.classes == classes and local.annotations == sa.annotations:
-                return 0
             new = store.replace(sa.id, geometry=sa.geometry, classes=classes)
             new.annotations.clear()
             new.annotations.update(sa.annotations)
         else:
+            if local is not None:
+                bm.remove_sa(sa.id)
             store.add(SA(sa.id, sa.classes, sa.geometry, False, dict(sa.annotations)))
         return 1
 
