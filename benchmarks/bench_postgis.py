@@ -151,6 +151,7 @@ def robot_process(url: str, rid: str, start: tuple[float, float, float], seconds
     shared = SharedMap(url, bm, robot_id=rid).start(now=0.0) if use_store else None
     x, y, th = start
     ticks, seen_lat, last_sent = [], [], {}
+    stages: dict[str, list[float]] = {}
     go.wait()
     t_start = time.perf_counter()
     k = 0
@@ -168,7 +169,9 @@ def robot_process(url: str, rid: str, start: tuple[float, float, float], seconds
                 if sa.id.endswith("/robot") and sent is not None and last_sent.get(sa.id) != sent:
                     last_sent[sa.id] = sent
                     seen_lat.append(now_wall - sent)
-        cmd, _ = loop.tick(RobotState(x=x, y=y, theta=th, stamp=t), Perception(stamp=t, scan=np.empty((0, 2))), t)
+        cmd, diag = loop.tick(RobotState(x=x, y=y, theta=th, stamp=t), Perception(stamp=t, scan=np.empty((0, 2))), t)
+        for key in ("behavior_map", "mpc", "tick"):
+            stages.setdefault(key, []).append(diag.timings.get(key, 0.0) / 1e3)
         if shared is not None:
             bm.store.get("robot").annotations["sent"] = time.time()
             shared.publish()
@@ -176,7 +179,7 @@ def robot_process(url: str, rid: str, start: tuple[float, float, float], seconds
         x, y, th = x + cmd.v * 0.1 * np.cos(th), y + cmd.v * 0.1 * np.sin(th), th + cmd.omega * 0.1
         k += 1
     report = shared.close() if shared is not None else {}
-    results.put({"robot": rid, "store": use_store, "ticks": ticks, "pose_latency": seen_lat,
+    results.put({"robot": rid, "store": use_store, "ticks": ticks, "pose_latency": seen_lat, "stages": stages,
                  "inject_latency": shared.stats.inject_latency if shared else [],
                  "inject_transport": shared.stats.inject_transport if shared else [],
                  "poll": shared.stats.poll_time if shared else [], "publish": shared.stats.publish_time if shared else [],
@@ -243,6 +246,9 @@ def bench_fleet(cluster: Any, robots: int, seconds: float) -> dict[str, Any]:
     without = [g for g in got if g.get("store") is False]
     out["tick_without_store_ms"] = pct([t for r in without for t in r["ticks"]])
     out["tick_with_store_ms"] = pct([t for r in with_store for t in r["ticks"]])
+    for key in ("behavior_map", "mpc", "tick"):
+        out[f"stage_{key}_without_store_ms"] = pct([t for r in without for t in r["stages"][key]])
+        out[f"stage_{key}_with_store_ms"] = pct([t for r in with_store for t in r["stages"][key]])
     out["poll_ms"] = pct([t for r in with_store for t in r["poll"]])
     out["publish_ms"] = pct([t for r in with_store for t in r["publish"]])
     out["inject_to_mailbox_ms"] = pct([t for r in with_store for t in r["inject_transport"]])
