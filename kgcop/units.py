@@ -33,8 +33,10 @@ KIND_NAMES: dict[str, str] = {
     "angle": "an angle",
 }
 
-_NUMBER = r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
+_NUMBER = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"   # ASCII numerals only, not "٣" or "４０"
 _VALUE_RE = re.compile(rf"^\s*(?P<num>{_NUMBER})\s*(?P<unit>\S.*?)?\s*$")
+_NONZERO_MANTISSA = re.compile(r"^[^eE]*[1-9]")
+_DECIMAL_COMMA_RE = re.compile(r"^\s*[+-]?[0-9]+,[0-9]+")
 
 
 def si_unit(kind: str) -> str:
@@ -58,6 +60,10 @@ def _kind_of_unit(unit: str) -> str | None:
 
 #: bound (m) on coordinates and lengths: larger values overflow the geometry (buffers of 1e308 m)
 MAX_COORDINATE = 1e12
+#: smallest area (m²) that counts as an area: smaller pieces of a behavior area are dropped
+MIN_AREA = 1e-9
+#: shortest vector (in its own units) that has a direction
+MIN_DIRECTION_NORM = 1e-12
 
 
 def to_si(value: Any, kind: str) -> float:
@@ -70,6 +76,7 @@ def to_si(value: Any, kind: str) -> float:
     """
     units = _units(kind)
     accepted = ", ".join(units)
+    lexical = str(value) if hasattr(value, "toPython") else None   # a literal's text, before conversion
     if hasattr(value, "toPython"):
         value = value.toPython()
         if hasattr(value, "toPython"):  # a literal rdflib has no Python type for (rdf:JSON, rdf:HTML, ...)
@@ -80,6 +87,23 @@ def to_si(value: Any, kind: str) -> float:
             fix=f"write a number in {si_unit(kind)} or a string \"<number> <unit>\" with a unit in: {accepted}",
         )
     if isinstance(value, str):
+        foreign = next((c for c in value if c.isdecimal() and not c.isascii()), None)
+        if foreign is not None:   # Python's float() would read "٣" as 3 and "４０" as 40
+            raise InvalidInput(
+                f"{value!r} has the digit {foreign!r} (U+{ord(foreign):04X}), which is not an ASCII digit",
+                fix=f"write the number with the digits 0-9, e.g. \"1.5 {si_unit(kind)}\"")
+        if not value.isascii():
+            odd = "".join(dict.fromkeys(c for c in value if not c.isascii()))
+            raise InvalidInput(
+                f"{value!r} is not {KIND_NAMES[kind]}: it contains the non-ASCII character(s) {odd!r}",
+                fix=f"write the number with the digits 0-9 and a point and the unit in ASCII, "
+                    f"e.g. \"1.5 {si_unit(kind)}\"; accepted units: {accepted}",
+            )
+        if _DECIMAL_COMMA_RE.match(value):
+            raise InvalidInput(
+                f"{value!r} is not {KIND_NAMES[kind]}: it has a decimal comma",
+                fix=f"write a decimal point, e.g. \"{value.strip().replace(',', '.', 1)}\"",
+            )
         m = _VALUE_RE.match(value)
         if not m:
             raise InvalidInput(
@@ -87,6 +111,7 @@ def to_si(value: Any, kind: str) -> float:
                 fix=f"write e.g. \"1.5 {si_unit(kind)}\"; accepted units: {accepted}",
             )
         number = float(m.group("num"))
+        lexical = m.group("num")
         unit = m.group("unit")
         if unit is not None:
             if unit not in units:
@@ -110,6 +135,11 @@ def to_si(value: Any, kind: str) -> float:
     if not math.isfinite(number):
         shown = repr(value) if isinstance(value, str) else _short_number(value)
         raise InvalidInput(f"{shown} is not a finite number", fix=f"write a finite number in {si_unit(kind)}")
+    if number == 0.0 and (value != 0 if not isinstance(value, (str, float)) else
+                          bool(lexical and _NONZERO_MANTISSA.match(lexical))):
+        shown = repr(value) if isinstance(value, str) else _short_number(lexical or value)
+        raise InvalidInput(f"{shown} is too small to be represented: it would be read as 0",
+                           fix=f"write 0 if you mean zero, else a value of ordinary size in {si_unit(kind)}")
     return number
 
 
@@ -119,4 +149,4 @@ def _short_number(value: Any) -> str:
     return text if len(text) <= 24 else f"{text[:10]}...({len(text)} characters)"
 
 
-__all__ = ["KINDS", "KIND_NAMES", "MAX_COORDINATE", "si_unit", "to_si"]
+__all__ = ["KINDS", "KIND_NAMES", "MAX_COORDINATE", "MIN_AREA", "MIN_DIRECTION_NORM", "si_unit", "to_si"]

@@ -244,7 +244,7 @@ def test_bad_input_to_the_database_path_gets_the_errors_of_files(pg_url, tmp_pat
     file_error = capsys.readouterr().err.strip().splitlines()[0].split(": ", 1)[1]
     assert main(["map", "push", str(bad), "--db", pg_url]) == 1
     push_error = capsys.readouterr().err.strip().splitlines()[0].split(": ", 1)[1]
-    assert push_error == file_error and "W1" in push_error and "not valid" in push_error
+    assert push_error == file_error and "W1" in push_error
     # a database without a map: exit 2, what to do
     assert main(["behavior-map", "--db", pg_url, "--behaviors", SBS, "--out", str(tmp_path / "x.geojson")]) == 2
     err = capsys.readouterr().err
@@ -258,8 +258,24 @@ def test_bad_input_to_the_database_path_gets_the_errors_of_files(pg_url, tmp_pat
     assert main(["behavior-map", "--db", pg_url, "--behaviors", SBS, "--out", str(tmp_path / "x.geojson")]) == 1
     err = capsys.readouterr().err
     assert "(kgcop.sa)" in err and "node bowtie" in err and "not valid" in err and "Traceback" not in err
+    with psycopg.connect(pg_url, autocommit=True) as c:   # a wall drawn as a line: refused as in a file
+        c.execute("update kgcop.sa set geom = 'LINESTRING(0 0, 1 0)' where id = 'bowtie'")
+    line = tmp_path / "line.geojson"
+    line.write_text('{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"id": "bowtie", '
+                    '"SA_type": "Wall"}, "geometry": {"type": "LineString", "coordinates": [[0,0],[1,0]]}}]}')
+    assert main(["behavior-map", "--map", str(line), "--behaviors", SBS, "--out", str(tmp_path / "x.geojson")]) == 1
+    file_error = capsys.readouterr().err.strip().splitlines()[0].split("node bowtie: ", 1)[1]
+    assert main(["behavior-map", "--db", pg_url, "--behaviors", SBS, "--out", str(tmp_path / "x.geojson")]) == 1
+    db_error = capsys.readouterr().err.strip().splitlines()[0]
+    assert "(kgcop.sa)" in db_error and db_error.split("node bowtie: ", 1)[1] == file_error
+    with psycopg.connect(pg_url, autocommit=True) as c:   # a goal drawn as a point, for SB_1's EqualArea
+        c.execute("delete from kgcop.sa where id = 'bowtie'")
+        c.execute("update kgcop.sa set geom = 'POINT(3 11)' where id = 'G1'")
+    assert main(["behavior-map", "--db", pg_url, "--behaviors", SBS, "--out", str(tmp_path / "x.geojson")]) == 1
+    assert "SB_1 executes kg:SQ_EqualArea on G1, drawn as a Point, which has no area" in capsys.readouterr().err
     with psycopg.connect(pg_url, autocommit=True) as c:
-        c.execute("update kgcop.sa set geom = 'POINT(0 0)', classes = '{Wall}' where id = 'bowtie'")
+        c.execute("insert into kgcop.sa (id, classes, displaceable, geom) values ('bowtie', '{Wall}', false, "
+                  "'POINT(0 0)')")
     assert main(["behavior-map", "--db", pg_url, "--behaviors", SBS, "--out", str(tmp_path / "x.geojson")]) == 1
     assert "class Wall is not a semantic annotation class" in capsys.readouterr().err
     with psycopg.connect(pg_url, autocommit=True) as c:
@@ -528,15 +544,15 @@ def test_simulate_reads_the_map_from_the_database(paper_db, tmp_path, capsys):
     from kgcop.sim.scenario import load_scenario
     scenarios = Path(MAP).parents[1] / "scenarios"
     text = (scenarios / "exp3_goal_change.yaml").read_text().replace("duration: 90.0", "duration: 4.0")
-    for d in ("data", "maps", "behaviors"):      # the scenario's relative paths: ../maps, ../behaviors
+    text = text.replace("../maps/", "maps/").replace("../behaviors/", "behaviors/").replace("expect:", "#expect:")
+    for d in ("maps", "behaviors"):      # the scenario's files inside its folder (the path policy)
         (tmp_path / d).mkdir()
-    files = tmp_path / "data" / "files.yaml"
     (tmp_path / "maps" / "paper_lab.geojson").write_text(Path(MAP).read_text())
     (tmp_path / "behaviors" / "paper_table1.ttl").write_text(Path(SBS).read_text())
-    files.write_text(text.replace("expect:", "#expect:"))
-    stored = tmp_path / "data" / "stored.yaml"
-    stored.write_text(text.replace("expect:", "#expect:").replace("map: ../maps/paper_lab.geojson",
-                                                                   f"store: {{url: '{paper_db}', robot_id: sim1}}"))
+    files = tmp_path / "files.yaml"
+    files.write_text(text)
+    stored = tmp_path / "stored.yaml"
+    stored.write_text(text.replace("map: maps/paper_lab.geojson", f"store: {{url: '{paper_db}', robot_id: sim1}}"))
     a = run_scenario(load_scenario(files), wall_clock=False, progress=False)
     b = run_scenario(load_scenario(stored), wall_clock=False, progress=False)
     assert [(r.x, r.y, r.v, r.omega) for r in a.records] == [(r.x, r.y, r.v, r.omega) for r in b.records]
@@ -548,9 +564,8 @@ def test_simulate_reads_the_map_from_the_database(paper_db, tmp_path, capsys):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["store"]["robot_id"] == "sim2" and "password" not in json.dumps(summary)
     # both map and store: refused, naming the key
-    both = tmp_path / "data" / "both.yaml"
-    both.write_text(text.replace("map: ../maps/paper_lab.geojson",
-                                 f"map: ../maps/paper_lab.geojson\nstore: {{url: '{paper_db}'}}"))
+    both = tmp_path / "both.yaml"
+    both.write_text(text.replace("map: maps/paper_lab.geojson", f"map: maps/paper_lab.geojson\nstore: {{url: '{paper_db}'}}"))
     assert main(["simulate", str(both), "--out", str(tmp_path / "r2"), "--no-progress"]) == 1
     assert "either 'map'" in capsys.readouterr().err
 

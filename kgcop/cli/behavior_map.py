@@ -1,13 +1,14 @@
 """``kgcop behavior-map``: the behavior map of a semantic map and SB files, as GeoJSON (and a PNG).
 
     kgcop behavior-map --map MAP... --behaviors FILE... [--robot X,Y,THETA] [--goal ID] --out BM.geojson [--png BM.png]
-    kgcop behavior-map --db URL --behaviors FILE... [--tsq shapely|postgis] ...   (the map in PostGIS)
 
 The output is a GeoJSON FeatureCollection with one Feature per behavior area: its geometry is the BA's
 polygon (metres, map frame) and its properties are the paper's BA fields (``EB_type``,
 ``EB_parameter_type``, ``EB_parameter_value`` in SI, ``intention_type``, ``coordinates_x``,
 ``coordinates_y``, ``remove_at_every_loop``) plus ``semantic_behavior``, ``source_sas`` and ``id``.
-``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
+``--crs`` names the projected CRS (metres) the map is in
+(default: the map's own GeoJSON ``crs`` member); it is written as the output's ``crs`` member, so QGIS
+places the behavior map where the map is. ``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
 destination. Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
 
 With ``--db URL`` the SAs come from a PostGIS database (``kgcop map push``) and the static spatial queries
@@ -17,34 +18,45 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import warnings
 from collections import Counter
 from pathlib import Path
 
-from kgcop.errors import KgcopError
+from kgcop.cli import _args
+from kgcop.errors import InvalidInput, KgcopError, printable
+
+#: largest robot footprint radius (m) accepted, as in the scenario schema
+MAX_RADIUS = 5.0
 
 
 def _pose(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
     try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y,THETA (three numbers: metres, metres, radians)")
-    return values  # type: ignore[return-value]
+        return _args.pose(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _radius(text: str) -> float:
     try:
-        r = float(text)
+        r = _args.number(text)
     except ValueError:
         r = float("nan")
-    if not (math.isfinite(r) and r > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive radius in metres")
+    if not (0 < r <= MAX_RADIUS):
+        raise argparse.ArgumentTypeError(f"{printable(text)!r} is not a radius in metres (0 < r <= {MAX_RADIUS:g})")
     return r
+
+
+def _crs_members(args: argparse.Namespace, bm: object) -> dict:
+    """The output's ``crs`` member (GeoJSON 2008, as GDAL / QGIS read it) and a ``frame`` note (issue 17)."""
+    from kgcop.crs import resolve_crs
+    sas = [sa.geometry.bounds for sa in bm.store if not sa.displaceable and not sa.geometry.is_empty]  # type: ignore[attr-defined]
+    at = None if not sas else ((min(b[0] for b in sas) + max(b[2] for b in sas)) / 2,
+                               (min(b[1] for b in sas) + max(b[3] for b in sas)) / 2)
+    crs = resolve_crs(getattr(args, "crs", None), args.maps or (), at=at)
+    if crs is None:
+        return {"frame": "the map frame of the semantic map (metres, no CRS given)"}
+    return {"crs": crs.geojson_member(), "frame": crs.label}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -64,6 +76,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", metavar="ID", help="id of the Goal SA that is the current destination")
     parser.add_argument("--out", required=True, metavar="BM.geojson", help="where to write the behavior map")
     parser.add_argument("--png", metavar="BM.png", help="also draw the semantic map and the BAs into a PNG")
+    parser.add_argument("--crs", metavar="CRS", help="projected CRS (metres) the map coordinates are in, e.g. "
+                        "EPSG:25832; written as the output's crs member (default: the map's own crs member)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -72,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.runtime.behavior_map import bas_to_geojson
 
     files = [*(args.maps or []), *args.behaviors]
+    _args.check_output_file(Path(args.out), "--out")
+    if args.png:
+        _args.check_output_file(Path(args.png), "--png")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -80,15 +97,19 @@ def run(args: argparse.Namespace) -> int:
                 from kgcop.store.knowledge import compile_with_store
                 from kgcop.store.postgis import PostGISMap
                 db = PostGISMap(args.db, purpose="kgcop-behavior-map")
-                bm = build_behavior_map(compile_with_store(args.behaviors, db), robot_radius=args.robot_radius,
-                                        goal=args.goal)
+                bm = build_behavior_map(compile_with_store(args.behaviors, db), robot_radius=args.robot_radius)
                 bm.evaluator = PostGISEvaluator(db, tsq=args.tsq)
             else:
-                bm = build_behavior_map(files, robot_radius=args.robot_radius, goal=args.goal)
+                bm = build_behavior_map(files, robot_radius=args.robot_radius)
+        except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+            raise exc.locate(files) from None
+        if args.goal:
+            set_goal(bm, args.goal)
+        try:
             if args.robot:
                 bm.set_robot_pose(*args.robot)
             bas = bm.bas
-        except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+        except KgcopError as exc:
             raise exc.locate(files) from None
     notes = list(dict.fromkeys(str(w.message) for w in caught))
     if bm.destination is None:
@@ -96,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     if bm.robot_id is None:
         notes.append("the map has no robot, so SBs that filter on kg:Robot yield no BA (use --robot X,Y,THETA)")
     for note in notes:
-        print(f"kgcop behavior-map: warning: {note}", file=sys.stderr)
+        print(printable(f"kgcop behavior-map: warning: {note}"), file=sys.stderr)
 
     doc = bas_to_geojson(bas)
     if args.db:
@@ -104,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
         db.close()
     source = redact(args.db) if args.db else ", ".join(Path(m).name for m in args.maps)
     doc = {"type": "FeatureCollection", "name": "behavior map of " + source,
-           "destination": bm.destination, "features": doc["features"]}
+           "destination": bm.destination, **_crs_members(args, bm), "features": doc["features"]}
     out = Path(args.out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -121,5 +142,19 @@ def run(args: argparse.Namespace) -> int:
                          fix="choose a writable --out / --png path") from None
     counts = Counter(b.EB_type for b in bas)
     summary = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "none"
-    print(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else ""))
+    print(printable(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else "")))
     return 0
+
+
+def set_goal(bm: object, goal: str) -> None:
+    """Make ``goal`` (from ``--goal``) the destination; an unknown id is an error of the option, not of a file
+    (it used to be "located" in the map file by its text, e.g. at line 2 for ``--goal Feature``)."""
+    from kgcop.runtime.behavior_map import BehaviorMap
+
+    assert isinstance(bm, BehaviorMap)
+    try:
+        bm.set_destination(goal)
+    except InvalidInput as exc:
+        goals = sorted(sa.id for sa in bm.store.static_by_class("https://w3id.org/kgcop#Goal"))
+        raise InvalidInput(f"{goal!r}: {exc.problem.message}", node="--goal",
+                           fix=f"name a Goal of the map: {', '.join(goals) or '(the map has none)'}") from None

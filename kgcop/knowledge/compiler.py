@@ -32,6 +32,7 @@ from rdflib.plugins.sparql.sparql import Query
 
 from kgcop import resources
 from kgcop.errors import InvalidInput
+from kgcop.knowledge import checks
 from kgcop.knowledge.names import short_id
 from kgcop.knowledge.vocab import KG
 from kgcop.runtime import spatial
@@ -296,6 +297,7 @@ class Compiler:
         if r.target is None:
             raise InvalidInput(f"AE {ae} has no execute_transformation_on", node=ae,
                                fix="name the SA entity, filtered SA or map SA the TSQ is executed on")
+        checks.check_filter_expression(self._graph, r.target, sb)  # bounded before any path query or build
         tree = self._tree(r.target, ae)
         continuous, first_entity = self._algorithm1(sb, sid)
         self.stats["compiled_sbs"] += 1

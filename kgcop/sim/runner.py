@@ -12,11 +12,12 @@ import csv
 import json
 import math
 import sys
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import shapely
 
 from kgcop.assembly import RobotDescription, assemble, compile_sources
 from kgcop.errors import InvalidInput, KgcopError
@@ -36,10 +37,13 @@ from kgcop.sim.scenario import (
     SetPriority,
     StoreSpec,
 )
-from kgcop.sim.world import Obstacle, World
+from kgcop.sim.world import KIND_HUMAN, KIND_UNKNOWN, Obstacle, World
 
-#: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide)
+#: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide);
+#: their subclasses are bodies too
 PHYSICAL_CLASSES = {KG + "Wall": "wall", KG + "Pillar": "pillar"}
+#: half-thickness (m) given to a physical body drawn without area (a line or point), so that it is solid
+SOLID_HALF_THICKNESS = 0.01
 #: the robot counts as stopped in its goal below these speeds (m/s, rad/s)
 STOPPED_V, STOPPED_OMEGA = 0.02, 0.05
 
@@ -100,16 +104,61 @@ class Step:
     measured: Any
     #: every goal of the sequence has been reached
     done: bool
+    #: what the sensors gave this tick: the simulated laser scan (:class:`kgcop.sim.laser.Scan`, None in a
+    #: dropout) and the perception passed to the loop (for recorders such as :mod:`kgcop.sim.foxglove`)
+    scan: Any = None
+    perception: Perception | None = None
 
 
 def map_obstacles(bm: BehaviorMap) -> list[Obstacle]:
-    """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator."""
+    """The physical bodies of the semantic map (walls, pillars and their subclasses) for the simulator.
+
+    Every one is solid, whatever its geometry: a body drawn as a line or a point (which the loaders refuse,
+    since the controller cannot keep the robot out of it) becomes a strip or disc of
+    :data:`SOLID_HALF_THICKNESS`, so that the simulator's collision metrics see what the controller ignored.
+    """
     out = []
     for sa in bm.store.static:
         kind = next((k for c, k in PHYSICAL_CLASSES.items() if c in sa.classes), None)
-        if kind is not None and sa.geometry.area > 0:
-            out.append(Obstacle(id=sa.id, kind=kind, polygon=sa.geometry))
+        if kind is None:
+            continue
+        body = sa.geometry
+        if body.area <= 0 or body.geom_type not in ("Polygon", "MultiPolygon"):
+            body = shapely.make_valid(body).buffer(SOLID_HALF_THICKNESS, quad_segs=4)
+        out.append(Obstacle(id=sa.id, kind=kind, polygon=body))
     return out
+
+
+#: penetration (m) beyond which the robot's start footprint counts as inside a body (as for collisions)
+START_TOLERANCE = 1e-3
+
+
+def check_start(scn: Scenario, world: World, bm: BehaviorMap) -> None:
+    """Refuse a run whose robot starts inside a wall, pillar or unknown obstacle (its footprint overlaps
+    the body by more than :data:`START_TOLERANCE`), or with its centre inside a no-enter area of the
+    behavior map: the run would begin with a collision or a violated constraint. Raises
+    :class:`~kgcop.errors.InvalidInput` (exit 1) naming the body or area and the scenario's robot.start."""
+    from shapely.geometry import Point
+
+    from kgcop.errors import InvalidInput
+
+    x, y, theta = scn.robot.start
+    r = scn.robot.radius
+    where = f"the robot starts at ({x:g}, {y:g}) with radius {r:g} m"
+    fix = "start the robot in free space (robot.start: [x, y, theta], metres in the map frame)"
+    for c in world.footprint_collisions(START_TOLERANCE):
+        if c.kind != KIND_HUMAN:
+            kind = "obstacle" if c.kind == KIND_UNKNOWN else c.kind
+            raise InvalidInput(f"{where} inside the {kind} {c.id} (overlapping it by {c.depth:.3f} m)",
+                               file=str(scn.path), node="robot.start", fix=fix)
+    bm.set_robot_pose(x, y, theta, r)
+    centre = Point(x, y)
+    keep_out = bm.knowledge.control.keep_out_types
+    for ba in bm.bas:
+        if ba.EB_type in keep_out and bm.robot_id not in ba.source_sas and ba.polygon.covers(centre):
+            made = f" (of {ba.semantic_behavior} on {', '.join(ba.source_sas)})" if ba.semantic_behavior else ""
+            raise InvalidInput(f"{where} inside the no-enter area {ba.id}{made}", file=str(scn.path),
+                               node="robot.start", fix=fix)
 
 
 def robot_description(scn: Scenario) -> RobotDescription:
@@ -167,6 +216,17 @@ def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, so
     for ev in scn.events:
         if isinstance(ev, SetGoal):
             _check_goal(scn, bm, ev.goal, ("events", ev.index, "set_goal"))
+    targets = [*scn.goals, *(ev.goal for ev in scn.events if isinstance(ev, SetGoal))]
+    if scn.expect is not None:
+        import difflib
+        for key in ("goals_reached", "goals_not_reached"):
+            for j, g in enumerate(getattr(scn.expect, key)):
+                if g not in targets:
+                    near = difflib.get_close_matches(g, sorted(set(targets)), n=1, cutoff=0.5)
+                    raise scn.located(InvalidInput(
+                        f"'{g}' is not among the goals or set_goal events" + (f"; did you mean '{near[0]}'?"
+                                                                               if near else ""),
+                        fix=f"use one of: {', '.join(sorted(set(targets)))}"), ("expect", key, j))
     return loop
 
 
@@ -181,16 +241,6 @@ def _check_goal(scn: Scenario, bm: BehaviorMap, goal: str, path: tuple[Any, ...]
     raise scn.located(InvalidInput(f"goal {goal!r} {what} {source}", fix=(
         f"did you mean {near[0]!r}? " if near else "") + (f"the map's goals are {', '.join(goals)}" if goals
                                                          else "the map has no Goal SA")), path)
-
-
-def _progress(i: int, n: int, t: float, started: float) -> None:
-    width = 30
-    done = int(width * (i + 1) / n)
-    rate = (i + 1) / max(time.perf_counter() - started, 1e-9)
-    sys.stderr.write(f"\r  [{'#' * done}{'.' * (width - done)}] t={t:5.1f} s  {rate:5.0f} ticks/s")
-    if i + 1 == n:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
 
 
 def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, progress: bool | None = None,
@@ -226,14 +276,16 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
     goal_index = 0
     if goals:
         loop.set_destination(goals[0])
+    check_start(scn, world, bm)
     records: list[TickRecord] = []
     frames: list[dict[str, Any]] = []
     show = sys.stderr.isatty() if progress is None else progress
+    from kgcop.progress import bar
+    progress_bar = bar(scn.n_ticks, desc=scn.name, unit="tick", enabled=show)
     injected: dict[str, str] = {}  # scenario BA id -> behavior map id
     n = scn.n_ticks
     dt = scn.dt
     done_at: float | None = None
-    started = time.perf_counter()
     stopped_ticks = 0
     ended: str | None = None
     for i in range(n):
@@ -301,17 +353,15 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
                     loop.set_destination(goals[goal_index])
                 else:
                     done_at = world.t
-        if show:
-            _progress(i, n, world.t, started)
+        progress_bar.update(1, t=f"{world.t:.1f} s")
         if observer is not None:
             ended = observer(Step(index=i, loop=loop, world=world, before=before, command=command, diag=diag,
-                                  measured=measured, done=done_at is not None))
+                                  measured=measured, done=done_at is not None, scan=scan, perception=perception))
         if ended is None and stop_when_done and done_at is not None and world.t >= done_at + 1.0:
             ended = "all goals reached"
         if ended is not None:
-            if show:
-                _progress(n - 1, n, world.t, started)
             break
+    progress_bar.close()
     summary = metrics.summary()
     summary = {"scenario": scn.name, "file": str(scn.path), "priority": list(loop.priority),
                "goals": list(goals), "all_goals_reached": goal_index >= len(goals) and bool(goals),

@@ -16,8 +16,10 @@ import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
-from kgcop.runtime.compiled import KG, Knowledge
-from kgcop.store.postgis import PostGISMap
+from kgcop.errors import InvalidInput
+from kgcop.runtime.compiled import KG, FilterNode, Knowledge, SALeaf
+from kgcop.runtime.spatial import SA
+from kgcop.store.postgis import PostGISMap, drawn_as, has_area
 
 __all__ = ["compile_with_store", "scenario_knowledge"]
 
@@ -65,7 +67,33 @@ def compile_with_store(files: Sequence[str], db: PostGISMap) -> Knowledge:
 
     knowledge = _located(build, files)
     sas = tuple(db.load_sas(knowledge.vocabulary))
+    _check_equal_area(knowledge, sas, db)
     return dataclasses.replace(knowledge, sas=sas)
+
+
+def _check_equal_area(knowledge: Knowledge, sas: Sequence[SA], db: PostGISMap) -> None:
+    """An SB whose TSQ keeps the SA's own area (EqualArea) on an SA that has none yields nothing: refused,
+    as the file loaders refuse it (:func:`kgcop.knowledge.checks.areal_geometry`)."""
+    arealess = [sa for sa in sas if not has_area(sa.geometry)]
+    if not arealess:
+        return
+    goal, dest = KG + "Goal", KG + "Destination"
+    for plan in sorted(knowledge.plans.values(), key=lambda p: p.sb):
+        if plan.tsq != "EqualArea":
+            continue
+        leaf = plan.tree
+        while isinstance(leaf, FilterNode):
+            leaf = leaf.first
+        for sa in arealess:
+            if isinstance(leaf, SALeaf):
+                hit = sa.id == leaf.sa_id
+            else:
+                hit = leaf.cls in sa.classes or (leaf.cls == dest and goal in sa.classes)
+            if hit:
+                raise InvalidInput(
+                    f"{plan.sb} executes kg:SQ_EqualArea on {sa.id}, drawn as {drawn_as(sa.geometry)}, which has no area: "
+                    f"{plan.sb} would yield no behavior area for it", file=db.where("sa"), node=sa.id,
+                    fix=f"draw {sa.id} as a polygon, or give it an area with SQ_BufferArea")
 
 
 def scenario_knowledge(scn: Any, store: Any) -> Knowledge:

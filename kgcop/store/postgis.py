@@ -26,13 +26,31 @@ import shapely
 
 from kgcop.errors import InvalidInput, KgcopError, UnreadableInput
 from kgcop.runtime import spatial
-from kgcop.runtime.compiled import Vocabulary
+from kgcop.runtime.compiled import KG, Vocabulary
 from kgcop.runtime.spatial import SA
 from kgcop.runtime.values import check_geometry
 from kgcop.store import schema
 from kgcop.store.db import DatabaseUnavailable, connect, driver, redact, scrub
+from kgcop.units import MIN_AREA
 
 __all__ = ["PostGISMap", "PushReport", "StoredBA", "annotations_from_json", "annotations_to_json"]
+
+#: classes of physical bodies, which need an area (the loaders refuse them without one: kgcop.knowledge.checks)
+PHYSICAL_CLASSES = (KG + "Wall", KG + "Pillar")
+
+
+def has_area(geom: Any) -> bool:
+    """Whether ``geom`` has an area (a polygon of at least :data:`kgcop.units.MIN_AREA` m²)."""
+    return geom.geom_type in ("Polygon", "MultiPolygon") and geom.area >= MIN_AREA
+
+
+def drawn_as(geom: Any) -> str:
+    return f"a {geom.geom_type} of {geom.area:.2g} m²" if geom.geom_type in ("Polygon", "MultiPolygon") \
+        else f"a {geom.geom_type}"
+
+
+def short_class(iri: str) -> str:
+    return "kg:" + iri[len(KG):] if iri.startswith(KG) else iri.rsplit("#", 1)[-1].rsplit("/", 1)[-1]
 
 
 @dataclass(frozen=True)
@@ -324,6 +342,14 @@ class PostGISMap:
                 raise InvalidInput(f"SA {sa_id}: class {unknown[0]} is not a semantic annotation class of the map",
                                    file=where, node=sa_id,
                                    fix="store class IRIs listed in kgcop.sa_class (push the map with kgcop map push)")
+            physical = next((c for c in PHYSICAL_CLASSES if c in classes), None)
+            if physical is not None and not has_area(geom):
+                raise InvalidInput(
+                    f"{sa_id} is a {short_class(physical)} (a physical body) drawn as {drawn_as(geom)}, which has no "
+                    "area: the controller keeps the robot out of areas only, so it would drive through it",
+                    file=where, node=sa_id,
+                    fix="draw it as a polygon (its footprint), e.g. buffer the line or point by half the body's "
+                        "thickness (shapely: geom.buffer(0.1); QGIS: Vector > Geoprocessing > Buffer)")
             out.append(SA(sa_id, frozenset(classes), geom, bool(displaceable),
                           annotations_from_json(annotations, sa_id, where)))
         return out
