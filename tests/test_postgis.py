@@ -324,6 +324,10 @@ def test_inject_checks_the_ba_like_a_scenario_does(paper_db, tmp_path, capsys):
     assert "BA ba_1: stop" in out and "BA door: no_enter" in out
     assert main(["map", "remove", "--db", paper_db, "door"]) == 0
     assert main(["map", "remove", "--db", paper_db, "door"]) == 1
+    # the bundled example (README, docs/postgis.md): a slow zone on lane L1 for 120 s
+    bundled = Path(MAP).parents[1] / "behavior_areas" / "wet_floor.json"
+    assert main(["map", "inject", "--db", paper_db, str(bundled)]) == 0
+    assert "injected wet_floor for 120 s" in capsys.readouterr().out
 
 
 # ------------------------------------------------------------------------------------------- fleets

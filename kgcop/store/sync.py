@@ -516,8 +516,10 @@ class SharedMap:
         t0 = time.perf_counter()
         store = self.bm.store
         vocab = self.bm.vocabulary
+        robot = self.bm.robot_id     # always this robot's footprint, also when the map's own Robot SA is used
         mine = list({sa.id: sa for cls in sorted(self.share) for sa in store.displaceable_by_class(cls)
-                     if sa.id not in self._remote and sa.id not in self._map_displaceable}.values())
+                     if sa.id not in self._remote and (sa.id not in self._map_displaceable or sa.id == robot)
+                     }.values())
         upserts: dict[str, tuple[Any, ...]] = {}
         seen = set()
         if mine:
