@@ -27,6 +27,7 @@ import argparse
 import json
 import multiprocessing as mp
 import os
+import shutil
 import statistics
 import sys
 import tempfile
@@ -129,6 +130,7 @@ def bench_map(cluster: Any, n: int, reps: int) -> dict[str, Any]:
                 out[f"regeneration_{label}_queries"] = bm.evaluator.stats["queries"] // (reps + 1)
         out["bas"] = len(bas)
     cluster.drop_database(f"bench_{n}")
+    shutil.rmtree(d, ignore_errors=True)
     return out
 
 
