@@ -26,6 +26,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     # ecosystem (issue 17): formats of other tools
     "export": ("kgcop.cli.export", "export the behavior map as Nav2 costmap-filter masks or a VDA 5050 zone set"),
     "import": ("kgcop.cli.import_", "import a map from another tool (Lanelet2 OSM) as a GeoJSON semantic map"),
+    "map": ("kgcop.cli.map", "the shared semantic map in PostGIS: push a map, inject behavior areas"),
 }
 
 

@@ -10,6 +10,9 @@ polygon (metres, map frame) and its properties are the paper's BA fields (``EB_t
 (default: the map's own GeoJSON ``crs`` member); it is written as the output's ``crs`` member, so QGIS
 places the behavior map where the map is. ``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
 destination. Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
+
+With ``--db URL`` the SAs come from a PostGIS database (``kgcop map push``) and the static spatial queries
+run there (``docs/postgis.md``); the output is the same as with the map files.
 """
 from __future__ import annotations
 
@@ -50,7 +53,7 @@ def _crs_members(args: argparse.Namespace, bm: object) -> dict:
     sas = [sa.geometry.bounds for sa in bm.store if not sa.displaceable and not sa.geometry.is_empty]  # type: ignore[attr-defined]
     at = None if not sas else ((min(b[0] for b in sas) + max(b[2] for b in sas)) / 2,
                                (min(b[1] for b in sas) + max(b[3] for b in sas)) / 2)
-    crs = resolve_crs(getattr(args, "crs", None), args.maps, at=at)
+    crs = resolve_crs(getattr(args, "crs", None), args.maps or (), at=at)
     if crs is None:
         return {"frame": "the map frame of the semantic map (metres, no CRS given)"}
     return {"crs": crs.geojson_member(), "frame": crs.label}
@@ -58,8 +61,12 @@ def _crs_members(args: argparse.Namespace, bm: object) -> dict:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``kgcop behavior-map``."""
-    parser.add_argument("--map", dest="maps", action="extend", nargs="+", required=True, metavar="MAP",
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--map", dest="maps", action="extend", nargs="+", metavar="MAP",
                         help="semantic map file(s) (.geojson, .ttl or .jsonld)")
+    source.add_argument("--db", metavar="URL", help="read the semantic map from this PostGIS database instead")
+    parser.add_argument("--tsq", choices=("shapely", "postgis"), default="shapely",
+                        help="with --db: where static BufferArea/AroundArea run (default shapely, on the fetched geometry)")
     parser.add_argument("--behaviors", required=True, nargs="+", metavar="FILE",
                         help="semantic behavior files (.ttl or .jsonld)")
     parser.add_argument("--robot", type=_pose, metavar="X,Y,THETA",
@@ -78,14 +85,22 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.assembly import build_behavior_map
     from kgcop.runtime.behavior_map import bas_to_geojson
 
-    files = [*args.maps, *args.behaviors]
+    files = [*(args.maps or []), *args.behaviors]
     _args.check_output_file(Path(args.out), "--out")
     if args.png:
         _args.check_output_file(Path(args.png), "--png")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            bm = build_behavior_map(files, robot_radius=args.robot_radius)
+            if args.db:   # --- PostGIS store hook (issue 16) ---
+                from kgcop.store.evaluator import PostGISEvaluator
+                from kgcop.store.knowledge import compile_with_store
+                from kgcop.store.postgis import PostGISMap
+                db = PostGISMap(args.db, purpose="kgcop-behavior-map")
+                bm = build_behavior_map(compile_with_store(args.behaviors, db), robot_radius=args.robot_radius)
+                bm.evaluator = PostGISEvaluator(db, tsq=args.tsq)
+            else:
+                bm = build_behavior_map(files, robot_radius=args.robot_radius)
         except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
             raise exc.locate(files) from None
         if args.goal:
@@ -105,7 +120,11 @@ def run(args: argparse.Namespace) -> int:
         print(printable(f"kgcop behavior-map: warning: {note}"), file=sys.stderr)
 
     doc = bas_to_geojson(bas)
-    doc = {"type": "FeatureCollection", "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
+    if args.db:
+        from kgcop.store.db import redact
+        db.close()
+    source = redact(args.db) if args.db else ", ".join(Path(m).name for m in args.maps)
+    doc = {"type": "FeatureCollection", "name": "behavior map of " + source,
            "destination": bm.destination, **_crs_members(args, bm), "features": doc["features"]}
     out = Path(args.out)
     try:
@@ -113,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
         out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         if args.png:
             from kgcop.plot import save_behavior_map_png
-            title = ", ".join(Path(m).name for m in args.maps) + f": {len(bas)} behavior areas"
+            title = source + f": {len(bas)} behavior areas"
             if bm.destination:
                 title += f", destination {bm.destination}"
             Path(args.png).parent.mkdir(parents=True, exist_ok=True)

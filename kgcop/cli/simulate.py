@@ -23,6 +23,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--priority", help="override the scenario's priority, e.g. NoDamage,CompleteTask,Safety,Progress")
     p.add_argument("--solver", choices=("ipopt", "sqpmethod"), default="ipopt", help="MPC solver (default ipopt)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
+    p.add_argument("--db", metavar="URL", help="read the map from this PostGIS database (shared with other robots) "
+                                               "instead of the scenario's map file")
+    p.add_argument("--robot-id", metavar="ID", help="with --db: this robot's name in the fleet (default: the "
+                                                    "scenario's store.robot_id, else 'robot')")
     # Foxglove (issue 17): kgcop.sim.foxglove
     fx = p.add_argument_group("Foxglove")
     fx.add_argument("--mcap", type=Path, metavar="RUN.mcap", help="also write the run as an MCAP log for Foxglove")
@@ -43,6 +47,15 @@ def run(args: argparse.Namespace) -> int:
 
     check_output_dir(args.out, "--out")     # before the run, not after it
     scn = load_scenario(args.scenario)
+    if args.db or args.robot_id:   # --- PostGIS store hook (issue 16) ---
+        import dataclasses
+
+        from kgcop.sim.scenario import StoreSpec
+        if not args.db and scn.store is None:
+            raise KgcopError("--robot-id needs a database (--db URL or the scenario's store:)", node="--robot-id")
+        base = scn.store or StoreSpec(url=args.db)
+        scn = dataclasses.replace(scn, store=dataclasses.replace(
+            base, url=args.db or base.url, robot_id=args.robot_id or base.robot_id))
     recorder = _recorder(args, scn)
     try:
         result = run_scenario(scn, priority=args.priority, progress=None if not args.no_progress else False,
@@ -55,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
                       "(Ctrl-C to stop)")
                 recorder.hold(args.live_hold)
     except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
-        raise exc.locate([str(scn.map), *(str(b) for b in scn.behaviors)]) from None
+        raise exc.locate([*([str(scn.map)] if scn.map else []), *(str(b) for b in scn.behaviors)]) from None
     finally:
         if recorder is not None:
             recorder.close()
