@@ -15,6 +15,7 @@ listens on a Unix socket only; test_no_session_came_over_the_network checks that
 from __future__ import annotations
 
 import json
+import shutil
 import statistics
 import subprocess
 import sys
@@ -595,3 +596,44 @@ def test_no_session_came_over_the_network(pg_cluster, paper_db):
         listen = c.execute("show listen_addresses").fetchone()[0]
         remote = c.execute("select count(*) from pg_stat_activity where client_addr is not null").fetchone()[0]
     assert listen == "" and remote == 0
+
+
+def test_ten_robots_on_one_shared_map_see_each_other_and_never_touch(paper_db, tmp_path):
+    """A fleet of 10 on the paper's lab, the map and every robot's footprint shared through PostGIS: each
+    robot's behavior map holds the other nine as kg:OtherRobot SAs (from the database, not from its
+    perception), and the fleet runs without a robot-robot contact."""
+    import textwrap
+
+    from kgcop.resources import data_dir
+    from kgcop.sim.runner import run_fleet
+    from kgcop.sim.scenario import load_scenario
+    shutil.copy(data_dir() / "behaviors" / "paper_table1.ttl", tmp_path)
+    shutil.copy(data_dir() / "behaviors" / "fleet.ttl", tmp_path)
+    starts = [(x, y) for y in (11.25, 1.75) for x in (3.0, 5.0, 7.0, 9.0, 11.0)]
+    robots = "".join(f"  - {{id: r{k}, start: [{x}, {y}, {0.0 if y > 5 else 3.14159}], radius: 0.3, "
+                     f"limits: [0.6, 1.5], goals: [{'G1' if y > 5 else 'G6'}]}}\n"
+                     for k, (x, y) in enumerate(starts))
+    p = tmp_path / "fleet.yaml"
+    p.write_text(textwrap.dedent(f"""\
+        name: ten robots
+        store: {{url: "{paper_db}"}}
+        behaviors: [paper_table1.ttl, fleet.ttl]
+        priority: [NoDamage, CompleteTask, Safety, Progress]
+        duration: 3.0
+        dt: 0.1
+        laser: {{range_max: 6.0, beams: 91}}
+        robots:
+        """) + robots)
+    scn = load_scenario(p)
+    seen: dict[str, int] = {}
+
+    def observe(steps):
+        for rid, step in steps.items():
+            others = [s.id for s in step.loop.behavior_map.store if KG + "OtherRobot" in s.classes]
+            seen[rid] = max(seen.get(rid, 0), len(others))
+
+    res = run_fleet(scn, progress=False, wall_clock=False, observer=observe)
+    assert len(res.runs) == 10
+    assert all(n == 9 for n in seen.values()), seen          # everybody saw the other nine through the map
+    assert res.summary["robot_contacts"]["ticks"] == 0
+    assert all(r.summary["store"]["writer"]["errors"] == 0 for r in res.runs.values())

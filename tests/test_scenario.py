@@ -202,8 +202,10 @@ def test_schema_is_shipped_and_valid() -> None:
     schema = json.loads(schema_path("scenario").read_text())
     jsonschema.Draft202012Validator.check_schema(schema)
     assert schema["$schema"].endswith("2020-12/schema")
-    assert set(schema["required"]) == {"name", "behaviors", "priority", "robot", "goals", "duration", "dt"}
-    assert schema["then"] == {"required": ["map"]}      # map is required unless store: names a database
+    assert set(schema["required"]) == {"name", "behaviors", "priority", "duration", "dt"}
+    conditions = {json.dumps(c["if"], sort_keys=True): c["then"] for c in schema["allOf"]}
+    assert conditions['{"not": {"required": ["store"]}}'] == {"required": ["map"]}  # unless store: names a database
+    assert conditions['{"not": {"required": ["robots"]}}'] == {"required": ["robot", "goals"]}  # unless a fleet
     for key, sub in schema["properties"].items():
         assert sub.get("description") or "$ref" in sub, key
 

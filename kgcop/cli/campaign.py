@@ -31,6 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="case sizes: full (default) or quick (smaller maps, shorter runs)")
     p.add_argument("--solver", choices=("ipopt", "sqpmethod"), default="ipopt", help="MPC solver (default ipopt)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    p.add_argument("--robots", type=int, default=1, metavar="N",
+                   help="fleet worlds: N robots per case (each its own loop; 0 robot-robot contacts is an invariant)")
     p.add_argument("--no-wall-clock", action="store_true",
                    help="no per-tick deadline and no solver time limit: totals that do not depend on the "
                         "machine's load (to compare two versions); never how a robot runs")
@@ -59,6 +61,20 @@ def run(args: argparse.Namespace) -> int:
     def progress(done: int, total: int, rec: dict) -> None:
         runs_bar.update(1, last=f"{rec['kind']} {rec['outcome']}" + (" FAILED" if rec.get("failed") else ""))
 
+    if not 1 <= args.robots <= 10:
+        raise InvalidInput(f"{args.robots} robots: a fleet case has 1 to 10", node="--robots", fix="e.g. --robots 3")
+    if args.robots > 1:
+        from kgcop.tools import fleet_campaign as F
+        fs = F.run_fleet_campaign(args.runs, args.seed, args.robots, workers=args.workers, profile=args.profile,
+                                  solver=args.solver, wall_clock=not args.no_wall_clock, seeds=args.case,
+                                  progress=progress)
+        print(F.format_table(fs))
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            from kgcop import jsonout
+            jsonout.write_json(fs, args.out)
+            print(f"\n  wrote {args.out}")
+        return EXIT_OK if fs["failing_run_count"] == 0 else EXIT_INVALID
     summary = campaign.run_campaign(args.runs, args.seed, workers=args.workers, profile=args.profile,
                                     solver=args.solver, progress=progress, seeds=args.case,
                                     wall_clock=not args.no_wall_clock)

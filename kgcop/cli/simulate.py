@@ -23,6 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--priority", help="override the scenario's priority, e.g. NoDamage,CompleteTask,Safety,Progress")
     p.add_argument("--solver", choices=("ipopt", "sqpmethod"), default="ipopt", help="MPC solver (default ipopt)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar even on a terminal")
+    p.add_argument("--processes", action="store_true",
+                   help="fleet scenarios (robots:): run every robot's control loop in a process of its own")
     p.add_argument("--db", metavar="URL", help="read the map from this PostGIS database (shared with other robots) "
                                                "instead of the scenario's map file")
     p.add_argument("--robot-id", metavar="ID", help="with --db: this robot's name in the fleet (default: the "
@@ -56,6 +58,8 @@ def run(args: argparse.Namespace) -> int:
         base = scn.store or StoreSpec(url=args.db)
         scn = dataclasses.replace(scn, store=dataclasses.replace(
             base, url=args.db or base.url, robot_id=args.robot_id or base.robot_id))
+    if len(scn.members) > 1:
+        return _run_fleet(args, scn)
     recorder = _recorder(args, scn)
     try:
         result = run_scenario(scn, priority=args.priority, progress=None if not args.no_progress else False,
@@ -90,6 +94,46 @@ def run(args: argparse.Namespace) -> int:
     for failure in result.failures:
         print(printable(f"  EXPECTATION FAILED: {failure}"))
     return EXIT_OK if result.ok else EXIT_INVALID
+
+
+def _run_fleet(args: argparse.Namespace, scn: object) -> int:
+    """A fleet scenario: every robot's outputs in ``DIR/<robot id>/``, the fleet's in ``DIR/fleet_summary.json``."""
+    import json
+
+    from kgcop.errors import printable
+    from kgcop.sim.runner import run_fleet, write_outputs
+
+    if args.mcap or args.live or args.db:
+        raise KgcopError("--mcap, --live and --db take one robot; this scenario is a fleet (robots:)",
+                         node="--mcap" if args.mcap else "--live" if args.live else "--db",
+                         fix="leave the option out, or run a one-robot scenario")
+    try:
+        fleet = run_fleet(scn, priority=args.priority, progress=None if not args.no_progress else False,  # type: ignore[arg-type]
+                          solver=args.solver, processes=args.processes, frame_every=2 if args.animate else 0)
+    except KgcopError as exc:
+        raise exc.locate([str(scn.map), *(str(b) for b in scn.behaviors)]) from None  # type: ignore[attr-defined]
+    try:
+        written = []
+        for rid, res in fleet.runs.items():
+            written += write_outputs(res, args.out / rid, animate=args.animate)
+        p = args.out / "fleet_summary.json"
+        p.write_text(json.dumps(fleet.summary, indent=2, default=str) + "\n")
+        written.append(p)
+    except OSError as exc:
+        raise KgcopError(f"cannot write the outputs: {exc.strerror or exc}", file=str(exc.filename or args.out),
+                         fix="choose a writable --out folder") from None
+    s = fleet.summary
+    for rid, res in fleet.runs.items():
+        rs = res.summary
+        reached = ", ".join(f"{g['id']} at {g['t']:.1f} s" for g in rs["goals_reached"]) or "none"
+        print(printable(f"{scn.name} / {rid}: goals reached {reached}; collisions {rs['collisions']['ticks']}; "  # type: ignore[attr-defined]
+                        f"no-enter entries {rs['no_enter']['entries']}; fallbacks {rs['solver']['fallbacks']}"))
+    print(printable(f"robot-robot contacts: {s['robot_contacts']['ticks']} tick(s)"))
+    for f in written:
+        print(printable(f"  wrote {f}"))
+    for failure in fleet.failures:
+        print(printable(f"  EXPECTATION FAILED: {failure}"))
+    return EXIT_OK if fleet.ok else EXIT_INVALID
 
 
 def _recorder(args: argparse.Namespace, scn: object) -> object:

@@ -119,6 +119,7 @@ class ControlLoop:
         self.priority = tuple(priority)
         self.settings = settings or LoopSettings()
         self._known_humans: set[str] = set()
+        self._known_robots: set[str] = set()
         self._laser_sa_present = False
         self._last_state_stamp: float | None = None
         self._last_pose: tuple[float, float, float] | None = None
@@ -178,6 +179,10 @@ class ControlLoop:
             self._rejected.append(f"injected BA refused: {exc.problem.message}")
             raise
 
+    def remove_injected(self, ba_id: str) -> None:
+        """Remove the injected BA ``ba_id`` (:meth:`BehaviorMap.remove_injected`)."""
+        self.behavior_map.remove_injected(ba_id)
+
     # --- the tick --------------------------------------------------------------------------------------
     def tick(self, state: RobotState, perception: Perception | None, now: float) -> tuple[Command, TickDiagnostics]:
         """Run one control period at time ``now`` (s) and return the command to apply and diagnostics."""
@@ -224,6 +229,7 @@ class ControlLoop:
         """What the map holds, as far as releasing a ``no_progress`` stop is concerned."""
         bm = self.behavior_map
         return (bm.destination, bm.generation, bm.injected_ids, frozenset(self._known_humans),
+                frozenset(self._known_robots),
                 self._laser_sa_present)
 
     def _check_progress(self, state: RobotState, now: float) -> str | None:
@@ -335,12 +341,15 @@ class ControlLoop:
             bm.remove_displaceable(gone)
         self._known_humans = seen
         self._human_bodies = bodies
+        robot_contact = self._apply_robots(perception, state, diag, bodies)
         touching = [h.id for h in humans if (h.x, h.y, h.radius) in bodies
                     and math.hypot(h.x - state.x, h.y - state.y) < h.radius + self.radius]
         if touching:
             # a person in contact with the footprint: stop; the laser cannot see past a person that close
             # and the person's comfort zone, which now contains the robot, no longer bounds its way out
             return f"human_contact: {', '.join(touching)} touches the robot"
+        if robot_contact:
+            return f"robot_contact: {', '.join(robot_contact)} touches the robot"
         # laser
         if perception.scan is None or not math.isfinite(perception.stamp) or \
                 now - perception.stamp > self.settings.max_scan_age:
@@ -371,6 +380,34 @@ class ControlLoop:
             bm.remove_displaceable(LASER_SA_ID)
             self._laser_sa_present = False
         return None
+
+    def _apply_robots(self, perception: Perception, state: RobotState, diag: TickDiagnostics,
+                      bodies: list[tuple[float, float, float]]) -> list[str]:
+        """The other robots of a fleet as ``kg:OtherRobot`` SAs (``other_robot_<id>``; at most
+        ``settings.max_humans``, the nearest, like people); their bodies explain laser points (appended to
+        ``bodies``). Returns the ids of robots whose footprint touches this one's."""
+        bm = self.behavior_map
+        valid = [r for r in perception.robots
+                 if math.isfinite(r.x) and math.isfinite(r.y) and math.isfinite(r.radius) and r.radius > 0]
+        if len(valid) < len(perception.robots):
+            diag.rejected.append(f"robots: {len(perception.robots) - len(valid)} non-finite detection(s) dropped")
+        valid.sort(key=lambda r: (r.x - state.x) ** 2 + (r.y - state.y) ** 2)
+        valid = valid[:self.settings.max_humans]
+        seen: set[str] = set()
+        for r in valid:
+            sa_id = f"other_robot_{r.id}"
+            geom = Point(r.x, r.y).buffer(r.radius, quad_segs=8)
+            seen.add(sa_id)
+            bodies.append((r.x, r.y, r.radius))
+            if sa_id in self._known_robots:
+                bm.update_displaceable(sa_id, geom)
+            else:
+                bm.add_displaceable(sa_id, "OtherRobot", geom)
+                self._known_robots.add(sa_id)
+        for gone in self._known_robots - seen:
+            bm.remove_displaceable(gone)
+        self._known_robots = seen
+        return [r.id for r in valid if math.hypot(r.x - state.x, r.y - state.y) < r.radius + self.radius]
 
     def _nearest_humans(self, humans: Sequence[DetectedHuman], state: RobotState,
                         diag: TickDiagnostics) -> Sequence[DetectedHuman]:

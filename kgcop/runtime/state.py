@@ -62,16 +62,29 @@ class DetectedHuman:
 
 
 @dataclass(frozen=True)
+class DetectedRobot:
+    """Another robot of the fleet, as perception (or the fleet's shared map) reports it: centre in the map
+    frame (m), footprint radius (m)."""
+
+    id: str
+    x: float
+    y: float
+    radius: float = 0.3
+
+
+@dataclass(frozen=True)
 class Perception:
     """What the sensors report at ``stamp`` (s).
 
     ``scan`` is an (n, 2) array of laser hit points in the map frame, or None when the laser delivered
     nothing (dropout). ``humans`` is the list of people detected now; a person not listed has left.
+    ``robots`` lists the other robots of a fleet seen now (they become ``kg:OtherRobot`` SAs).
     """
 
     stamp: float
     scan: np.ndarray | None
     humans: Sequence[DetectedHuman] = ()
+    robots: Sequence[DetectedRobot] = ()
 
 
 @dataclass(frozen=True)
@@ -94,4 +107,4 @@ class Command:
 #: the zero command
 STOP = Command(0.0, 0.0, 0.0)
 
-__all__ = ["STOP", "Command", "DetectedHuman", "Perception", "Pose", "RobotState"]
+__all__ = ["STOP", "Command", "DetectedHuman", "DetectedRobot", "Perception", "Pose", "RobotState"]

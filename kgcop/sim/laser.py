@@ -275,7 +275,7 @@ class LaserScanner:
         if dropout or self.dropped(world.t):
             return None
         self._world_edges(world)
-        humans = world.human_states()
+        humans = [*world.human_states(), *world.other_robots]   # moving discs: people and other robots
         discs = np.array([(h.x, h.y, h.radius) for h in humans], dtype=float).reshape(-1, 3)
         origin = self.sensor_pose(world.state.pose)
         ranges, which = cast_rays(origin.x, origin.y, origin.theta, self.config, self._edges, discs)

@@ -101,6 +101,15 @@ class StoreSpec:
 
 
 @dataclass(frozen=True)
+class FleetMember:
+    """One robot of a fleet scenario (``robots:``): its id, its :class:`RobotSpec` and its goal sequence."""
+
+    id: str
+    robot: RobotSpec
+    goals: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class Event:
     """A scheduled event: applies at time ``at`` (s); ``index`` is its position in the file's ``events``."""
 
@@ -239,6 +248,13 @@ class Scenario:
     marks: Mapping[tuple[Any, ...], tuple[int, int]] = field(default_factory=dict, repr=False, compare=False)
     #: ``store:``: read the map from a PostGIS database (None: from ``map``)
     store: StoreSpec | None = None
+    #: ``robots:``: the fleet, the first robot being :attr:`robot` with :attr:`goals` (empty: one robot)
+    fleet: tuple[FleetMember, ...] = ()
+
+    @property
+    def members(self) -> tuple[FleetMember, ...]:
+        """Every robot of the run: the fleet, or the one robot (id ``robot``) with the scenario's goals."""
+        return self.fleet or (FleetMember("robot", self.robot, self.goals),)
 
     def located(self, exc: KgcopError, path: Sequence[Any]) -> KgcopError:
         """``exc`` placed at YAML ``path`` of this file (file, path, line and column); returns it."""
@@ -264,10 +280,10 @@ class Scenario:
         tick."""
         return [e for e in self.events if t0 <= e.at < t1]
 
-    def build_world(self, map_obstacles: Iterable[Obstacle] = ()) -> World:
-        """A :class:`World` with the robot, the humans, the scenario's unknown obstacles and ``map_obstacles``
-        (the walls and pillars of the semantic map, converted by the caller)."""
-        r = self.robot
+    def build_world(self, map_obstacles: Iterable[Obstacle] = (), robot: RobotSpec | None = None) -> World:
+        """A :class:`World` with the robot (or ``robot``, a fleet member's), the humans, the scenario's unknown
+        obstacles and ``map_obstacles`` (the walls and pillars of the semantic map, converted by the caller)."""
+        r = self.robot if robot is None else robot
         return World([*map_obstacles, *self.obstacles], self.humans, start=r.start, radius=r.radius,
                      kinematics=r.kinematics, limits=r.limits, dt=self.dt)  # type: ignore[arg-type]
 
@@ -545,9 +561,16 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
     if v == "required":
         missing = [k for k in sch["required"] if k not in inst and (tuple(path), k) not in out.suggested]
         for k in missing:
-            prop = sch.get("properties", {}).get(k, {})
+            # inside an if/then of the top level the properties are the root's
+            prop = sch.get("properties", {}).get(k) or (root.get("properties", {}).get(k, {}) if not path else {})
             desc = prop.get("description") or _schema_at(prop, root).get("description", "")
             out.add(path, f"missing key '{k}'", f"add '{k}:'" + (f" ({desc})" if desc else ""))
+        return
+    if v == "not" and not path and isinstance(inst, dict) and "robots" in inst:
+        both = [k for k in ("robot", "goals") if k in inst]
+        out.add([both[0]] if both else [], f"a fleet scenario (robots:) has no {' or '.join(both)}: every robot of "
+                "robots: has its own start, limits and goals", f"remove {' and '.join(both)}, or remove robots:",
+                key=True)
         return
     if v == "oneOf" and last is not None and all(set(s) == {"required"} for s in sch["oneOf"]):
         present = [a for a in EVENT_ACTIONS if isinstance(inst, dict) and a in inst]
@@ -684,7 +707,15 @@ def _check_ring(xs: Sequence[float], ys: Sequence[float], path: tuple[Any, ...],
 def _check_content(d: dict[str, Any], out: _Collector) -> None:
     """Checks a JSON Schema cannot express, on schema-valid data."""
     _walk_floats(d, (), out)
-    _in_range([(("robot", "start", j), d["robot"]["start"][j]) for j in (0, 1)], out)
+    if "robots" in d:
+        for i, rob in enumerate(d["robots"]):
+            _in_range([(("robots", i, "start", j), rob["start"][j]) for j in (0, 1)], out)
+        ids = [rob["id"] for rob in d["robots"]]
+        for i, rid in enumerate(ids):
+            if rid in ids[:i]:
+                out.add(("robots", i, "id"), f"robot id '{rid}' is used twice", "give every robot its own id")
+    else:
+        _in_range([(("robot", "start", j), d["robot"]["start"][j]) for j in (0, 1)], out)
     for i, h in enumerate(d.get("humans", [])):
         _in_range([(("humans", i, "path", k, j), q[j]) for k, q in enumerate(h["path"]) for j in (0, 1)], out)
         if "waits" in h and len(h["waits"]) != len(h["path"]):
@@ -701,7 +732,7 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
         out.add(("laser", "range_min"), "range_min must be smaller than range_max", "lower range_min")
 
     known_ids: dict[str, float] = {}
-    goal_targets = set(d["goals"])
+    goal_targets = set(d["goals"]) if "goals" in d else {g for rob in d["robots"] for g in rob["goals"]}
     for i, ev in enumerate(d.get("events", [])):
         p = ("events", i)
         if ev["at"] > duration:
@@ -822,11 +853,16 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
     return resolved
 
 
+def _robot_spec(rob: Mapping[str, Any]) -> RobotSpec:
+    return RobotSpec(start=tuple(float(v) for v in rob["start"]), radius=float(rob["radius"]),  # type: ignore
+                     v_max=float(rob["limits"][0]), omega_max=float(rob["limits"][1]),
+                     kinematics=rob.get("kinematics", "unicycle"))
+
+
 def _build(d: dict[str, Any], file: Path, map_path: Path | None, behaviors: list[Path], marks: Marks) -> Scenario:
-    rob = d["robot"]
-    robot = RobotSpec(start=tuple(float(v) for v in rob["start"]), radius=float(rob["radius"]),  # type: ignore
-                      v_max=float(rob["limits"][0]), omega_max=float(rob["limits"][1]),
-                      kinematics=rob.get("kinematics", "unicycle"))
+    fleet = tuple(FleetMember(str(r["id"]), _robot_spec(r), tuple(r["goals"])) for r in d.get("robots", ()))
+    robot = fleet[0].robot if fleet else _robot_spec(d["robot"])
+    goals = fleet[0].goals if fleet else tuple(d["goals"])
     events: list[Event] = []
     for i, ev in enumerate(d.get("events", [])):
         at = float(ev["at"])
@@ -869,7 +905,7 @@ def _build(d: dict[str, Any], file: Path, map_path: Path | None, behaviors: list
             no_solver_failure=bool(e.get("no_solver_failure", False)),
             min_clearance=tuple((k, float(v)) for k, v in sorted(e.get("min_clearance", {}).items())))
     return Scenario(name=d["name"], path=file, map=map_path, behaviors=tuple(behaviors),
-                    priority=tuple(d["priority"]), robot=robot, goals=tuple(d["goals"]),
+                    priority=tuple(d["priority"]), robot=robot, goals=goals, fleet=fleet,
                     duration=float(d["duration"]), dt=float(d["dt"]), events=tuple(events), humans=humans,
                     obstacles=obstacles, laser=laser, expect=expect, description=d.get("description", ""),
                     behavior_subset=tuple(d["behavior_subset"]) if "behavior_subset" in d else None,

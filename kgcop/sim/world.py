@@ -39,6 +39,8 @@ KIND_PILLAR = "pillar"
 KIND_UNKNOWN = "unknown"
 #: the kind under which scripted humans are reported by :meth:`World.clearance` and collisions.
 KIND_HUMAN = "human"
+#: kind of another robot of a fleet (a moving disc; contacts with it are robot-robot contacts)
+KIND_ROBOT = "robot"
 
 Kinematics = Literal["unicycle", "holonomic"]
 KINEMATICS: tuple[str, ...] = ("unicycle", "holonomic")
@@ -72,6 +74,16 @@ def integrate_pose(x: float, y: float, theta: float, vx: float, vy: float, omega
     k = dt * _sinc(half)
     c, s = math.cos(theta + half), math.sin(theta + half)
     return (x + k * (c * vx - s * vy), y + k * (s * vx + c * vy), wrap_angle(theta + omega * dt))
+
+
+@dataclass(frozen=True)
+class OtherRobot:
+    """Another robot of a fleet as this robot's world sees it: id, centre (m, map frame), footprint radius."""
+
+    id: str
+    x: float
+    y: float
+    radius: float
 
 
 @dataclass(frozen=True)
@@ -314,6 +326,8 @@ class World:
         self._state = RobotState(x, y, wrap_angle(th), stamp=self._t_base)
         self._previous: RobotState | None = None
         self._cache: tuple[int, np.ndarray, np.ndarray, list[Obstacle]] | None = None
+        #: the other robots of a fleet, as moving discs (set by the fleet runner before each step)
+        self._others: list[OtherRobot] = []
         for o in obstacles:
             self.add_obstacle(o)
         for h in humans:
@@ -428,6 +442,30 @@ class World:
         use the true disc, not this polygon."""
         return Point(self._state.x, self._state.y).buffer(self.radius, quad_segs=quad_segs)
 
+    def set_other_robots(self, others: Iterable[OtherRobot]) -> None:
+        """The other robots of a fleet now (their footprint discs): the laser sees them, the clearances and
+        contacts count them (kind :data:`KIND_ROBOT`)."""
+        self._others = list(others)
+
+    @property
+    def other_robots(self) -> tuple[OtherRobot, ...]:
+        """The other robots of a fleet, as last set."""
+        return tuple(self._others)
+
+    def visible_robots(self, max_range: float = 8.0, occlusion: bool = True) -> list[OtherRobot]:
+        """Ground-truth detection of the other robots (centre within ``max_range`` m and, with
+        ``occlusion``, in sight of the robot's centre past the static obstacles)."""
+        s = self._state
+        geoms, _, _ = self._obstacle_arrays()
+        out = []
+        for o in self._others:
+            if math.hypot(o.x - s.x, o.y - s.y) > max_range:
+                continue
+            if occlusion and len(geoms) and shapely.intersects(geoms, LineString([(s.x, s.y), (o.x, o.y)])).any():
+                continue
+            out.append(o)
+        return out
+
     def human_states(self, t: float | None = None) -> list[HumanState]:
         """States of the humans present at time ``t`` (s; default now)."""
         t = self.t if t is None else t
@@ -449,6 +487,8 @@ class World:
             out.extend(BodyClearance(o.id, o.kind, float(di) - r) for o, di in zip(obstacles, d))
         for h in self.human_states():
             out.append(BodyClearance(h.id, KIND_HUMAN, math.hypot(h.x - s.x, h.y - s.y) - h.radius - r))
+        for o in self._others:
+            out.append(BodyClearance(o.id, KIND_ROBOT, math.hypot(o.x - s.x, o.y - s.y) - o.radius - r))
         return out
 
     def footprint_collisions(self, tolerance: float = 0.0) -> list[Contact]:
