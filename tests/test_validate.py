@@ -16,7 +16,8 @@ from kgcop.knowledge.validate import Report, check_wkt, validate
 
 BAD = Path(__file__).parent / "bad"
 DATA_SUFFIXES = {".ttl", ".jsonld", ".json", ".geojson"}
-DATA_FILES = sorted(p for p in resources.data_dir().rglob("*") if p.suffix in DATA_SUFFIXES)
+DATA_FILES = sorted(p for p in resources.data_dir().rglob("*") if p.suffix in DATA_SUFFIXES
+                    and p.parent.name != "behavior_areas")  # injected BAs are checked by `kgcop map inject`
 
 # file in tests/bad -> (node the message must name, words the message must contain)
 CASES: dict[str, tuple[str, list[str]]] = {
@@ -311,3 +312,10 @@ def test_random_documents_never_crash(tmp_path, entities):
     except KgcopError:
         return
     assert isinstance(report.to_text(), str) and json.loads(report.to_json())["files"] == [str(p)]
+
+
+def test_a_behavior_area_file_is_not_taken_for_json_ld(capsys):
+    path = resources.data_dir() / "behavior_areas" / "wet_floor.json"
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "behavior area" in err and "kgcop map inject" in err and "Traceback" not in err

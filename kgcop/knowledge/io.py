@@ -575,6 +575,13 @@ def _has_context(doc: Any) -> bool:
 
 def _parse_jsonld(doc: Any, name: str, base: str) -> Graph:
     if not _has_context(doc):
+        items = doc if isinstance(doc, list) else [doc]
+        if items and all(isinstance(x, dict) and "EB_type" in x for x in items):
+            raise UnreadableInput(
+                "this is a behavior area in the paper's structure (EB_type, coordinates_x, ...), not a JSON-LD "
+                "knowledge file", file=name,
+                fix="inject it with `kgcop map inject FILE --db URL` or name it under a scenario's inject:; "
+                    "the checks run there")
         raise UnreadableInput(
             "JSON-LD document has no @context, so none of its keys would mean anything",
             file=name, fix=f'add "@context": "{resources.CONTEXT_IRI}" at the top level',
