@@ -27,6 +27,7 @@ from kgcop.runtime.behavior_map import BehaviorMap
 from kgcop.runtime.compiled import Knowledge
 from kgcop.runtime.loop import ControlLoop, LoopSettings
 from kgcop.runtime.mpc import MODELS, MPCSettings, RobotLimits
+from kgcop.runtime.navigation import NavigationSettings, Navigator
 from kgcop.runtime.priority import parse_priority
 from kgcop.runtime.safety import Controller, ControllerSettings, SafetySettings
 from kgcop.runtime.spec import ControlSpec
@@ -116,7 +117,8 @@ def build_behavior_map(sources: Any, *, robot_radius: float = 0.3, goal: str | N
 def assemble(sources: Any, robot: RobotDescription | None = None, *, priority: str | Sequence[str] | None = None,
              goal: str | None = None, behaviors: Sequence[str] | None = None, solver: str = "ipopt",
              mpc: MPCSettings | None = None, safety: SafetySettings | None = None,
-             loop: LoopSettings | None = None, wall_clock: bool = True) -> ControlLoop:
+             loop: LoopSettings | None = None, wall_clock: bool = True,
+             navigation: NavigationSettings | bool | None = None) -> ControlLoop:
     """A ready :class:`~kgcop.runtime.loop.ControlLoop` for ``robot`` on the application ``sources``.
 
     ``sources``: application file paths (map, SB and control files), an rdflib graph of
@@ -127,6 +129,9 @@ def assemble(sources: Any, robot: RobotDescription | None = None, *, priority: s
     ``safety`` / ``loop``: settings to start from (the robot's radius, dt, kinematics and the solver are
     set on ``mpc``). ``wall_clock=False`` lifts the per-tick deadline and the solver's time limit, for
     reproducible offline runs (benchmarks compare, tests assert outcomes); never on a robot.
+    ``navigation``: settings of the loop's :class:`~kgcop.runtime.navigation.Navigator` (lane routing and
+    the guidance field, kgcop's liveness layer beyond the paper; ``docs/liveness.md``); default
+    :class:`~kgcop.runtime.navigation.NavigationSettings`; ``False``: the paper's method alone.
 
     Raises :class:`~kgcop.errors.InvalidInput` / :class:`~kgcop.errors.UnreadableInput` naming the file,
     node and fix.
@@ -138,7 +143,15 @@ def assemble(sources: Any, robot: RobotDescription | None = None, *, priority: s
         parse_priority(priority, knowledge.intentions, example=knowledge.priority)
     controller = build_controller(knowledge.control, robot, solver=solver, mpc=mpc, safety=safety,
                                   wall_clock=wall_clock)
-    return ControlLoop(bm, controller, order, loop)
+    navigator = None
+    if navigation is not False:
+        nav = NavigationSettings() if navigation is None or navigation is True else navigation
+        navigator = Navigator(robot.radius, robot.v_max, nav)
+        navigator.match_mpc(controller.settings.mpc)
+    control_loop = ControlLoop(bm, controller, order, loop, navigator=navigator)
+    if goal is not None and navigator is not None:
+        control_loop.set_destination(goal)      # the goal through a route
+    return control_loop
 
 
 def default_priority(knowledge: Knowledge) -> tuple[str, ...]:
@@ -172,4 +185,4 @@ def build_controller(spec: ControlSpec, robot: RobotDescription | None = None, *
     return Controller(spec, ControllerSettings(mpc=ms, safety=ss, robot=robot.limits))
 
 
-__all__ = ["RobotDescription", "assemble", "build_behavior_map", "build_controller", "compile_sources", "default_priority"]
+__all__ = ["NavigationSettings", "RobotDescription", "assemble", "build_behavior_map", "build_controller", "compile_sources", "default_priority"]

@@ -79,7 +79,8 @@ def test_safety_first_drives_past_the_avoid_area_and_stops_in_the_stop_area(solv
     near = [(c, d) for _, c, d in log if "puddle" in d["relevant_bas"] and "goal" not in d["relevant_bas"]]
     assert near
     for c, d in near:
-        assert d["objectives"] == ["MaximizeTranslationalSpeed", "AvoidArea"]
+        # (CostToGo, kgcop's guidance objective of the drive EB, is kept like MaximizeTranslationalSpeed)
+        assert d["objectives"] == ["MaximizeTranslationalSpeed", "CostToGo", "AvoidArea"]
         assert "MaxAngleDiff" in d["constraints"] and "NoEnterArea" not in d["objectives"]
         assert abs(c.v) <= 0.4 + 1e-9 and abs(c.omega) <= 0.5 + 1e-9
     # the pillar was relevant while passing it, and never entered (checked at every substep)
@@ -94,5 +95,6 @@ def test_progress_first_ignores_the_avoid_area_and_arrives_sooner():
     assert GOAL.polygon.contains(robot_footprint(x[0], x[1], R))
     assert arrival(fast) < arrival(safe) - 3.0          # paper: 16 s vs 24 s
     near = [d for _, _, d in fast if "puddle" in d["relevant_bas"] and "goal" not in d["relevant_bas"]]
-    assert near and all(d["objectives"] == ["AlignDirection", "MaximizeTranslationalSpeed"] for d in near)
+    assert near and all(d["objectives"] == ["AlignDirection", "MaximizeTranslationalSpeed", "CostToGo"]
+                        for d in near)
     assert max(abs(p[1]) for p, _, _ in fast) < max(abs(p[1]) for p, _, _ in safe)

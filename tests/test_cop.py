@@ -54,10 +54,13 @@ def summary(terms) -> list[tuple]:
 def test_control_specifications_of_the_worked_example_match_the_paper_lists():
     objectives, constraints = default_spec().control_terms(paper_bas())
     # list_objectives = [objective_1 (MaximizeSpeed, BA_0), objective_2 (AlignDirection, BA_0),
-    #                    objective_3 (AvoidArea, BA_4)]
+    #                    objective_3 (AvoidArea, BA_4)], plus kgcop's guidance objective of the drive EB
+    #                    (CostToGo, BA_0; not in the paper, inactive without a guidance field)
     assert sorted(summary(objectives)) == sorted([
         ("MaximizeTranslationalSpeed", "Progress", "BA_0"), ("AlignDirection", "Progress", "BA_0"),
-        ("AvoidArea", "Safety", "BA_4")])
+        ("CostToGo", "Progress", "BA_0"), ("AvoidArea", "Safety", "BA_4")])
+    ctg = next(t for t in objectives if t.function_id == "CostToGo")
+    assert ctg.input_type == "translational velocity" and ctg.constraint_replacement_fid is None
     align = next(t for t in objectives if t.function_id == "AlignDirection")
     assert align.input_type == "rotational velocity"
     assert align.parameter_type == ("direction vector",) and align.parameter_value == ((1.0, 0.0),)
@@ -80,8 +83,9 @@ def test_worked_example_nodamage_safety_progress():
     objectives, constraints = default_spec().control_terms(paper_bas())
     cop = generate_cop(objectives, constraints, PAPER_PRIORITY)
     # filtered list of objectives = [objective_1 (MaximizeSpeed, Progress), objective_3 (AvoidArea, Safety)]
+    # (+ CostToGo, translational like objective_1, so kept with it)
     assert summary(cop.objectives) == [("MaximizeTranslationalSpeed", "Progress", "BA_0"),
-                                       ("AvoidArea", "Safety", "BA_4")]
+                                       ("CostToGo", "Progress", "BA_0"), ("AvoidArea", "Safety", "BA_4")]
     assert summary(cop.dismissed) == [("AlignDirection", "Progress", "BA_0")]
     # list of constraints = [const3, const4, const5 (+ const6: no no-enter area is ever dropped), const7]
     c = cop.constraints
@@ -103,7 +107,8 @@ def test_worked_example_with_progress_above_safety_changes_as_the_paper_says():
     cop = generate_cop(objectives, constraints, ("NoDamage", "Progress", "Safety"))
     # AlignDirection now wins the rotational input; AvoidArea is dismissed and has no replacement
     assert summary(cop.objectives) == [("AlignDirection", "Progress", "BA_0"),
-                                       ("MaximizeTranslationalSpeed", "Progress", "BA_0")]
+                                       ("MaximizeTranslationalSpeed", "Progress", "BA_0"),
+                                       ("CostToGo", "Progress", "BA_0")]
     assert summary(cop.dismissed) == [("AvoidArea", "Safety", "BA_4")]
     # "if progress would be temporarily more important, then the robot would dismiss the 2 m/s limit"
     c = {t.function_id: t for t in cop.constraints if t.function_id != "NoEnterArea"}
@@ -123,7 +128,7 @@ def test_worked_example_through_the_monitors():
     cop = build_cop([*paper_bas(), *far], robot_footprint(x, y, 0.3), lookahead_region(x, y, 1.0, 15, 0.1, 0.3),
                     PAPER_PRIORITY, default_spec())
     assert cop.relevant_bas == ("BA_0", "BA_1", "BA_3", "BA_4")
-    assert [t.function_id for t in cop.objectives] == ["MaximizeTranslationalSpeed", "AvoidArea"]
+    assert [t.function_id for t in cop.objectives] == ["MaximizeTranslationalSpeed", "CostToGo", "AvoidArea"]
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -267,7 +272,7 @@ def test_cop_is_a_printable_json_serialisable_value():
     cop = generate_cop(objectives, constraints, PAPER_PRIORITY, relevant_bas=[b.id for b in paper_bas()])
     d = json.loads(json.dumps(cop.to_dict()))
     assert d["priority"] == list(PAPER_PRIORITY)
-    assert [o["function_id"] for o in d["objectives"]] == ["MaximizeTranslationalSpeed", "AvoidArea"]
+    assert [o["function_id"] for o in d["objectives"]] == ["MaximizeTranslationalSpeed", "CostToGo", "AvoidArea"]
     assert d["constraints"][0] == {**d["constraints"][0], "function_id": "SpeedLimitTrans",
                                    "parameter_value": [2.0], "intention_type": "Safety", "source_ba": "BA_4"}
     assert d["constraints"][2]["area"]["coordinates_x"]
@@ -276,7 +281,7 @@ def test_cop_is_a_printable_json_serialisable_value():
                                        "constraint_replacement_par_value", "input_type", "source_ba"}
     text = str(cop)
     assert "NoDamage > Safety > Progress" in text and "MaxAngleDiff" in text and "from BA_4" in text
-    assert isinstance(cop, COP) and cop.function_ids[:2] == ("MaximizeTranslationalSpeed", "AvoidArea")
+    assert isinstance(cop, COP) and cop.function_ids[:3] == ("MaximizeTranslationalSpeed", "CostToGo", "AvoidArea")
 
 
 # --------------------------------------------------------------------------------------------------------

@@ -353,7 +353,7 @@ def test_zero_time_budget_is_a_missed_deadline():
     ctl.last_command = Command(0.5, 0.0)
     cmd, diag = ctl.step((0.0, 0.0, 0.0), [lane(rect(-5, -3, 5, 3))], limits=ROBOT)
     assert diag["fallback"].startswith("deadline") and cmd.v == pytest.approx(0.35)
-    assert diag["objectives"] == ["AlignDirection", "MaximizeTranslationalSpeed"]
+    assert diag["objectives"] == ["AlignDirection", "MaximizeTranslationalSpeed", "CostToGo"]
 
 
 def test_pipeline_errors_and_forced_stops_fall_back():

@@ -231,6 +231,29 @@ class BehaviorMap:
         self._removed_sbs.add(plan.sb)
         self._full_dirty = True
 
+    def drive_classes(self) -> tuple[str, ...]:
+        """The SA classes (IRIs) the drive SBs execute on: the class at the end of the first-argument
+        chain of the area of execution of each SB whose EB gives a driving direction (``kg:Lane`` for
+        Table 1's SB2). These are the drivable areas a route may use (:mod:`kgcop.runtime.navigation`)."""
+        drive = self.knowledge.control.drive_types
+        out = set()
+        for plan in self._plans.values():
+            if plan.eb_type not in drive:
+                continue
+            node: Node = plan.tree
+            while isinstance(node, FilterNode):
+                node = node.first
+            if isinstance(node, ClassLeaf):
+                out.add(node.cls)
+        return tuple(sorted(out))
+
+    def token_parameters(self, sb_id: str) -> tuple[str, ...]:
+        """The EB parameter types (labels) of SB ``sb_id`` whose value is the ``toward_destination``
+        token (resolved per SA by the behavior map; :mod:`kgcop.runtime.navigation` may refine it per
+        tick)."""
+        plan = self._plan(sb_id)
+        return tuple(t for t, v in zip(plan.eb_parameter_type, plan.eb_parameter_value) if isinstance(v, Token))
+
     # -- the semantic map at runtime ------------------------------------------------------------------
     def update_displaceable(self, sa_id: str, geometry: BaseGeometry) -> None:
         """Move displaceable SA ``sa_id`` (robot, human, laser points) to ``geometry`` (m, map frame).

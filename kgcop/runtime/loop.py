@@ -78,6 +78,8 @@ class TickDiagnostics:
     controller: dict[str, Any] = field(default_factory=dict)
     #: inputs refused or dropped since the previous tick (invalid detections, refused injected BAs)
     rejected: list[str] = field(default_factory=list)
+    #: what the navigator did (route, leg, status, guidance rebuild time); empty without a navigator
+    navigation: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -111,9 +113,11 @@ class ControlLoop:
     """Ties the behavior map and the controller together for a real or simulated robot."""
 
     def __init__(self, behavior_map: BehaviorMap, controller: Controller, priority: Sequence[str],
-                 settings: LoopSettings | None = None):
+                 settings: LoopSettings | None = None, navigator: Any = None):
         self.behavior_map = behavior_map
         self.controller = controller
+        #: routing and guidance (:class:`kgcop.navigation.Navigator`), or None for the paper's method alone
+        self.navigator = navigator
         #: footprint radius (m), from the controller's MPC settings
         self.radius = controller.settings.mpc.radius
         self.priority = tuple(priority)
@@ -136,6 +140,8 @@ class ControlLoop:
         self._progress: deque[tuple[float, float, float, float, float | None]] = deque()
         self._progress_last: tuple[float, float, float] | None = None
         self._progress_motion = 0.0
+        #: with a navigator: the sum of the per-tick gains toward the goal (m), see _check_progress
+        self._progress_gain = 0.0
         #: the no_progress reason while the stop is latched, and the map's state it was latched in
         self._no_progress: str | None = None
         self._no_progress_key: Any = None
@@ -154,8 +160,12 @@ class ControlLoop:
         self.reset_progress()
 
     def set_destination(self, goal_id: str) -> None:
-        """Make ``goal_id`` the current destination (regenerates the behavior map)."""
-        self.behavior_map.set_destination(goal_id)
+        """Make ``goal_id`` the current destination (regenerates the behavior map). With a navigator, the
+        goal is reached through a route: its legs become the destination one after the other."""
+        if self.navigator is not None:
+            self.navigator.set_goal(self.behavior_map, goal_id)
+        else:
+            self.behavior_map.set_destination(goal_id)
         self.reset_progress()
 
     def reset_progress(self) -> None:
@@ -164,6 +174,7 @@ class ControlLoop:
         self._progress.clear()
         self._progress_last = None
         self._progress_motion = 0.0
+        self._progress_gain = 0.0
         self._no_progress = None
         self._no_progress_key = None
 
@@ -198,11 +209,18 @@ class ControlLoop:
                 self.behavior_map.set_robot_pose(state.x, state.y, state.theta, self.radius)
                 t1 = time.perf_counter()
                 doubt = self._apply_perception(perception, state, now, diag)
+                if self.navigator is not None:   # route legs -> destination, guidance field
+                    t2 = time.perf_counter()
+                    diag.navigation = self.navigator.update(self.behavior_map, state.x, state.y, now,
+                                                            self.priority)
+                    diag.timings["navigation"] = (time.perf_counter() - t2) * 1e3
                 self.behavior_map.tick(now)
                 # only the BAs the robot can reach within the horizon: the monitors select among these
                 # (a superset of every monitor's selection), so the cost does not grow with the map
                 regions = self.controller.monitor_regions(state.x, state.y)
                 bas = self.behavior_map.bas_near(regions.lookahead)
+                if self.navigator is not None:   # toward_destination -> the field's descent direction
+                    bas = self.navigator.directions(self.behavior_map, bas, state.x, state.y)
                 self._last_good_bas = bas
                 diag.timings["behavior_map"] = (time.perf_counter() - t1) * 1e3
             except Exception as exc:  # noqa: BLE001 - any failure of the map update must end in a safe stop
@@ -213,8 +231,9 @@ class ControlLoop:
             else:
                 self._progress.clear()   # a gap in the history: start the window again
                 self._progress_last = None
+        guidance = self.navigator.terminal_guidance if self.navigator is not None else None
         command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt, started=started,
-                                             regions=regions)
+                                             regions=regions, guidance=guidance)
         diag.relevant_bas = list(info.get("relevant_bas", []))
         diag.function_ids = list(info.get("function_ids", []))
         diag.solver_status = str(info.get("solver_status", ""))
@@ -243,15 +262,24 @@ class ControlLoop:
             self.reset_progress()          # the situation changed: try again
         pose = (state.x, state.y, state.theta)
         step = 0.0
-        if self._progress_last is not None:
-            lx, ly, lth = self._progress_last
+        last = self._progress_last
+        if last is not None:
+            lx, ly, lth = last
             step = math.hypot(state.x - lx, state.y - ly) + self.radius * abs(math.remainder(state.theta - lth, math.tau))
             self._progress_motion += step
         self._progress_last = pose
         bm = self.behavior_map
         dest = bm.destination
         dist = None
-        if dest is not None and dest in bm.store:
+        if self.navigator is not None:
+            # with a navigator, progress is the sum over the ticks of the decrease of the distance still to
+            # go (the guidance field's cost-to-go, else the distance to the destination), each measured with
+            # the field and destination of its tick: a route may lead away from the goal first, and its
+            # destination changes from leg to leg. "dist" is then minus that sum.
+            if last is not None:
+                self._progress_gain += self._gain_step(last[0], last[1], state.x, state.y)
+            dist = -self._progress_gain
+        elif dest is not None and dest in bm.store:
             dist = float(bm.store.get(dest).geometry.distance(Point(state.x, state.y)))
         samples = self._progress
         samples.append((now, state.x, state.y, self._progress_motion, dist))
@@ -267,7 +295,8 @@ class ControlLoop:
             gain = d0 - dist
             if gain >= st.progress_min_gain or dist == 0.0:
                 return None
-            what = f"{gain:.2f} m closer to {dest}"
+            what = f"{gain:.2f} m closer to {dest}" if self.navigator is None else \
+                f"{gain:.2f} m closer to {self.navigator.state.goal} along its way"
         else:
             far = max(math.hypot(x - x0, y - y0) for _, x, y, _, _ in samples)
             if far >= st.progress_min_gain:
@@ -277,6 +306,21 @@ class ControlLoop:
                              f"{what}; standing until the destination, the priority or the map changes")
         self._no_progress_key = self._map_key()
         return self._no_progress
+
+    def _gain_step(self, x0: float, y0: float, x1: float, y1: float) -> float:
+        """How much closer (m) the move from (x0, y0) to (x1, y1) took the robot to where it is going:
+        the navigator's distance to go, else the distance to the current destination."""
+        togo = self.navigator.distance_to_go if self.navigator is not None else None
+        if togo is not None:
+            a, b = togo(x0, y0), togo(x1, y1)
+            if a is not None and b is not None:
+                return a - b
+        bm = self.behavior_map
+        dest = bm.destination
+        if dest is None or dest not in bm.store:
+            return 0.0
+        g = bm.store.get(dest).geometry
+        return float(g.distance(Point(x0, y0)) - g.distance(Point(x1, y1)))
 
     def _check_state(self, state: RobotState, now: float) -> str | None:
         """The state watchdog: None if the state can be trusted, else the reason for a safe stop."""

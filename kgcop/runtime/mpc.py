@@ -143,6 +143,17 @@ class MPCSettings:
     speed_discount: float = 0.95
     #: weight of AvoidArea, per step, on the squared hinge (m²) of the linearised signed distance
     w_avoid: float = 40.0
+    #: weight of CostToGo, on the guidance field's cost-to-go (s) at the end of the horizon
+    w_cost_to_go: float = 10.0
+    #: CostToGo: nodes per side and spacing (m) of the field patch around the robot; the patch must
+    #: span more than v_max x horizon x dt on each side ((nodes - 3) / 2 x spacing >= 2.1 m here)
+    cost_to_go_nodes: int = 46
+    cost_to_go_spacing: float = 0.1
+    #: CostToGo: intermediate steps whose cost-to-go counts too, at this weight relative to the end's:
+    #: with the end alone, arriving at the last step is as good as arriving now, and a robot whose goal an
+    #: avoid area overlaps puts its arrival off from tick to tick
+    cost_to_go_stages: tuple[int, ...] = (8,)
+    cost_to_go_stage_weight: float = 0.5
     #: weight of the translational input rate, per step, on (Δv / v_max)²
     w_rate_v: float = 3.0
     #: weight of the rotational input rate, per step, on (Δω / ω_max)²
@@ -158,7 +169,7 @@ class MPCSettings:
     #: COP needs. Applied by :meth:`MPC.structure_slots`.
     structure_floor: tuple[tuple[str, int], ...] = (
         ("MaximizeTranslationalSpeed", 1), ("AlignDirection", 1), ("MaxAngleDiff", 1),
-        ("NoEnterArea", 6), ("AvoidArea", 8))
+        ("NoEnterArea", 6), ("AvoidArea", 8), ("CostToGo", 1))
     #: number of problem structures kept in the cache
     cache_size: int = 16
     #: while the robot stands, the second start (see :meth:`MPC.solve`) is tried at most every this many
@@ -322,6 +333,9 @@ class TickContext:
     robot: RobotLimits
     #: per-tick cache shared by builders (e.g. edge arrays)
     scratch: dict[str, Any] = field(default_factory=dict)
+    #: the guidance of this tick for CostToGo (an object with ``sample(xy)`` and ``gradient(x, y)``, and
+    #: optionally ``keep_n`` / ``keep_c``: :class:`kgcop.guidance.Guidance`), or None
+    guidance: Any = None
 
 
 class TermBuilder:
@@ -680,6 +694,78 @@ class AvoidAreaBuilder(TermBuilder):
         return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots)}
 
 
+def _bspline2(t: Any) -> Any:
+    """The uniform quadratic B-spline basis function (support |t| < 1.5, C1), for CasADi symbols."""
+    a = ca.fabs(t)
+    return ca.if_else(a < 0.5, 0.75 - a * a, ca.if_else(a < 1.5, 0.5 * (1.5 - a) ** 2, 0.0))
+
+
+@register("CostToGo")
+class CostToGoBuilder(TermBuilder):
+    """Objective (the drive EB's): reach the destination soon — w_cost_to_go · V(p_N), the guidance
+    field's cost-to-go (s) at the predicted position at the end of the horizon (a terminal cost, so the
+    1.5 s horizon knows which way leads on; :mod:`kgcop.guidance`).
+
+    V is represented around the robot by a patch of ``cost_to_go_nodes``² values ``cost_to_go_spacing``
+    m apart (map-frame axes, origin a parameter), filled each tick by sampling the field, and
+    interpolated with quadratic B-splines (C1, so IPOPT sees a smooth landscape; the B-spline smooths
+    the field over about one spacing). The patch moves with the robot, so the problem is built once and
+    reused; it spans ±(nodes - 3)/2 spacings, more than the robot can drive in one horizon at the limits
+    it is built for (positions beyond are clamped to the patch). Without a guidance field (none given to
+    :meth:`MPC.solve`) the term is inactive. Several terms (several drive areas) are one objective.
+
+    With the field comes, optionally (``keep_n``, ``keep_c`` of :class:`kgcop.guidance.Guidance`), a convex
+    area of up to 4 half-planes that every predicted position stays in (hard, relaxed so that the
+    current position always satisfies it): the lane of the route's current leg, grown so that the
+    footprint still overlaps it — the drive area the drive EB's objectives depend on."""
+
+    def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
+        return 1 if terms else 0
+
+    def build(self, ctx: BuildContext, slots: int) -> None:
+        n, h = ctx.settings.cost_to_go_nodes, ctx.settings.cost_to_go_spacing
+        C = ctx.parameter("CostToGo.values", n, n)      # C[i, j]: node x_i = o_x + i h, y_j = o_y + j h
+        O = ctx.parameter("CostToGo.origin", 2)
+        W = ctx.parameter("CostToGo.w", 1)
+        Kn = ctx.parameter("CostToGo.keep_n", 2, 4)
+        Kc = ctx.parameter("CostToGo.keep_c", 1, 4)
+        P = ctx.positions                               # keep n·p_k <= c for every step and half-plane
+        ctx.add_inequality(ca.repmat(Kc.T, 1, ctx.N) - ca.mtimes(Kn.T, P))
+        s = ctx.settings
+        stages = sorted({ctx.N, *(k for k in s.cost_to_go_stages if 0 < k < ctx.N)})
+        for k in stages:       # the end of the horizon, plus intermediate steps (earlier is better)
+            p = ctx.X[0:2, k]
+            u = ca.fmin(ca.fmax((p[0] - O[0]) / h, 1.0), n - 2.0)
+            v = ca.fmin(ca.fmax((p[1] - O[1]) / h, 1.0), n - 2.0)
+            bu = ca.vertcat(*[_bspline2(u - i) for i in range(n)])
+            bv = ca.vertcat(*[_bspline2(v - j) for j in range(n)])
+            weight = 1.0 if k == ctx.N else s.cost_to_go_stage_weight
+            ctx.add_cost(s.w_cost_to_go * weight * W * ca.mtimes([bu.T, C, bv]))
+
+    def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
+        n, h = tick.settings.cost_to_go_nodes, tick.settings.cost_to_go_spacing
+        origin = tick.x0[:2] - h * (n - 1) / 2
+        f = tick.guidance
+        off = {"CostToGo.values": np.zeros((n, n)), "CostToGo.origin": origin, "CostToGo.w": np.zeros(1),
+               "CostToGo.keep_n": np.zeros((2, 4)), "CostToGo.keep_c": np.ones((1, 4))}
+        if not terms or f is None:
+            return off
+        g = np.arange(n) * h
+        X, Y = np.meshgrid(origin[0] + g, origin[1] + g, indexing="ij")
+        V = f.sample(np.stack([X.ravel(), Y.ravel()], axis=1)).reshape(n, n)
+        if not np.all(np.isfinite(V)):
+            return off
+        out = {**off, "CostToGo.values": V - float(np.min(V)), "CostToGo.w": np.ones(1)}
+        kn, kc = getattr(f, "keep_n", None), getattr(f, "keep_c", None)
+        if kn is not None and kc is not None:
+            kn = np.asarray(kn, dtype=float)[:4]
+            kc = np.asarray(kc, dtype=float)[:4]
+            kc = np.maximum(kc, kn @ tick.x0[:2])      # relaxed: never worse than now (standing is feasible)
+            out["CostToGo.keep_n"] = kn.T
+            out["CostToGo.keep_c"] = kc[None, :]
+        return out
+
+
 #: subtracted from the distance of each polygon's nearest edge when choosing NoEnterArea slots (m)
 _FIRST_EDGE_BONUS = 1e9
 
@@ -800,6 +886,8 @@ class MPC:
         self._prev: dict[str, Any] | None = None
         #: ticks to go before the next second start may be tried
         self._escape_wait = 0
+        #: the guidance field of the current solve (see :meth:`solve`)
+        self._guidance: Any = None
 
     def reset(self) -> None:
         """Forget the warm start (e.g. after a safe stop or a teleport)."""
@@ -989,10 +1077,12 @@ class MPC:
         return np.vstack([U[1:], U[-1:]]).clip(lo, hi)
 
     def solve(self, state: Sequence[float], cop: COP, robot: RobotLimits,
-              u_prev: Sequence[float] | None = None) -> MPCResult:
+              u_prev: Sequence[float] | None = None, guidance: Any = None) -> MPCResult:
         """Solve the COP from ``state`` = (x, y, θ) (map frame). ``u_prev`` is the last applied input
-        (for the rate regularisation; default zeros). Raises :class:`UnsupportedFunction` for a term
-        without builder; solver trouble is reported in the result, never raised."""
+        (for the rate regularisation; default zeros); ``guidance`` the guidance field for the CostToGo
+        objective (see :class:`CostToGoBuilder`; None: inactive). Raises :class:`UnsupportedFunction`
+        for a term without builder; solver trouble is reported in the result, never raised."""
+        self._guidance = guidance
         t_prep = time.perf_counter()
         s = self.settings
         nu = s.nu
@@ -1017,7 +1107,9 @@ class MPC:
         elif self._escape_wait > 0:
             self._escape_wait -= 1
         else:
-            escape = self._escape_inputs(x0, by, lo, hi)
+            escape = self._guided_inputs(x0, by, lo, hi)
+            if escape is None:
+                escape = self._escape_inputs(x0, by, lo, hi)
         if escape is not None:
             alt, alt_extra = self._attempt(prob, key, x0, escape, lo, hi, up, by, limits, robot,
                                            time.perf_counter())
@@ -1033,6 +1125,41 @@ class MPC:
         else:
             self._prev = None
         return best
+
+    def _guided_inputs(self, x0: np.ndarray, by: dict[str, list[Term]], lo: np.ndarray,
+                       hi: np.ndarray) -> np.ndarray | None:
+        """A second start that follows the guidance field downhill (CostToGo's field, see :meth:`solve`):
+        at each step the heading turns toward -∇V at the allowed rate and the robot drives at half the
+        allowed speed while roughly facing it (a holonomic robot moves along -∇V directly). The no-enter
+        constraints are linearised along this start, so a robot standing at an obstacle's corner, where
+        the constraints linearised at its standing position leave only ways back, can find the way round
+        that the field knows. None without a guidance field or a CostToGo term, or when stopped."""
+        f = self._guidance
+        if f is None or not by.get("CostToGo") or hi[0] <= 0:
+            return None
+        s = self.settings
+        N, nu, dt = s.horizon, s.nu, s.dt
+        U = np.zeros((N, nu))
+        x, y, th = (float(v) for v in x0[:3])
+        v_cmd = 0.5 * hi[0]
+        for k in range(N):
+            g = f.gradient(x, y)
+            n = math.hypot(g[0], g[1])
+            if n < 1e-9:
+                break
+            dx, dy = -g[0] / n, -g[1] / n
+            if nu == 2:
+                err = _wrap(math.atan2(dy, dx) - th)
+                om = float(np.clip(err / dt, lo[-1], hi[-1]))
+                v = v_cmd * max(0.0, math.cos(err)) if abs(err) < 0.6 else 0.0
+                U[k] = (v, om)
+                thm = th + 0.5 * om * dt
+                x, y, th = x + dt * v * math.cos(thm), y + dt * v * math.sin(thm), th + om * dt
+            else:
+                c, sn = math.cos(th), math.sin(th)
+                U[k] = (v_cmd * (c * dx + sn * dy), v_cmd * (-sn * dx + c * dy), 0.0)
+                x, y = x + dt * v_cmd * dx, y + dt * v_cmd * dy
+        return U.clip(lo, hi)
 
     def _escape_inputs(self, x0: np.ndarray, by: dict[str, list[Term]], lo: np.ndarray,
                        hi: np.ndarray) -> np.ndarray | None:
@@ -1062,7 +1189,7 @@ class MPC:
         """One solve from the start ``U0`` (the linearisations of the area terms are taken along it)."""
         s = self.settings
         X_pred = self.rollout(x0, U0)
-        tick = TickContext(settings=s, x0=x0, X_pred=X_pred, limits=limits, robot=robot)
+        tick = TickContext(settings=s, x0=x0, X_pred=X_pred, limits=limits, robot=robot, guidance=self._guidance)
         values: dict[str, np.ndarray] = {
             "x0": x0, "u_prev": np.nan_to_num(up), "v_limit": np.array([limits.v]),
             "v_ref": np.array([max(robot.v_max, 1e-3)]), "omega_ref": np.array([max(robot.omega_max, 1e-3)]),

@@ -196,7 +196,7 @@ class Controller:
     def step(self, state: Any, behavior_areas: Iterable[BehaviorArea], priority: Sequence[str] | None = None,
              limits: RobotLimits | None = None, now: float = 0.0,
              force_stop: str | None = None, started: float | None = None,
-             regions: MonitorRegions | None = None) -> tuple[Command, dict[str, Any]]:
+             regions: MonitorRegions | None = None, guidance: Any = None) -> tuple[Command, dict[str, Any]]:
         """One control tick at time ``now`` (s).
 
         ``state``: an object with ``x, y, theta`` (other attributes are ignored; the safe stop decelerates
@@ -207,7 +207,8 @@ class Controller:
         ``started``: when the caller's tick began, on :attr:`clock` (default: now); the deadline
         (``time_budget``) counts from there, so that work done before the step (perception, the map
         update) spends the same budget. ``regions``: the monitor regions at ``state`` if the caller computed
-        them already (:meth:`monitor_regions`; the control loop does, once per tick).
+        them already (:meth:`monitor_regions`; the control loop does, once per tick). ``guidance``: the
+        guidance field for the MPC's CostToGo objective (:mod:`kgcop.runtime.navigation`), or None.
 
         Returns the command and plain-value diagnostics: ``relevant_bas``, ``function_ids``,
         ``objectives``, ``constraints``, ``solver_status``, ``fallback`` (None or the reason),
@@ -299,7 +300,7 @@ class Controller:
         prev = self.last_command
         u_prev = [prev.v, prev.omega] if ms.model == "unicycle" else [prev.v, prev.vy, prev.omega]
         try:
-            res = self.mpc.solve(pose, cop, robot, u_prev)
+            res = self.mpc.solve(pose, cop, robot, u_prev, **({"guidance": guidance} if guidance is not None else {}))
         except Exception as exc:  # noqa: BLE001
             timings["mpc"] = (self.clock() - t0) * 1e3
             self.mpc.reset()

@@ -253,7 +253,10 @@ class ControlSpec:
                 continue
             polys = [bas[i].polygon for i in idx]
             for m in mons:
-                relevant[idx] |= _evaluate_fsq(m.fsq, polys, regions[m.region])
+                mask = _evaluate_fsq(m.fsq, polys, regions[m.region])
+                if m.fsq == "Contains" and m.region == "SA_robot" and not mask.all():
+                    mask |= _holds_centre(polys, robot_footprint, ~mask)
+                relevant[idx] |= mask
         return [ba for ba, r in zip(bas, relevant) if r]
 
     # --- §4.2.4 control specifications -------------------------------------------------------------------
@@ -336,6 +339,32 @@ def robot_footprint(x: float, y: float, radius: float, quad_segs: int = 8) -> Po
 # --------------------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------------------
+#: per BA polygon (by identity): whether it can hold a disc of the given radius (see _holds_centre)
+_HOLDS_CACHE: dict[tuple[int, float], tuple[Polygon, bool]] = {}
+
+
+def _holds_centre(polys: Sequence[Polygon], footprint: BaseGeometry, todo: np.ndarray) -> np.ndarray:
+    """``Contains(BA, SA_robot)`` for an area too small to hold the footprint (kgcop's reading, not the
+    paper's): such an area — a goal smaller than the robot, say — can never contain the disc, so its
+    centre inside counts instead. Returns a mask over ``polys`` (only the ``todo`` ones are tested): the
+    polygon cannot contain a disc of the footprint's radius, and it covers the footprint's centre."""
+    out = np.zeros(len(polys), dtype=bool)
+    c = footprint.centroid
+    radius = math.sqrt(footprint.area / math.pi)   # the circumscribed polygon: within 0.5 % of the disc
+    for k in np.flatnonzero(todo):
+        poly = polys[k]
+        key = (id(poly), round(radius, 6))
+        hit = _HOLDS_CACHE.get(key)
+        if hit is None or hit[0] is not poly:
+            inner = poly.buffer(-0.999 * radius, quad_segs=4)
+            hit = (poly, bool(not inner.is_empty and inner.area > 1e-9))
+            if len(_HOLDS_CACHE) > 4096:
+                _HOLDS_CACHE.clear()
+            _HOLDS_CACHE[key] = hit
+        out[k] = not hit[1] and poly.covers(c)
+    return out
+
+
 def _evaluate_fsq(fsq: str, polys: Sequence[Polygon], region: BaseGeometry) -> np.ndarray:
     """Boolean mask: ``fsq(poly, region)`` for each polygon (vectorised, or an STRtree for many)."""
     pred, tree_pred = MONITOR_FSQS[fsq]

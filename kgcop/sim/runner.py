@@ -25,7 +25,9 @@ from kgcop.errors import InvalidInput, KgcopError
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.behavior_map import BehaviorMap
 from kgcop.runtime.compiled import KG
+from kgcop.runtime.guidance import is_arrived
 from kgcop.runtime.loop import ControlLoop, TickDiagnostics
+from kgcop.runtime.navigation import NavigationSettings
 from kgcop.runtime.priority import parse_priority
 from kgcop.runtime.state import Command, DetectedHuman, DetectedRobot, Perception, RobotState
 from kgcop.sim.metrics import RunMetrics
@@ -48,6 +50,8 @@ PHYSICAL_CLASSES = {KG + "Wall": "wall", KG + "Pillar": "pillar"}
 SOLID_HALF_THICKNESS = 0.01
 #: the robot counts as stopped in its goal below these speeds (m/s, rad/s)
 STOPPED_V, STOPPED_OMEGA = 0.02, 0.05
+#: navigation settings of :func:`build_loop` (False: the paper's method without routing and guidance)
+DEFAULT_NAVIGATION: NavigationSettings | bool = NavigationSettings()
 
 
 @dataclass
@@ -175,7 +179,8 @@ def robot_description(scn: Scenario, robot: Any = None) -> RobotDescription:
 
 def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, solver: str = "ipopt",
                graph: Any = None, wall_clock: bool = True, store: StoreSpec | None = None,
-               member: FleetMember | None = None) -> ControlLoop:
+               member: FleetMember | None = None,
+               navigation: NavigationSettings | bool | None = None) -> ControlLoop:
     """The control loop for a scenario, through :func:`kgcop.assembly.assemble`: the knowledge of its map and
     SB files (``graph``: an application graph or compiled knowledge to use instead), its robot, its SB
     subset, its priority (``priority`` overrides it). Everything the scenario names that depends on the
@@ -205,7 +210,8 @@ def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, so
     try:
         loop = assemble(knowledge, robot_description(scn, None if member is None else member.robot),
                         priority=order, behaviors=scn.behavior_subset,
-                        solver=solver, wall_clock=wall_clock)
+                        solver=solver, wall_clock=wall_clock,
+                        navigation=DEFAULT_NAVIGATION if navigation is None else navigation)
     except KgcopError as exc:
         raise scn.located(exc, ("behavior_subset",)) if exc.problem.node == "behaviors" else exc from None
     bm = loop.behavior_map
@@ -229,6 +235,15 @@ def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, so
         if isinstance(ev, SetGoal):
             _check_goal(scn, bm, ev.goal, ("events", ev.index, "set_goal"))
     targets = [*(g for m in scn.members for g in m.goals), *(ev.goal for ev in scn.events if isinstance(ev, SetGoal))]
+    if loop.navigator is not None:   # a goal that no lane reaches is an error before the first tick
+        lost = set(loop.navigator.unreachable_goals(bm, sorted(set(targets))))
+        for path, g in _goal_paths(scn):
+            if g in lost:
+                raise scn.located(InvalidInput(
+                    f"goal {g!r} lies on no lane: no route can reach it (the drive SBs execute on "
+                    f"{', '.join(c.rsplit('#', 1)[-1] for c in bm.drive_classes()) or 'no class'})",
+                    fix="move the goal onto a lane of the map (it must overlap one), or add a lane that reaches it"),
+                    path)
     if scn.expect is not None:
         import difflib
         for key in ("goals_reached", "goals_not_reached"):
@@ -240,6 +255,17 @@ def build_loop(scn: Scenario, priority: str | Sequence[str] | None = None, *, so
                                                                                if near else ""),
                         fix=f"use one of: {', '.join(sorted(set(targets)))}"), ("expect", key, j))
     return loop
+
+
+def _goal_paths(scn: Scenario) -> list[tuple[tuple[Any, ...], str]]:
+    """(YAML path, goal id) of every goal a scenario names."""
+    out: list[tuple[tuple[Any, ...], str]] = []
+    if scn.fleet:
+        out += [(("robots", k, "goals", i), g) for k, m in enumerate(scn.fleet) for i, g in enumerate(m.goals)]
+    else:
+        out += [(("goals", i), g) for i, g in enumerate(scn.goals)]
+    out += [(("events", ev.index, "set_goal"), ev.goal) for ev in scn.events if isinstance(ev, SetGoal)]
+    return out
 
 
 def _check_goal(scn: Scenario, bm: BehaviorMap, goal: str, path: tuple[Any, ...]) -> None:
@@ -368,7 +394,8 @@ class RobotRun:
         if self.goal_index < len(goals) and self.done_at is None:
             goal_sa = bm.store.get(goals[self.goal_index])
             stopped = math.hypot(command.v, command.vy) < STOPPED_V and abs(command.omega) < STOPPED_OMEGA
-            self._stopped_ticks = self._stopped_ticks + 1 if stopped and world.inside(goal_sa.geometry) else 0
+            arrived = is_arrived(goal_sa.geometry, world.state.x, world.state.y, self.robot.radius)
+            self._stopped_ticks = self._stopped_ticks + 1 if stopped and arrived else 0
             if self._stopped_ticks >= 3:
                 self.metrics.record_goal(goals[self.goal_index], world.t)
                 self.goal_index += 1
@@ -397,8 +424,9 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
                  frame_every: int = 0, solver: str = "ipopt", stop_when_done: bool = True,
                  on_tick: Callable[[TickDiagnostics], None] | None = None, graph: Any = None,
                  observer: Callable[[Step], str | None] | None = None, wall_clock: bool = True,
-                 store: StoreSpec | None = None) -> RunResult:
+                 store: StoreSpec | None = None, navigation: NavigationSettings | bool | None = None) -> RunResult:
     """Simulate ``scn`` in closed loop and measure it (one robot; a fleet scenario: :func:`run_fleet`).
+    ``navigation``: the navigator's settings (:func:`build_loop`; False: the paper's method alone).
 
     ``priority`` overrides the scenario's priority; ``progress`` shows a progress bar (default: when
     stderr is a terminal); ``frame_every`` > 0 keeps a snapshot every that many ticks for an animation;
@@ -415,7 +443,8 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
         raise InvalidInput(f"{scn.path.name} describes a fleet of {len(scn.fleet)} robots", file=str(scn.path),
                            node="robots", fix="run it with kgcop.sim.runner.run_fleet (kgcop simulate does)")
     store = store if store is not None else scn.store
-    loop = build_loop(scn, priority, solver=solver, graph=graph, wall_clock=wall_clock, store=store)
+    loop = build_loop(scn, priority, solver=solver, graph=graph, wall_clock=wall_clock, store=store,
+                      navigation=navigation)
     shared = None
     if store is not None:   # --- PostGIS store hook (issue 16) ---
         from kgcop.store.sync import SharedMap

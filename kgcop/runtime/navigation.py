@@ -1,0 +1,578 @@
+"""Navigation: lane routing and guidance between the mission and the behavior map (the liveness layer).
+
+:class:`Navigator` sits in :class:`kgcop.runtime.loop.ControlLoop` next to the behavior map and does three
+things per tick, all with plain values (it reads the behavior map, it never changes an SB):
+
+1. **Route legs as destinations.** When the mission sends the robot to a goal, the navigator plans the
+   lanes that lead there (:class:`kgcop.runtime.routing.LaneGraph` over the map's drivable SAs — the classes the
+   drive SBs execute on, ``kg:Lane`` in Table 1). For every leg but the last, it adds a *waypoint* SA of
+   class ``kg:Goal`` (id ``route/<lane>|<next lane>``, annotation ``route_waypoint``) on the portal into
+   the next lane and makes it the ``kg:Destination``; the last leg's destination is the goal itself. So
+   the user's SB2 ("drive on the lane that contains the destination") yields a drive area on each lane of
+   the route, unchanged. The leg advances as soon as the footprint overlaps the next lane (by
+   ``advance_overlap``), which is before the footprint can lie inside the waypoint: SB1's stop area on
+   an intermediate waypoint is therefore never relevant (its monitor is Contains(BA_stop, SA_robot)), and
+   stop-at-goal applies only at the goal.
+2. **Guidance.** A cost-to-go field (:func:`kgcop.runtime.guidance.build_field`) over the lanes of the rest of
+   the route (the centre may leave a lane by ``radius - lane_overlap``, at ``outside_lane_factor`` times
+   the cost), minus the no-enter areas of the behavior map grown by the footprint (map SAs, injected
+   areas, and unknown obstacles seen for ``obstacle_persistence`` s and remembered ``obstacle_memory`` s;
+   not people, who move), with a clearance band round them, the binding avoid areas' penalty (as in
+   Algorithm 3 under the current priority) and speed limits counted as time, toward the goal's
+   :func:`arrival region <kgcop.runtime.guidance.arrival_region>`. The *static* field (without unknown
+   obstacles; the progress monitor measures along it) is rebuilt when the behavior map regenerates, the
+   route, leg or priority changes, or an injected area comes or goes; the MPC's field, with the unknown
+   obstacles, at most every ``refresh_period`` s while there are any. The MPC gets it through the drive
+   EB's ``CostToGo`` objective (:class:`kgcop.runtime.mpc.CostToGoBuilder`): a cost-to-go on the horizon,
+   and half-planes that keep the centre within reach of the current leg's lane (``keep_lane``), so that
+   the drive area the objectives come from cannot be left entirely.
+3. **Drive direction.** A drive BA whose direction was ``toward_destination`` gets, per tick, the
+   field's carrot direction (:meth:`kgcop.runtime.guidance.GuidanceField.direction`) instead of the lane axis:
+   AlignDirection (or, when an avoid area dismissed it, the MaxAngleDiff replacement) then points along
+   the way round obstacles and back along the lane once past them.
+
+**Re-routing.** When the field cannot reach the goal from the robot (a no-enter area or a standing
+obstacle closes a lane of the route), the lanes whose free space no longer connects their entry to their
+exit are excluded and the route is planned again; without any route the navigator reports
+``blocked: ...`` and hands the MPC the static field, so that the robot waits in front of the blockage.
+The check is repeated at every rebuild.
+
+Frames and units: map frame, metres, seconds, m/s.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import shapely
+from shapely.geometry import Point
+from shapely.geometry.base import BaseGeometry
+
+from kgcop.runtime.guidance import Guidance, GuidanceField, arrival_region, build_field, keep_halfplanes
+from kgcop.runtime.routing import Lane, LaneGraph, NoRoute, Route
+
+_KG = "https://w3id.org/kgcop#"
+#: prefix of the ids of the waypoint SAs a route adds to the semantic map
+WAYPOINT_PREFIX = "route/"
+
+
+@dataclass(frozen=True)
+class NavigationSettings:
+    """Settings of the :class:`Navigator`. Lengths in m, times in s."""
+
+    #: plan routes over lanes and hand their legs to the behavior map as destinations
+    routing: bool = True
+    #: compute the cost-to-go field (needed by the two options below)
+    guidance: bool = True
+    #: give the field to the MPC's CostToGo objective (cost-to-go on the horizon, keep-in-lane half-planes)
+    terminal_cost: bool = True
+    #: replace ``toward_destination`` drive directions by the field's local descent direction
+    direction_field: bool = True
+    #: cell size of the field (m); raised automatically above ``max_cells`` cells
+    cell: float = 0.1
+    max_cells: int = 30000
+    #: carrot distance of the drive direction along the descent path (m)
+    lookahead: float = 1.2
+    #: the field keeps the footprint overlapping a route lane by at least this much (m)
+    lane_overlap: float = 0.05
+    #: time factor for centre positions outside the lanes (but within the overlap margin)
+    outside_lane_factor: float = 2.0
+    #: the MPC keeps the robot's centre within ``radius - lane_overlap`` of the lane of the route's
+    #: current leg (a hard constraint of the CostToGo objective, relaxed from the current position)
+    keep_lane: bool = True
+    #: the field's way keeps this much room (m) from no-enter areas where it can, at this time factor
+    #: (see :func:`kgcop.runtime.guidance.build_field`)
+    clearance: float = 0.2
+    clearance_factor: float = 3.0
+    #: getting into the goal's arrival region is worth this many seconds more than getting next to it
+    arrival_bonus: float = 3.0
+    #: avoid areas whose AvoidArea objective Algorithm 3 keeps (their intention ranks at least as high as
+    #: the drive area's) cost, per second spent at the hinge depth z (m) = offset - signed distance,
+    #: 1 + avoid_kappa z² seconds: with avoid_offset = radius + the MPC's avoid_margin and avoid_kappa =
+    #: w_avoid / (w_cost_to_go dt), the field's cost-to-go is the MPC's own AvoidArea penalty still to come,
+    #: so that the terminal cost pays for passing through an avoid area that no detour avoids
+    #: (:meth:`Navigator.match_mpc` sets both from the MPC settings, times ``avoid_overestimate``);
+    #: None: avoid areas cost nothing extra
+    avoid_kappa: float | None = 80.0
+    #: the field counts this many times the MPC's own AvoidArea penalty still to come: with exactly the
+    #: MPC's penalty, moving on through an avoid area is better than waiting in front of it only by the
+    #: time it saves (w_cost_to_go x horizon), a margin that the MPC's linearised areas and the field's
+    #: grid can eat up; counting more of it keeps moving on clearly better (and detours round avoid
+    #: areas more attractive, which is what Safety above Progress asks for)
+    avoid_overestimate: float = 2.0
+    avoid_offset: float | None = None
+    #: the speed limit of a binding avoid area holds wherever the area is relevant, i.e. within the
+    #: monitors' look-ahead radius (m; v_max x horizon + radius, set by :meth:`Navigator.match_mpc`)
+    #: of the robot: the field counts time at that limit within this distance of the area
+    speed_zone_reach: float = 0.0
+    #: a leg ends once the footprint overlaps the next lane by this much (m)
+    advance_overlap: float = 0.05
+    #: at most one rebuild per this many seconds for moving inputs (unknown obstacles)
+    refresh_period: float = 1.0
+    #: unknown obstacles (laser points) enter the field after being seen this long (s), and stay in it
+    #: for ``obstacle_memory`` s after they were last seen (the laser sees one side of a box at a time)
+    obstacle_persistence: float = 1.0
+    obstacle_memory: float = 5.0
+    #: SA classes whose no-enter / avoid areas are left to the MPC (they move)
+    moving_classes: tuple[str, ...] = (_KG + "Human", _KG + "OtherRobot", _KG + "Robot")
+    #: SA classes of unknown obstacles (enter the field after ``obstacle_persistence``)
+    obstacle_classes: tuple[str, ...] = (_KG + "UnclassifiedLaserpoint",)
+
+
+@dataclass
+class NavigationState:
+    """What the navigator knows and did, as plain values (for diagnostics)."""
+
+    goal: str | None = None
+    route: Route | None = None
+    leg: int = 0
+    status: str = "idle"
+    field_builds: int = 0
+    last_build_ms: float = 0.0
+    blocked_lanes: set[str] = field(default_factory=set)
+    blocked_portals: set[str] = field(default_factory=set)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"goal": self.goal, "status": self.status, "leg": self.leg,
+                "route": list(self.route.lanes) if self.route else None,
+                "field_builds": self.field_builds, "last_build_ms": round(self.last_build_ms, 3),
+                "blocked_lanes": sorted(self.blocked_lanes)}
+
+
+class Navigator:
+    """Routing and guidance for one robot of footprint ``radius`` (m) and top speed ``v_max`` (m/s)."""
+
+    def __init__(self, radius: float, v_max: float, settings: NavigationSettings | None = None):
+        self.radius = float(radius)
+        self.v_max = float(v_max)
+        self.settings = settings or NavigationSettings()
+        self.state = NavigationState()
+        self.field: GuidanceField | None = None
+        self._graph: LaneGraph | None = None
+        self._graph_key: Any = None
+        self._waypoints: list[str] = []
+        self._field_time = -math.inf
+        self._obstacle_since: dict[str, float] = {}
+        self._token_cache: dict[str, tuple[str, ...]] = {}
+        self._pending_goal: str | None = None
+        self._dyn_seen: int | None = None
+        self._priority: tuple[str, ...] = ()
+        #: half-planes (n, c) of the area the centre keeps to (see terminal_guidance), or None
+        self._keep: tuple[Any, Any] | None = None
+        self._keep_cache: dict[str, Any] = {}
+        #: the field without unknown obstacles (progress is measured along it) and its inputs' key
+        self.static_field: GuidanceField | None = None
+        self._static_key: Any = None
+        #: (time, area) of the unknown obstacles seen at each rebuild, for obstacle_memory s
+        self._memory: deque[tuple[float, BaseGeometry]] = deque()
+
+    # -- mission -------------------------------------------------------------------------------------
+    def set_goal(self, bm: Any, goal_id: str) -> None:
+        """The mission sends the robot to ``goal_id``: the behavior map's destination becomes the goal now
+        (so that nothing is left pointing at an old waypoint); the route is planned at the next tick,
+        once the robot's pose is known."""
+        self._clear_waypoints(bm)
+        bm.set_destination(goal_id)
+        self.state = NavigationState(goal=goal_id, status="planning")
+        self.field = self.static_field = None
+        self._static_key = None
+        self._pending_goal = goal_id
+
+    # -- per tick --------------------------------------------------------------------------------------
+    def match_mpc(self, mpc_settings: Any) -> None:
+        """Take the AvoidArea penalty of the MPC (``w_avoid``, ``avoid_margin``, ``w_cost_to_go``, ``dt``,
+        ``radius``) into the field's avoid costs (see :attr:`NavigationSettings.avoid_kappa`)."""
+        m = mpc_settings
+        kappa = self.settings.avoid_overestimate * m.w_avoid / max(m.w_cost_to_go * m.dt, 1e-9)
+        reach = self.v_max * m.horizon * m.dt + m.radius
+        self.settings = replace(self.settings, avoid_kappa=kappa, avoid_offset=m.radius + m.avoid_margin,
+                                speed_zone_reach=reach)
+
+    def update(self, bm: Any, x: float, y: float, now: float, priority: Sequence[str] = ()) -> dict[str, Any]:
+        """Plan, advance legs, re-route and rebuild the field as needed, for the robot at (x, y) (m) at
+        time ``now`` (s) under the intention ``priority`` (highest first; it decides which avoid areas
+        cost more, as in Algorithm 3). Returns diagnostics (plain values). Changes of the destination
+        regenerate the behavior map at its next read."""
+        st = self.settings
+        self._priority = tuple(priority)
+        info: dict[str, Any] = {}
+        goal = self.state.goal
+        if goal is None or goal not in bm.store:
+            return info
+        graph = self._lane_graph(bm)
+        if st.routing and graph is not None and (self._pending_goal is not None or self.state.route is None
+                                                  and self.state.status == "planning"):
+            self._plan(bm, graph, x, y)
+        self._pending_goal = None
+        if self.state.route is not None:
+            self._advance(bm, graph, x, y)
+        self._keep = self._keep_area(graph, x, y) if st.keep_lane else None
+        if st.guidance:
+            t0 = time.perf_counter()
+            rebuilt = self._refresh_field(bm, graph, x, y, now)
+            if rebuilt:
+                info["guidance_build_ms"] = (time.perf_counter() - t0) * 1e3
+                if self.field is not None and not self.field.reachable(x, y) and st.routing and graph is not None:
+                    if self._reroute(bm, graph, x, y, now):
+                        t1 = time.perf_counter()
+                        self._refresh_field(bm, graph, x, y, now, force=True)
+                        info["guidance_build_ms"] += (time.perf_counter() - t1) * 1e3
+                    else:   # no way round: guide up to the blockage and wait there (static field)
+                        self.field = self.static_field
+        info.update(self.state.to_dict())
+        return info
+
+    def unreachable_goals(self, bm: Any, goals: Sequence[str]) -> list[str]:
+        """The goals of ``goals`` that no drivable SA (lane) overlaps: no route can ever end there. For a
+        check before a run starts (:func:`kgcop.sim.runner.run_scenario` refuses them)."""
+        graph = self._lane_graph(bm)
+        out = []
+        for g in goals:
+            if g in bm.store and (graph is None or not graph.lanes_of(bm.store.get(g).geometry)):
+                out.append(g)
+        return out
+
+    def directions(self, bm: Any, bas: Sequence[Any], x: float, y: float) -> list[Any]:
+        """``bas`` with the direction of drive BAs whose SB says ``toward_destination`` replaced by the
+        field's descent direction at (x, y); other BAs unchanged (the same objects)."""
+        f = self.field
+        if f is None or not self.settings.direction_field:
+            return list(bas)
+        d = None
+        out = []
+        drive = bm.knowledge.control.drive_types
+        for ba in bas:
+            if ba.EB_type not in drive or ba.semantic_behavior is None:
+                out.append(ba)
+                continue
+            labels = self._token_labels(bm, ba.semantic_behavior)
+            if not labels:
+                out.append(ba)
+                continue
+            if d is None:
+                d = f.direction(x, y, self.settings.lookahead) or False
+            if d is False:
+                out.append(ba)
+                continue
+            values = tuple(d if t in labels else v for t, v in zip(ba.EB_parameter_type, ba.EB_parameter_value))
+            new = replace(ba, EB_parameter_value=values)
+            new._polygon = ba.polygon
+            out.append(new)
+        return out
+
+    def distance_to_go(self, x: float, y: float) -> float | None:
+        """The field's cost-to-go at (x, y) (m, map frame) as the distance (m) it takes at ``v_max``
+        (for the loop's progress monitor), or None without a field or where the goal is out of reach."""
+        f = self.static_field
+        if f is None or not f.reachable(x, y):
+            return None
+        return f.value(x, y) * self.v_max
+
+    @property
+    def terminal_guidance(self) -> Guidance | None:
+        """What the MPC's CostToGo objective gets (None when off or not available): the field and, with
+        ``keep_lane``, the half-planes of the current leg's lane grown by ``radius - lane_overlap``."""
+        if self.field is None or not self.settings.terminal_cost:
+            return None
+        keep = self._keep
+        return Guidance(self.field, *(keep if keep is not None else (None, None)))
+
+    # -- lanes and routes ------------------------------------------------------------------------------
+    def _lane_graph(self, bm: Any) -> LaneGraph | None:
+        classes = bm.drive_classes()
+        lanes = [sa for cls in classes for sa in bm.store.static_by_class(cls)
+                 if not sa.annotations.get("route_waypoint")]
+        key = tuple(sorted((sa.id, id(sa.geometry)) for sa in lanes))
+        if key != self._graph_key:
+            self._graph_key = key
+            self._graph = None
+            if lanes:
+                self._graph = LaneGraph([_lane(sa) for sa in lanes if sa.geometry.area > 0], self.radius,
+                                        self.v_max)
+        return self._graph
+
+    def _plan(self, bm: Any, graph: LaneGraph, x: float, y: float) -> None:
+        goal_geom = bm.store.get(self.state.goal).geometry
+        try:
+            route = graph.route((x, y), goal_geom, blocked_lanes=self.state.blocked_lanes,
+                                blocked_portals=self.state.blocked_portals)
+        except NoRoute as exc:
+            self.state.route = None
+            self.state.status = f"no_route: {exc}"
+            return
+        self._set_route(bm, route)
+
+    def _set_route(self, bm: Any, route: Route) -> None:
+        self._clear_waypoints(bm)
+        self.state.route = route
+        self.state.leg = 0
+        self.state.status = "route: " + route.describe()
+        for k, leg in enumerate(route.legs[:-1]):
+            wid = f"{WAYPOINT_PREFIX}{leg.lane}|{leg.next_lane}#{k}"
+            target = leg.target if leg.target.geom_type == "Polygon" else leg.target.convex_hull
+            bm.add_sa(wid, "Goal", target, {"route_waypoint": True})
+            self._waypoints.append(wid)
+        self._static_key = None
+        self._apply_leg(bm)
+
+    def _apply_leg(self, bm: Any) -> None:
+        route = self.state.route
+        if route is None:
+            return
+        k = self.state.leg
+        if k < len(route.legs) - 1:
+            bm.set_destination(self._waypoints[k])
+        else:
+            bm.set_destination(self.state.goal)
+
+    def _advance(self, bm: Any, graph: LaneGraph | None, x: float, y: float) -> None:
+        route = self.state.route
+        if route is None or graph is None:
+            return
+        disc = Point(x, y).buffer(max(self.radius - self.settings.advance_overlap, 1e-3), quad_segs=8)
+        moved = False
+        while self.state.leg < len(route.legs) - 1:
+            nxt = route.legs[self.state.leg].next_lane
+            if nxt is None or nxt not in graph.lanes or not graph.lanes[nxt].polygon.intersects(disc):
+                break
+            self.state.leg += 1
+            moved = True
+        if moved:
+            self._apply_leg(bm)
+            self._static_key = None
+
+    def _keep_area(self, graph: LaneGraph | None, x: float, y: float) -> tuple[Any, Any] | None:
+        """Half-planes of the current leg's lane grown by radius - lane_overlap (without a route: of the
+        lane the centre is on), cached per lane."""
+        if graph is None:
+            return None
+        route = self.state.route
+        if route is not None:
+            lane_id = route.legs[min(self.state.leg, len(route.legs) - 1)].lane
+        else:
+            here = graph.lanes_at(x, y, radius=0.0)
+            if not here:
+                return None
+            lane_id = here[0]
+        key = (lane_id, id(graph))
+        if self._keep_cache.get("key") != key:
+            grown = graph.lanes[lane_id].polygon.buffer(max(0.0, self.radius - self.settings.lane_overlap),
+                                                         quad_segs=4, join_style="mitre")
+            self._keep_cache = {"key": key, "value": keep_halfplanes(grown)}
+        return self._keep_cache["value"]
+
+    def _clear_waypoints(self, bm: Any) -> None:
+        for wid in self._waypoints:
+            if wid in bm.store:
+                if bm.destination == wid and self.state.goal is not None and self.state.goal in bm.store:
+                    bm.set_destination(self.state.goal)
+                bm.remove_sa(wid)
+        self._waypoints = []
+
+    def _region(self, graph: LaneGraph | None, bm: Any) -> tuple[BaseGeometry, BaseGeometry] | None:
+        """(region the centre may be in, the lanes themselves) for the rest of the route."""
+        goal_geom = bm.store.get(self.state.goal).geometry
+        if graph is None:
+            return None
+        route = self.state.route
+        if route is not None:
+            first = max(0, self.state.leg - 1)
+            ids = list(dict.fromkeys(leg.lane for leg in route.legs[first:]))
+        else:   # no route: the lanes that hold the goal (the behavior map's own notion)
+            ids = graph.lanes_of(goal_geom)
+        if not ids:
+            return None
+        lanes = shapely.union_all([graph.lanes[i].polygon for i in ids])
+        margin = max(0.0, self.radius - self.settings.lane_overlap)
+        return lanes.buffer(margin, quad_segs=4, join_style="mitre"), lanes
+
+    # -- the field ---------------------------------------------------------------------------------------
+    def _binding(self, intention: str, drive_intention: str) -> bool:
+        """Whether an avoid area of ``intention`` keeps its AvoidArea objective and speed limit against a
+        drive area of ``drive_intention`` under the current priority (Algorithm 3: the higher intention
+        wins per input type and per function_id; ties keep both)."""
+        prio = self._priority
+        rank = {name: i for i, name in enumerate(prio)}
+        return rank.get(intention, len(prio)) <= rank.get(drive_intention, len(prio))
+
+    def _inputs(self, bm: Any, now: float) -> tuple[list, list, list, list]:
+        """(no-enter areas, avoid hinges (area, offset, kappa), speed zones (area, m/s), unknown obstacles
+        seen for ``obstacle_persistence`` s) for the field, from the behavior map's BAs. The first list
+        holds the areas of map SAs and injected BAs only; obstacles are the last list."""
+        st = self.settings
+        blocked, costly, zones, obstacles = [], [], [], []
+        spec = bm.knowledge.control     # what BAs of an EB type do, from the functions of its EB control
+        keep_out, drive = spec.keep_out_types, spec.drive_types
+        avoid, limited = spec.eb_types_with("AvoidArea"), spec.speed_limited_types
+        all_bas = bm.bas
+        drive_intentions = {ba.intention_type for ba in all_bas if ba.EB_type in drive}
+        drive_intention = drive_intentions.pop() if len(drive_intentions) == 1 else "Progress"
+        offset = st.avoid_offset if st.avoid_offset is not None else self.radius + 0.3
+        seen_obstacles = set()
+        for ba in all_bas:
+            srcs = [bm.store.get(s) for s in ba.source_sas if s in bm.store]
+            if any(c in sa.classes for sa in srcs for c in st.moving_classes):
+                continue
+            if ba.expires_at is not None and ba.expires_at <= now:
+                continue
+            if any(c in sa.classes for sa in srcs for c in st.obstacle_classes):
+                for sa in srcs:
+                    seen_obstacles.add(sa.id)
+                    self._obstacle_since.setdefault(sa.id, now)
+                if ba.EB_type in keep_out and all(now - self._obstacle_since.get(sa.id, now) >= st.obstacle_persistence
+                                                    for sa in srcs):
+                    obstacles.append(ba.polygon)
+                continue
+            if ba.EB_type in keep_out:
+                blocked.append(ba.polygon)
+            elif ba.EB_type in avoid and self._binding(ba.intention_type, drive_intention):
+                if st.avoid_kappa:
+                    costly.append((ba.polygon, offset, float(st.avoid_kappa)))
+                lim = ba.parameter("translational speed limit") if ba.EB_type in limited else None
+                if lim is not None:
+                    zone = ba.polygon.buffer(st.speed_zone_reach, quad_segs=4) if st.speed_zone_reach > 0 \
+                        else ba.polygon
+                    zones.append((zone, float(lim)))
+            elif ba.EB_type in drive and ba.semantic_behavior is None:   # an injected drive area
+                lim = ba.parameter("translational speed limit")
+                if lim is not None:
+                    zones.append((ba.polygon, float(lim)))
+        for sid in list(self._obstacle_since):
+            if sid not in seen_obstacles:
+                del self._obstacle_since[sid]
+        return blocked, costly, zones, obstacles
+
+    def _refresh_field(self, bm: Any, graph: LaneGraph | None, x: float, y: float, now: float,
+                       force: bool = False) -> bool:
+        """Rebuild what is out of date: the *static* field (map SAs and injected areas; the progress
+        monitor measures along it, so that a changing view of an obstacle cannot pass for progress) when
+        the route, leg, map or injected areas change; the field the MPC gets (with the unknown obstacles
+        remembered for ``obstacle_memory`` s) at most every ``refresh_period`` s while there are any.
+        Returns whether anything was rebuilt."""
+        st = self.settings
+        static_key = (self.state.goal, self.state.route.nodes if self.state.route else None, self.state.leg,
+                      bm.generation, bm.injected_ids, self._priority)
+        stale = force or static_key != self._static_key
+        dyn_due = now - self._field_time >= st.refresh_period and bm.store.dynamic_version != self._dyn_seen
+        if not stale and not (dyn_due and (self._obstacle_since or self._memory)):
+            return False
+        region = self._region(graph, bm)
+        if region is None:
+            self.field = self.static_field = None
+            self._static_key = static_key
+            return False
+        area, lanes = region
+        goal_geom = bm.store.get(self.state.goal).geometry
+        outside = area.difference(lanes)
+        lane_cost = [(outside, st.outside_lane_factor)] if st.outside_lane_factor > 1.0 and not outside.is_empty \
+            else []
+        target = arrival_region(goal_geom, self.radius)
+        blocked, hinges, zones, obstacles = self._inputs(bm, now)
+
+        def build(extra: list) -> GuidanceField:
+            return build_field(area, target, v_max=self.v_max, radius=self.radius, blocked=[*blocked, *extra],
+                               costly=lane_cost, hinges=hinges, speed_zones=zones, h=st.cell, max_cells=st.max_cells,
+                               clearance=st.clearance, clearance_factor=st.clearance_factor,
+                               arrival_bonus=st.arrival_bonus)
+
+        ms = 0.0
+        if stale or self.static_field is None:
+            self.static_field = build([])
+            self._static_key = static_key
+            ms += self.static_field.build_ms
+        # unknown obstacles: what was seen in the last obstacle_memory s (a partly seen box grows as the
+        # robot sees more of it, instead of the field flipping with each view)
+        if obstacles:
+            self._memory.append((now, shapely.union_all(obstacles)))
+        while self._memory and now - self._memory[0][0] > st.obstacle_memory:
+            self._memory.popleft()
+        remembered = [g for _, g in self._memory]
+        if remembered:
+            f = build(remembered)
+            ms += f.build_ms
+            self.field = f
+        else:
+            self.field = self.static_field
+        if self.field is not None and self.field.reachable(x, y) and self.state.status.startswith("blocked") \
+                and self.state.route is not None:
+            self.state.status = "route: " + self.state.route.describe()     # the way is open again
+        self._field_time = now
+        self._dyn_seen = bm.store.dynamic_version
+        self.state.field_builds += 1
+        self.state.last_build_ms = ms
+        return True
+
+    def _reroute(self, bm: Any, graph: LaneGraph, x: float, y: float, now: float) -> bool:
+        """The field cannot reach the goal: exclude the route's lanes that are closed and plan again.
+        Returns whether a new route was set."""
+        route = self.state.route
+        if route is None:
+            self.state.status = "blocked: the goal cannot be reached from here"
+            return False
+        blocked, _, _, obstacles = self._inputs(bm, now)
+        blocked = [*blocked, *obstacles, *(g for _, g in self._memory)]
+        grow = max(0.0, self.radius - 0.5 * self.settings.cell)
+        obstacles = shapely.union_all([shapely.buffer(b, grow, quad_segs=4) for b in blocked]) if blocked else None
+        margin = max(0.0, self.radius - self.settings.lane_overlap)
+        closed = []
+        entry: BaseGeometry = Point(x, y).buffer(0.05)
+        for leg in route.legs[self.state.leg:]:
+            lane = graph.lanes[leg.lane].polygon.buffer(margin, quad_segs=4, join_style="mitre")
+            free = lane.difference(obstacles) if obstacles is not None else lane
+            exit_ = arrival_region(leg.target, self.radius) if leg.portal is None else leg.target
+            parts = [g for g in getattr(free, "geoms", [free]) if g.intersects(entry)]
+            if not any(p.intersects(exit_) for p in parts):
+                closed.append(leg)
+            entry = leg.target
+        if not closed:
+            self.state.status = "blocked: the field finds no way although every lane of the route is open"
+            return False
+        for leg in closed:
+            if leg.lane in graph.lanes_at(x, y):
+                if leg.portal is not None:
+                    self.state.blocked_portals.add(leg.portal.id)
+                else:
+                    self.state.blocked_lanes.add(leg.lane)
+            else:
+                self.state.blocked_lanes.add(leg.lane)
+        try:
+            new = graph.route((x, y), bm.store.get(self.state.goal).geometry,
+                              blocked_lanes=self.state.blocked_lanes, blocked_portals=self.state.blocked_portals)
+        except NoRoute as exc:
+            self.state.status = f"blocked: {exc} (closed: {', '.join(leg.lane for leg in closed)})"
+            return False
+        if new.nodes == route.nodes:
+            self.state.status = "blocked: no other route"
+            return False
+        self._set_route(bm, new)
+        self.state.status = "rerouted: " + new.describe()
+        return True
+
+    def _token_labels(self, bm: Any, sb: str) -> tuple[str, ...]:
+        if sb not in self._token_cache:
+            try:
+                self._token_cache[sb] = tuple(bm.token_parameters(sb))
+            except Exception:  # noqa: BLE001 - an unknown SB has no tokens
+                self._token_cache[sb] = ()
+        return self._token_cache[sb]
+
+
+def _lane(sa: Any) -> Lane:
+    d = sa.annotations.get("direction")
+    direction = None
+    if d is not None:
+        try:
+            n = math.hypot(float(d[0]), float(d[1]))
+            direction = (float(d[0]) / n, float(d[1]) / n) if n > 0 else None
+        except (TypeError, ValueError, IndexError):
+            direction = None
+    lim = sa.annotations.get("speed_limit")
+    try:
+        lim = float(lim) if lim is not None else None
+    except (TypeError, ValueError):
+        lim = None
+    return Lane(sa.id, sa.geometry, direction, lim)

@@ -1,0 +1,97 @@
+"""The pure parts of the liveness layer: the lane graph (kgcop.routing) and the cost-to-go field
+(kgcop.guidance), on plain shapely geometry."""
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from shapely.geometry import Point, box, shape
+
+from kgcop.runtime.guidance import arrival_region, build_field, cost_to_go, is_arrived, keep_halfplanes
+from kgcop.resources import data_dir
+from kgcop.runtime.routing import Lane, LaneGraph, NoRoute
+
+
+def paper_lanes() -> tuple[list[Lane], dict]:
+    doc = json.loads((data_dir() / "maps" / "paper_lab.geojson").read_text())
+    lanes, goals = [], {}
+    for f in doc["features"]:
+        p = f["properties"]
+        if p["SA_type"] == "Lane":
+            lanes.append(Lane(p["id"], shape(f["geometry"]), tuple(p["direction"])))
+        elif p["SA_type"] == "Goal":
+            goals[p["id"]] = shape(f["geometry"])
+    return lanes, goals
+
+
+def test_routes_on_the_paper_map_follow_the_lane_directions():
+    lanes, goals = paper_lanes()
+    g = LaneGraph(lanes, radius=0.3)
+    start = (2.5, 11.25)            # on L1, heading east
+    assert g.route(start, goals["G1"]).lanes == ("L1",)
+    assert g.route(start, goals["G2"]).lanes == ("L1", "L2")
+    assert g.route(start, goals["G6"]).lanes == ("L1", "L2", "L7")
+    # L3 runs north and L6 north: G3 (on L4, eastbound) is reached round the loop, not down L3 or L6
+    assert g.route(start, goals["G3"]).lanes == ("L1", "L2", "L5", "L3", "L4")
+    leg = g.route(start, goals["G2"]).legs[0]
+    assert leg.portal is not None and leg.next_lane == "L2" and lanes[0].polygon.covers(leg.target)
+
+
+def test_portals_need_room_for_the_footprint_and_blocked_lanes_are_avoided():
+    a = Lane("A", box(0, 0, 10, 2))
+    b = Lane("B", box(10, 0, 20, 2))
+    narrow = Lane("N", box(10, 2, 10.4, 8))         # touches A and B over 0.4 m only
+    c = Lane("C", box(9, 1.5, 11, 8))
+    g = LaneGraph([a, b, narrow], radius=0.3)
+    assert all("N" not in (p.a, p.b) for p in g.portals.values())
+    assert g.route((1, 1), box(18, 0.5, 19, 1.5)).lanes == ("A", "B")
+    g2 = LaneGraph([a, b, c], radius=0.3)
+    with pytest.raises(NoRoute):
+        g2.route((1, 1), box(18, 0.5, 19, 1.5), blocked_portals=[p.id for p in g2.portals.values() if "B" in (p.a, p.b)])
+
+
+def test_cost_to_go_is_close_to_the_euclidean_distance_in_open_space():
+    n, h = 81, 0.1
+    cost = np.ones((n, n))
+    start = np.full((n, n), np.inf)
+    start[40, 40] = 0.0
+    V, passes = cost_to_go(cost, start, h)
+    jj, ii = np.meshgrid(np.arange(n), np.arange(n))
+    d = np.hypot(jj - 40, ii - 40) * h
+    ratio = V[d > 0.5] / d[d > 0.5]
+    assert ratio.min() >= 1.0 - 1e-9 and ratio.max() <= 1.0825      # the 8-neighbour metric
+    assert passes <= 3
+
+
+def test_field_goes_round_an_obstacle_and_slopes_back_into_the_free_region():
+    lane = box(0, 0, 12, 3)
+    wall = box(5, 0.8, 5.4, 3.2)                       # leaves a 0.8 m gap at the bottom
+    f = build_field(lane, arrival_region(box(10, 0.5, 11.5, 2.5), 0.3), v_max=1.0, radius=0.3, blocked=[wall],
+                    h=0.1, angle=0.0)
+    assert f.reachable(2.0, 1.5)
+    assert f.value(2.0, 1.5) > (10.3 - 2.0)            # longer than the straight line
+    d = f.direction(4.2, 1.8, lookahead=1.0)
+    assert d is not None and d[1] < -0.3                # heads down toward the gap
+    # next to the grown wall the field rises into it
+    assert f.value(4.9, 2.0) > f.value(4.5, 2.0) - 0.1
+    assert f.in_target(10.7, 1.5) and f.value(10.7, 1.5) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_arrival_centre_inside_counts_only_for_goals_smaller_than_the_footprint():
+    big, small = box(0, 0, 2, 2), box(0, 0, 0.4, 0.5)
+    assert is_arrived(big, 1.0, 1.0, 0.3) and not is_arrived(big, 0.2, 1.0, 0.3)
+    assert is_arrived(small, 0.2, 0.25, 0.3) and not is_arrived(small, 0.6, 0.25, 0.3)
+    assert arrival_region(small, 0.3).equals(small)
+    assert arrival_region(big, 0.3).area == pytest.approx(1.4 * 1.4, rel=0.02)
+
+
+def test_keep_halfplanes_contain_the_area():
+    area = box(0, 0, 4, 2).buffer(0.25, join_style="mitre")
+    n, c = keep_halfplanes(area)
+    for p in ((0, 0), (4, 2), (-0.2, 1.0), (2, 2.2)):
+        assert np.all(n @ np.asarray(p, dtype=float) <= c + 1e-9)
+    assert np.any(n @ np.array([2.0, 3.0]) > c)
+    assert math.isclose(float(np.max(n @ np.array([2.0, 2.25]) - c)), 0.0, abs_tol=1e-9)
+    assert Point(2, 1).within(area)
