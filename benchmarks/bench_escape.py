@@ -17,8 +17,8 @@ import functools
 
 import numpy as np
 
-from kgcop.runtime.mpc import MPCSettings
 from kgcop.resources import data_dir
+from kgcop.runtime.mpc import MPCSettings
 from kgcop.sim import runner
 from kgcop.sim.scenario import load_scenario
 

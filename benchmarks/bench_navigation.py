@@ -15,8 +15,8 @@ import argparse
 
 import numpy as np
 
-from kgcop.runtime.navigation import NavigationSettings
 from kgcop.resources import data_dir
+from kgcop.runtime.navigation import NavigationSettings
 from kgcop.sim.runner import run_scenario
 from kgcop.sim.scenario import load_scenario
 

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, box, shape
 
-from kgcop.runtime.guidance import arrival_region, build_field, cost_to_go, is_arrived, keep_halfplanes
 from kgcop.resources import data_dir
+from kgcop.runtime.guidance import arrival_region, build_field, cost_to_go, is_arrived, keep_halfplanes
 from kgcop.runtime.routing import Lane, LaneGraph, NoRoute
 
 
