@@ -182,7 +182,8 @@ def _split_simple(geom) -> list:
 
 
 def _run(path: Path, **kw):
-    return run_scenario(load_scenario(path), progress=False, **kw)
+    # outcomes, not timing: no per-tick deadline (a loaded test machine would trip it)
+    return run_scenario(load_scenario(path), progress=False, wall_clock=False, **kw)
 
 
 def _assert_safe(result) -> None:
@@ -235,6 +236,11 @@ def test_one_way_lane_against_the_goal_has_no_route(tmp_path):
     result = _run(t_junction(tmp_path, SAFETY_FIRST, goal_lane_direction=(0.0, 1.0)))
     _assert_safe(result)
     assert _reached(result) == []
+    # it says why, and ends early instead of idling to the scenario's duration
+    stands = result.summary["standstills"]
+    assert stands and "no route" in stands[-1]["reason"] and stands[-1]["duration"] >= 2.0
+    assert result.ended.startswith("cannot reach G") and "no route" in result.ended
+    assert result.records[-1].t < result.scenario.duration - 1.0
 
 
 @pytest.mark.parametrize("priority", [SAFETY_FIRST, PROGRESS_FIRST], ids=["safety_first", "progress_first"])

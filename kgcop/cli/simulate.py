@@ -86,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     reached = ", ".join(f"{g['id']} at {g['t']:.1f} s" for g in s["goals_reached"]) or "none"
     print(printable(f"{scn.name}: goals reached {reached}; collisions {s['collisions']['ticks']}; "
                     f"no-enter entries {s['no_enter']['entries']}; fallbacks {s['solver']['fallbacks']}; "
-                    f"tick median {s['tick_time_ms']['median']:.1f} ms, p95 {s['tick_time_ms']['p95']:.1f} ms"))
+                    f"tick median {s['tick_time_ms']['median']:.1f} ms, p95 {s['tick_time_ms']['p95']:.1f} ms"
+                    + _standing(s)))
     for f in written:
         print(printable(f"  wrote {f}"))
     if args.mcap:
@@ -94,6 +95,15 @@ def run(args: argparse.Namespace) -> int:
     for failure in result.failures:
         print(printable(f"  EXPECTATION FAILED: {failure}"))
     return EXIT_OK if result.ok else EXIT_INVALID
+
+
+def _standing(summary: dict) -> str:
+    """The one-line summary's tail: why the robot stood still last, when it did not reach every goal."""
+    stands = summary.get("standstills") or []
+    if summary.get("all_goals_reached") or not stands:
+        return ""
+    last = stands[-1]
+    return f"; stood still from {last['start']:.1f} s for {last['duration']:.1f} s: {last['reason']}"
 
 
 def _run_fleet(args: argparse.Namespace, scn: object) -> int:
@@ -127,7 +137,8 @@ def _run_fleet(args: argparse.Namespace, scn: object) -> int:
         rs = res.summary
         reached = ", ".join(f"{g['id']} at {g['t']:.1f} s" for g in rs["goals_reached"]) or "none"
         print(printable(f"{scn.name} / {rid}: goals reached {reached}; collisions {rs['collisions']['ticks']}; "  # type: ignore[attr-defined]
-                        f"no-enter entries {rs['no_enter']['entries']}; fallbacks {rs['solver']['fallbacks']}"))
+                        f"no-enter entries {rs['no_enter']['entries']}; fallbacks {rs['solver']['fallbacks']}"
+                        + _standing(rs)))
     print(printable(f"robot-robot contacts: {s['robot_contacts']['ticks']} tick(s)"))
     for f in written:
         print(printable(f"  wrote {f}"))

@@ -511,7 +511,8 @@ class Navigator:
         Returns whether a new route was set."""
         route = self.state.route
         if route is None:
-            self.state.status = "blocked: the goal cannot be reached from here"
+            if not self.state.status.startswith("no_route"):   # keep the planner's reason
+                self.state.status = "blocked: the goal cannot be reached from here"
             return False
         blocked, _, _, obstacles = self._inputs(bm, now)
         blocked = [*blocked, *obstacles, *(g for _, g in self._memory)]

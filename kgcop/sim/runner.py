@@ -31,6 +31,7 @@ from kgcop.runtime.navigation import NavigationSettings
 from kgcop.runtime.priority import parse_priority
 from kgcop.runtime.state import Command, DetectedHuman, DetectedRobot, Perception, RobotState
 from kgcop.sim.metrics import RunMetrics
+from kgcop.sim.standstill import StandstillLog
 from kgcop.sim.scenario import (
     AddBehaviorArea,
     FleetMember,
@@ -313,6 +314,8 @@ class RobotRun:
         self.injected: dict[str, str] = {}   # scenario BA id -> behavior map id
         self.done_at: float | None = None
         self._stopped_ticks = 0
+        #: the standstills of the run and why (``summary.json``'s ``standstills``)
+        self.standstills = StandstillLog(radius=self.robot.radius)
 
     @property
     def done(self) -> bool:
@@ -404,6 +407,8 @@ class RobotRun:
                     loop.set_destination(goals[self.goal_index])
                 else:
                     self.done_at = world.t
+        if self.done_at is None:
+            self.standstills.update(world.t, command, diag, bm, world.state.x, world.state.y)
         return before, measured
 
     def result(self, ended: str | None) -> RunResult:
@@ -412,6 +417,8 @@ class RobotRun:
         summary = {"scenario": scn.name, "file": str(scn.path), "priority": list(loop.priority),
                    "goals": list(self.goals), "all_goals_reached": self.goal_index >= len(self.goals) and bool(self.goals),
                    **self.metrics.summary()}
+        summary["standstills"] = [dict(e) for e in self.standstills.entries]
+        summary["ended"] = ended
         if self.shared is not None:
             summary["store"] = self.shared.close()
         failures = scn.expect.check(summary) if scn.expect is not None else []
@@ -424,9 +431,12 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
                  frame_every: int = 0, solver: str = "ipopt", stop_when_done: bool = True,
                  on_tick: Callable[[TickDiagnostics], None] | None = None, graph: Any = None,
                  observer: Callable[[Step], str | None] | None = None, wall_clock: bool = True,
-                 store: StoreSpec | None = None, navigation: NavigationSettings | bool | None = None) -> RunResult:
+                 store: StoreSpec | None = None, navigation: NavigationSettings | bool | None = None,
+                 end_when_stuck: bool = True) -> RunResult:
     """Simulate ``scn`` in closed loop and measure it (one robot; a fleet scenario: :func:`run_fleet`).
     ``navigation``: the navigator's settings (:func:`build_loop`; False: the paper's method alone).
+    ``end_when_stuck``: end the run (:attr:`RunResult.ended` says why, with the standstill's reason) once
+    the robot has stood ``STUCK_TIME`` s short of its goals in a world that will not change any more.
 
     ``priority`` overrides the scenario's priority; ``progress`` shows a progress bar (default: when
     stderr is a terminal); ``frame_every`` > 0 keeps a snapshot every that many ticks for an animation;
@@ -450,6 +460,7 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
         from kgcop.store.sync import SharedMap
         shared = SharedMap(store.url, loop.behavior_map, robot_id=store.robot_id, tsq=store.tsq).start(now=0.0)
     run = RobotRun(scn, loop, frame_every=frame_every, shared=shared)
+    quiet_after = _quiet_after(scn)
     show = sys.stderr.isatty() if progress is None else progress
     from kgcop.progress import bar
     progress_bar = bar(scn.n_ticks, desc=scn.name, unit="tick", enabled=show)
@@ -469,10 +480,35 @@ def run_scenario(scn: Scenario, *, priority: str | Sequence[str] | None = None, 
                                   measured=measured, done=run.done, scan=scan, perception=perception))
         if ended is None and stop_when_done and run.done_at is not None and world.t >= run.done_at + 1.0:
             ended = "all goals reached"
+        if ended is None and end_when_stuck and run.done_at is None and run.goals:
+            ended = _stuck(run, quiet_after)
         if ended is not None:
             break
     progress_bar.close()
     return run.result(ended)
+
+
+#: :func:`run_scenario` ends a run whose robot has stood this long (s) in a world that no longer changes
+STUCK_TIME = 6.0
+
+
+def _quiet_after(scn: Scenario) -> float:
+    """When (s) the scenario's world stops changing by itself: every scripted human at the end of its
+    path, every event (and the dropout or injected BA it starts) over."""
+    return max([0.0, *(h.end_time for h in scn.humans),
+                *(e.at + (getattr(e, "duration", None) or 0.0) for e in scn.events)])
+
+
+def _stuck(run: RobotRun, quiet_after: float) -> str | None:
+    """The reason to end the run now — the robot has stood ``STUCK_TIME`` s, nothing will change any
+    more (no scripted motion or event to come, no injected BA to expire) — or None."""
+    t = run.world.t
+    if run.standstills.standing_for < STUCK_TIME - 1e-9 or t <= quiet_after + run.scn.dt:
+        return None
+    if any(b.expires_at is not None and b.expires_at > t for b in run.bm.bas):
+        return None
+    goal = run.goals[run.goal_index] if run.goal_index < len(run.goals) else run.goals[-1]
+    return f"cannot reach {goal}: {run.standstills.current['reason']} (standing {STUCK_TIME:g} s, nothing left to change)"
 
 
 @dataclass
