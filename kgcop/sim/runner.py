@@ -31,7 +31,6 @@ from kgcop.runtime.navigation import NavigationSettings
 from kgcop.runtime.priority import parse_priority
 from kgcop.runtime.state import Command, DetectedHuman, DetectedRobot, Perception, RobotState
 from kgcop.sim.metrics import RunMetrics
-from kgcop.sim.standstill import StandstillLog
 from kgcop.sim.scenario import (
     AddBehaviorArea,
     FleetMember,
@@ -42,6 +41,7 @@ from kgcop.sim.scenario import (
     SetPriority,
     StoreSpec,
 )
+from kgcop.sim.standstill import StandstillLog
 from kgcop.sim.world import KIND_HUMAN, KIND_ROBOT, KIND_UNKNOWN, Obstacle, OtherRobot, World
 
 #: map SA classes that are physical bodies in the simulated world (the laser sees them, they collide);
