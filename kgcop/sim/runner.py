@@ -501,11 +501,16 @@ def _quiet_after(scn: Scenario) -> float:
 
 def _stuck(run: RobotRun, quiet_after: float) -> str | None:
     """The reason to end the run now — the robot has stood ``STUCK_TIME`` s, nothing will change any
-    more (no scripted motion or event to come, no injected BA to expire) — or None."""
+    more (no scripted motion or event to come, no injected BA to expire) and it does not stand for a
+    safe stop that may pass (a solver, deadline or sensor trouble; the loop's no-progress stop counts) —
+    or None."""
     t = run.world.t
     if run.standstills.standing_for < STUCK_TIME - 1e-9 or t <= quiet_after + run.scn.dt:
         return None
     if any(b.expires_at is not None and b.expires_at > t for b in run.bm.bas):
+        return None
+    fallback = run.records[-1].fallback if run.records else None
+    if fallback and not fallback.startswith("no_progress"):   # a solver or sensor trouble may pass
         return None
     goal = run.goals[run.goal_index] if run.goal_index < len(run.goals) else run.goals[-1]
     return f"cannot reach {goal}: {run.standstills.current['reason']} (standing {STUCK_TIME:g} s, nothing left to change)"
