@@ -138,9 +138,22 @@ def test_default_monitors_are_the_papers():
     mons = {m.eb_type: m for m in default_spec().monitors}
     assert str(mons["drive"]) == "{FSQ: Intersects, first_argument: BA_drive, second_argument: SA_robot}"
     assert (mons["stop"].fsq, mons["stop"].region) == ("Contains", "SA_robot")
-    assert (mons["avoid"].fsq, mons["avoid"].region) == ("Intersects", "LookAheadRegion")
+    # the paper states only the drive monitor; kgcop's avoid monitor looks 1 m round the footprint
+    assert (mons["avoid"].fsq, mons["avoid"].region) == ("Intersects", "ProximityRegion")
     assert (mons["no_enter"].fsq, mons["no_enter"].region) == ("Intersects", "LookAheadRegion")
     assert default_spec().default_priority == ("NoDamage", "CompleteTask", "Safety", "Progress")
+
+
+def test_avoid_area_is_relevant_within_the_proximity_distance_only():
+    """A wall's avoid area 1.25 m beside the robot's centre (0.95 m from its footprint) is relevant, one
+    1.5 m beside it is not, although both lie within the 1.8 m look-ahead region (§5.2.1's lane L1)."""
+    spec = default_spec()
+    near = box("near", "avoid", 1.25, -5, 1.5, 5, "Safety")
+    far = box("far", "avoid", 1.55, -5, 1.8, 5, "Safety")
+    fp, la = robot_footprint(0.0, 0.0, 0.3), lookahead_region(0, 0, 1.0, 15, 0.1, 0.3)
+    assert la.intersects(far.polygon)
+    assert spec.monitor([near, far], fp, la, robot_footprint(0.0, 0.0, 1.3)) == [near]
+    assert spec.monitor([near, far], fp, la) == [near]          # the default proximity is 1 m
 
 
 def test_stop_area_is_relevant_only_when_the_robot_is_fully_inside():

@@ -179,9 +179,9 @@ def test_nav2_speed_mask_follows_the_monitors_and_algorithm_3(world):
     # a drive area's monitor is Intersects(BA, SA_robot): its limit holds while the footprint (0.3 m) touches it
     assert at(3.0, 2.2) == pytest.approx(1.0)
     assert at(3.0, 2.5) == 0.0
-    # an avoid area's monitor is Intersects(BA, LookAheadRegion): 1 m/s x 15 x 0.1 s + 0.3 m = 1.8 m ahead
-    assert at(12.0 - 1.6, 1.0) == pytest.approx(0.3)
-    assert at(12.0 - 2.1, 1.0) == pytest.approx(1.0)
+    # an avoid area's monitor is Intersects(BA, ProximityRegion): the footprint (0.3 m) grown by 1 m
+    assert at(12.0 - 1.2, 1.0) == pytest.approx(0.3)
+    assert at(12.0 - 1.5, 1.0) == pytest.approx(1.0)
     # Algorithm 3 with Progress first: the drive area's 1 m/s wins over the avoid area's 0.3 m/s
     snap2 = take_snapshot([map_path], [sb], goal="G1", priority=PRIORITY_PROGRESS_FIRST)
     exp2 = compute_masks(snap2, resolution=0.05)

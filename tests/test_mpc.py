@@ -329,7 +329,7 @@ def test_infeasible_cop_falls_back_to_a_safe_stop():
     MaxAngleDiff constraints (here 5°, by editing the data) that no heading satisfies."""
     spec = _spec_with_replacement("5 deg")
     bas = [lane(rect(-5, -3, 5, 3), (1.0, 0.0), ba_id="east"), lane(rect(-5, -3, 5, 3), (-1.0, 0.0), ba_id="west"),
-           ba("avoid", "avoid", rect(1, 1, 2, 2), "Safety", DRIVE[:2], (0.8, 0.8))]
+           ba("avoid", "avoid", rect(0.5, 0.5, 1.5, 1.5), "Safety", DRIVE[:2], (0.8, 0.8))]
     ctl = Controller(spec, settings=ControllerSettings(mpc=untimed(), safety=RELAXED))
     ctl.last_command = Command(0.8, 0.5)
     cmd, diag = ctl.step((0.0, 0.0, 0.0), bas, limits=ROBOT)

@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
         raise exc.locate([*args.maps, *args.behaviors]) from None
     ctl = loop.controller
     regions = ctl.monitor_regions(x, y)
-    cop = build_cop(bas, regions.footprint, regions.lookahead, loop.priority, ctl.spec)
+    cop = build_cop(bas, regions.footprint, regions.lookahead, loop.priority, ctl.spec, regions.proximity)
     if args.format == "json":
         out = {"robot": {"x": x, "y": y, "theta": theta, "radius": args.radius},
                "destination": bm.destination,

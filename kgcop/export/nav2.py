@@ -19,8 +19,8 @@ of gray value p gives occ = 1 - p/255 (negate 0), and the mask value d in [0, 10
   d = 0 (white) is "no limit". The value of a cell is the translational speed limit kgcop applies to a
   robot centred on it: the limits of the BAs whose **monitor** holds there (a drive area's monitor is
   ``Intersects(BA, SA_robot)``, so its limit holds within one robot radius of the area; an avoid area's
-  is ``Intersects(BA, LookAheadRegion)``, so its limit holds as far as the robot can reach within the MPC
-  horizon — kgcop slows down before it enters), resolved by Algorithm 3 (the limits of the highest
+  is ``Intersects(BA, ProximityRegion)``, so its limit holds within the robot radius plus the proximity
+  distance of the area — kgcop slows down before it enters), resolved by Algorithm 3 (the limits of the highest
   intention win, the smallest of those applies). ``speed_zones="drawn"`` uses the BA polygons as drawn
   instead. Limits are rounded *down* to the step (never faster than kgcop).
 
@@ -151,7 +151,8 @@ def activation_region(ba: BehaviorArea, snap: Snapshot, zones: str) -> BaseGeome
         return None
     r = snap.robot.radius
     ms = MPCSettings()
-    radii = {"SA_robot": r * _DISC, "LookAheadRegion": (snap.robot.v_max * ms.horizon * snap.robot.dt + r) * _DISC}
+    radii = {"SA_robot": r * _DISC, "LookAheadRegion": (snap.robot.v_max * ms.horizon * snap.robot.dt + r) * _DISC,
+             "ProximityRegion": (r + ms.monitor_proximity) * _DISC}
     parts = []
     for m in mons:
         rad = radii[m.region]

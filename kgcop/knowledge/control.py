@@ -12,7 +12,7 @@ function has ``kg:function_id``, ``kg:parameter_type`` (list of ``kg:ParameterTy
 ``kg:parameter_value`` (fixed values for types no BA parameter binds), and objectives
 ``kg:constraint_replacement_fid`` / ``_par_type`` / ``_par_value`` and ``kg:input_type``. A
 ``kg:Monitor`` has ``kg:FSQ``, ``kg:first_argument`` (a ``kg:BehaviorAreaType`` with ``kg:of_EB``) and
-``kg:second_argument`` (a ``kg:MonitorRegion``: ``kg:SA_robot`` or ``kg:LookAheadRegion``).
+``kg:second_argument`` (a ``kg:MonitorRegion``: ``kg:SA_robot``, ``kg:ProximityRegion`` or ``kg:LookAheadRegion``).
 """
 from __future__ import annotations
 

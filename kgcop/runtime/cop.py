@@ -179,13 +179,15 @@ def generate_cop(objectives: Iterable[Term], constraints: Iterable[Term], priori
 
 
 def build_cop(bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry, lookahead_region: BaseGeometry,
-              priority: Sequence[str] | None, spec: ControlSpec) -> COP:
+              priority: Sequence[str] | None, spec: ControlSpec,
+              proximity_region: BaseGeometry | None = None) -> COP:
     """Algorithm 3 end to end: monitors (line 4), control specifications (line 5), lines 7-9.
 
-    ``robot_footprint`` and ``lookahead_region`` are the monitor regions (shapely, map frame, m);
+    ``robot_footprint``, ``lookahead_region`` and ``proximity_region`` are the monitor regions (shapely,
+    map frame, m; see :meth:`~kgcop.runtime.spec.ControlSpec.monitor`);
     ``priority`` (None: the spec's ``kg:default_priority``) and ``spec`` come from the compiled knowledge.
     """
-    relevant = spec.monitor(bas, robot_footprint, lookahead_region)
+    relevant = spec.monitor(bas, robot_footprint, lookahead_region, proximity_region)
     objectives, constraints = spec.control_terms(relevant)
     return generate_cop(objectives, constraints, spec.default_priority if priority is None else priority,
                         relevant_bas=[ba.id for ba in relevant])

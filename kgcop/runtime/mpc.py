@@ -103,6 +103,10 @@ class MPCSettings:
     model: str = "unicycle"
     #: radius of the robot's circular footprint (m)
     radius: float = 0.3
+    #: width (m) of the monitors' ``ProximityRegion`` round the footprint (the avoid monitor's region in
+    #: control.ttl: an avoid area is relevant within this distance of the robot; kgcop's choice, the paper
+    #: gives no value)
+    monitor_proximity: float = 1.0
     #: NLP solver: "ipopt" or "sqpmethod"
     solver: str = "ipopt"
     #: QP solver used by sqpmethod: "qrqp" or "osqp"

@@ -188,7 +188,7 @@ class Navigator:
         ``radius``) into the field's avoid costs (see :attr:`NavigationSettings.avoid_kappa`)."""
         m = mpc_settings
         kappa = self.settings.avoid_overestimate * m.w_avoid / max(m.w_cost_to_go * m.dt, 1e-9)
-        reach = self.v_max * m.horizon * m.dt + m.radius
+        reach = m.radius + m.monitor_proximity     # the avoid monitor's ProximityRegion (control.ttl)
         self.settings = replace(self.settings, avoid_kappa=kappa, avoid_offset=m.radius + m.avoid_margin,
                                 speed_zone_reach=reach)
 

@@ -44,10 +44,11 @@ from kgcop.runtime.state import STOP, Command
 @dataclass(frozen=True)
 class MonitorRegions:
     """The regions the monitors test BAs against (shapely polygons, map frame, m): ``footprint`` is the
-    ``SA_robot`` region, ``lookahead`` the ``LookAheadRegion``."""
+    ``SA_robot`` region, ``lookahead`` the ``LookAheadRegion``, ``proximity`` the ``ProximityRegion``."""
 
     footprint: Polygon
     lookahead: Polygon
+    proximity: Polygon | None = None
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,8 @@ class Controller:
         what it can reach within the horizon at the platform's top speed (``LookAheadRegion``)."""
         ms = self.settings.mpc
         v_max = (limits or self.settings.robot).v_max
-        return MonitorRegions(robot_footprint(x, y, ms.radius), lookahead_region(x, y, v_max, ms.horizon, ms.dt, ms.radius))
+        return MonitorRegions(robot_footprint(x, y, ms.radius), lookahead_region(x, y, v_max, ms.horizon, ms.dt, ms.radius),
+                              robot_footprint(x, y, ms.radius + ms.monitor_proximity))
 
     def reset(self) -> None:
         """Forget the previous command, warm start and stop latch."""
@@ -261,7 +263,7 @@ class Controller:
             if regions is None:
                 regions = self.monitor_regions(float(pose[0]), float(pose[1]), robot)
             footprint = regions.footprint
-            relevant = self.spec.monitor(bas, footprint, regions.lookahead)
+            relevant = self.spec.monitor(bas, footprint, regions.lookahead, regions.proximity)
             relevant = self._apply_latch(bas, relevant, footprint)
         except Exception as exc:  # noqa: BLE001 - any failure ends in a safe stop
             timings["monitor"] = (self.clock() - t0) * 1e3

@@ -22,7 +22,7 @@ function has ``kg:function_id``, ``kg:parameter_type`` (list of ``kg:ParameterTy
 ``kg:constraint_replacement_fid`` / ``_par_type`` / ``_par_value`` and ``kg:input_type``. A
 ``kg:Monitor`` has ``kg:FSQ`` (``kg:Intersects`` / ``kg:Contains`` / ``kg:ContainedIn``),
 ``kg:first_argument`` (a ``kg:BehaviorAreaType`` with ``kg:of_EB``) and ``kg:second_argument`` (a
-``kg:MonitorRegion``: ``kg:SA_robot`` or ``kg:LookAheadRegion``).
+``kg:MonitorRegion``: ``kg:SA_robot``, ``kg:ProximityRegion`` or ``kg:LookAheadRegion``).
 
 Units: parameter values in :class:`Term` are SI (m/s, rad/s, rad, m); a direction is a unit 2-tuple in
 the map frame. Geometry is metres in the map frame.
@@ -48,7 +48,9 @@ TRANSLATIONAL = "translational velocity"
 ROTATIONAL = "rotational velocity"
 
 #: Monitor regions the code knows how to compute (local names of kg:MonitorRegion individuals).
-REGIONS = ("SA_robot", "LookAheadRegion")
+REGIONS = ("SA_robot", "LookAheadRegion", "ProximityRegion")
+#: width (m) of the ``ProximityRegion`` round the footprint when the caller gives none (MPCSettings.monitor_proximity)
+PROXIMITY = 1.0
 
 #: Filtering spatial queries usable in monitors: name -> (predicate(BA polygon, region), STRtree
 #: predicate name). STRtree.query(region, predicate=p) tests ``p(region, tree_geometry)``.
@@ -173,7 +175,7 @@ class MonitorSpec:
     iri: str
     fsq: str        # "Intersects" | "Contains" | "ContainedIn"
     eb_type: str    # EB type of the first argument's behavior area type
-    region: str     # "SA_robot" | "LookAheadRegion"
+    region: str     # "SA_robot" | "LookAheadRegion" | "ProximityRegion"
 
     def __str__(self) -> str:
         return f"{{FSQ: {self.fsq}, first_argument: BA_{self.eb_type}, second_argument: {self.region}}}"
@@ -232,16 +234,21 @@ class ControlSpec:
 
     # --- §4.2.3 monitors --------------------------------------------------------------------------------
     def monitor(self, bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry,
-                lookahead_region: BaseGeometry) -> list[BehaviorArea]:
+                lookahead_region: BaseGeometry, proximity_region: BaseGeometry | None = None) -> list[BehaviorArea]:
         """The relevant BAs (Algorithm 3, line 4), in input order.
 
         ``robot_footprint`` is the robot's footprint (``SA_robot``) and ``lookahead_region`` the region it
-        can reach within the horizon (``LookAheadRegion``), both shapely geometries in the map frame (m).
+        can reach within the horizon (``LookAheadRegion``), ``proximity_region`` the footprint grown by the
+        proximity distance (``ProximityRegion``; default: by :data:`PROXIMITY`), shapely geometries in the
+        map frame (m).
         """
         bas = list(bas)
         if not bas:
             return []
-        regions = {"SA_robot": robot_footprint, "LookAheadRegion": lookahead_region}
+        regions = {"SA_robot": robot_footprint, "LookAheadRegion": lookahead_region,
+                   "ProximityRegion": proximity_region}
+        if proximity_region is None and any(m.region == "ProximityRegion" for m in self.monitors):
+            regions["ProximityRegion"] = robot_footprint.buffer(PROXIMITY, quad_segs=8)
         by_type: dict[str, list[int]] = {}
         for i, ba in enumerate(bas):
             by_type.setdefault(ba.EB_type, []).append(i)

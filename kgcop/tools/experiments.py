@@ -173,5 +173,8 @@ def compare_exp1(progress: RunResult, safety: RunResult) -> list[Claim]:
                   tp is not None and ts is not None and ts > tp,
                   f"{ts if ts is not None else float('nan'):.1f} s against {tp if tp is not None else float('nan'):.1f} s"
                   " (paper: 24 s against 16 s)"),
+            Claim("the ratio of the two times lies within 1.2-1.9 (paper: 24 / 16 = 1.5)",
+                  tp is not None and ts is not None and 1.2 <= ts / tp <= 1.9,
+                  f"{ts / tp:.2f}" if tp and ts is not None else "n/a"),
             Claim("and keeps more clearance from the pillars", cs > cp,
                   f"{cs:.2f} m against {cp:.2f} m")]
