@@ -17,8 +17,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from shapely.geometry import Point, Polygon, box
 
-from kgcop.runtime import spatial
 from kgcop.plot import default_style, draw_geometry
+from kgcop.runtime import spatial
 from kgcop.runtime.spatial import SA
 
 KG = "https://w3id.org/kgcop#"
@@ -106,23 +106,35 @@ def tsq_figures(out: Path) -> list[Path]:
            (0, 0, 6, 3.5), (pre, "post: width 0.5 m, 2 pieces (one ring each)"))
     paths.append(p)
 
-    lane2 = box(0, 0.5, 6, 3.0)
-    pillar = box(3.5, 0.2, 4.1, 0.9)
+    # AreaInDirection with the lane-relative direction of Table 1's SB6/SB7: each pillar's area lies on the
+    # side its lane's traffic comes from, resolved as the behavior map does (spatial.lane_of + the lane's
+    # direction, reversed for "against_lane_direction").
+    east = SA("lane E", frozenset({KG + "Lane"}), box(0, 0.5, 6, 2.2), False, {"direction": (1.0, 0.0)})
+    west = SA("lane W", frozenset({KG + "Lane"}), box(0, 2.8, 6, 4.5), False, {"direction": (-1.0, 0.0)})
+    pillars = [box(3.5, 0.2, 4.1, 0.9), box(3.0, 4.1, 3.6, 4.8)]
+
+    def against_lane(geom):
+        d = spatial.lane_of(geom, [east, west]).annotations["direction"]
+        return (-d[0], -d[1])
+
     def b_aid(ax):
-        draw_geometry(ax, lane2, **OTHER_STYLE)
-        label(ax, box(0, 2.2, 2, 3.0), "lane, driving +x")
-        ax.arrow(0.6, 1.7, 1.2, 0, width=0.05, color="#525252")
-        draw_geometry(ax, pillar, **SA_STYLE)
-        label(ax, pillar, "pillar")
+        for ln, text, y, dx in ((east, "lane E, direction [1, 0]", 1.35, 1.2), (west, "lane W, direction [-1, 0]",
+                                                                                 3.65, -1.2)):
+            draw_geometry(ax, ln.geometry, **OTHER_STYLE)
+            ax.annotate(text, (0.1, ln.geometry.bounds[3] - 0.12), ha="left", va="top", fontsize=8, zorder=50)
+            x0 = 4.6 if dx > 0 else 5.8
+            ax.arrow(x0, y, dx, 0, width=0.05, color="#525252", length_includes_head=True, zorder=5)
+        for k, pl in enumerate(pillars, 1):
+            draw_geometry(ax, pl, **SA_STYLE)
+            label(ax, pl, f"P{k}")
+
     def a_aid(ax):
         b_aid(ax)
-        draw_pieces(ax, spatial.apply_tsq("AreaInDirection", pillar, ((-1.0, 0.0), 1.5, 1.0)))
-        diag = box(5.0, 1.8, 5.4, 2.2)
-        draw_geometry(ax, diag, **SA_STYLE)
-        draw_pieces(ax, spatial.apply_tsq("AreaInDirection", diag, ((0.0, -1.0), 0.8, 0.3)))
+        for pl in pillars:
+            draw_pieces(ax, spatial.apply_tsq("AreaInDirection", pl, (against_lane(pl), 1.5, 1.0)))
     p = out / "area_in_direction.png"
-    figure(p, "AreaInDirection(SA, [direction, length, width]): in front of the SA", b_aid, a_aid,
-           (0, 0, 6, 3.2), (pre, "post: ([-1, 0], 1.5 m, 1.0 m) and ([0, -1], 0.8 m, 0.3 m)"))
+    figure(p, "AreaInDirection(SA, [direction, length, width]): in front of the SA, seen from its lane", b_aid,
+           a_aid, (0, 0, 6, 5), (pre, 'post: ("against_lane_direction", 1.5 m, 1.0 m)'))
     paths.append(p)
 
     human = Point(3.0, 2.0).buffer(0.25)

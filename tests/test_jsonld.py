@@ -77,7 +77,7 @@ def test_paper_example_loads_as_written(tmp_path):
 def test_nested_list_values_with_units():
     g = io.load_file(BEHAVIORS / "paper_table1.jsonld")
     assert _items(g, g.value(APP.SB_2, KG.EB_parameter_value)) == [2, "40 deg/s", "toward_destination"]
-    assert _items(g, g.value(APP.AE_6, KG.transformation_parameter_value)) == [[-1, 0], 1.5, 1.0]
+    assert _items(g, g.value(APP.AE_6, KG.transformation_parameter_value)) == ["against_lane_direction", 1.5, 1.0]
 
 
 def test_table1_jsonld_and_turtle_are_isomorphic():
@@ -103,9 +103,9 @@ TABLE1 = {  # n: (EB, EB_parameter_value, TSQ, transformation_parameter_value, t
     4: ("EB_avoid", [0.4, "30 deg/s"], "SQ_EqualArea", [], "filtered_SA_pillar_on_lane_to_destination", "Safety"),
     5: ("EB_avoid", [0.4, "30 deg/s"], "SQ_EqualArea", [], "filtered_SA_functional_area_on_lane_to_destination",
         "Safety"),
-    6: ("EB_avoid", [0.4, "30 deg/s"], "SQ_AreaInDirection", [[-1, 0], 1.5, 1.0], "filtered_SA_pillar_on_lane",
-        "Safety"),
-    7: ("EB_avoid", [0.4, "30 deg/s"], "SQ_AreaInDirection", [[-1, 0], 1.5, 1.0],
+    6: ("EB_avoid", [0.4, "30 deg/s"], "SQ_AreaInDirection", ["against_lane_direction", 1.5, 1.0],
+        "filtered_SA_pillar_on_lane", "Safety"),
+    7: ("EB_avoid", [0.4, "30 deg/s"], "SQ_AreaInDirection", ["against_lane_direction", 1.5, 1.0],
         "filtered_SA_functional_area_on_lane", "Safety"),
     8: ("EB_avoid", [2, "40 deg/s"], "SQ_AroundArea", [0.5], "filtered_SA_lane_robot_destination", "Progress"),
     9: ("EB_no_enter", [], "SQ_EqualArea", [], "SA_wall", "NoDamage"),

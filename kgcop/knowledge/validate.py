@@ -446,15 +446,23 @@ class _Checker:
                 message, fix, severity = err
                 self.add(holder, f"{key} position {i} ({labels[i - 1]}): {message}", fix, severity=severity)
 
-    def _check_value(self, ptype: Any, value: Any) -> tuple[str, str, str] | None:
+    def _check_value(self, ptype: Any, value: Any, *, tokens_allowed: bool = True) -> tuple[str, str, str] | None:
         g = self.g
         kind = str(g.value(ptype, KG.quantity_kind) or "")
-        tokens = {str(t) for t in g.objects(ptype, KG.accepted_token)}
+        tokens = {str(t) for t in g.objects(ptype, KG.accepted_token)} if tokens_allowed else set()
         if kind == "vector2":
             if isinstance(value, Literal) and str(value) in tokens:
                 return None
             hint = "write two numbers, e.g. [1, 0]" + (f", or one of: {', '.join(sorted(tokens))}" if tokens else "")
             if isinstance(value, Literal):
+                text = str(value)[:200]
+                near = difflib.get_close_matches(text, sorted(tokens), n=1, cutoff=0.6)
+                if near:
+                    return f"{short(value)} is not a direction; did you mean {near[0]!r}?", hint, "error"
+                elsewhere = sorted(short(t) for t in g.subjects(KG.accepted_token, Literal(text)) if t != ptype)
+                if elsewhere:
+                    return (f"{short(value)} is accepted for {', '.join(elsewhere)}, not for "
+                            f"{short(ptype)}"), hint, "error"
                 return f"{short(value)} is not a direction", hint, "error"
             try:
                 items = read_list(g, value)
@@ -631,10 +639,51 @@ class _Checker:
     # -- lane direction -----------------------------------------------------------------------------------
     def directions(self) -> None:
         g = self.g
-        for s, head in g.subject_objects(KG.direction):
-            err = self._check_value(KG.Direction, head)
+        for s, head in g.subject_objects(KG.direction):   # a lane's own direction: two numbers, no token
+            err = self._check_value(KG.Direction, head, tokens_allowed=False)
             if err:
                 self.add(s, f"direction: {err[0]}", err[1])
+
+    # -- lane-relative directions (AreaInDirection "against_lane_direction") that the map cannot resolve ------
+    def lane_tokens(self) -> None:
+        """A warning per SA that an SB's filter selects and whose lane-relative AreaInDirection direction
+        cannot be resolved (the SA lies on no lane, or its lane has no direction): it gets no BA from that
+        SB. Needs the map: skipped when the files hold no map SA, or when the knowledge does not compile
+        (the other checks say why)."""
+        from kgcop.errors import KgcopError
+        from kgcop.knowledge.compiler import Compiler
+        from kgcop.knowledge.control import default_spec
+        from kgcop.runtime.behavior_map import BehaviorMap
+        from kgcop.runtime.compiled import LANE_TOKENS, Knowledge
+
+        g = self.g
+        if not any((None, RDF.first, Literal(t)) in g for t in LANE_TOKENS):
+            return
+        if not any(next(part.subjects(GEO.hasGeometry, None), None) is not None
+                   for _, part in self.parts[self.n_bundled:]):
+            return
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                c = Compiler(g)
+                plans = {}
+                for sb in c.sb_list():
+                    try:
+                        plan = c.compile(sb)
+                    except KgcopError:
+                        continue  # reported by the other checks
+                    if any(getattr(v, "name", None) in LANE_TOKENS for v in plan.tsq_parameters):
+                        plans[plan.sb] = (plan, sb)
+                if not plans:
+                    return
+                knowledge = Knowledge(vocabulary=c.vocabulary, sas=tuple(c.map_sas()),
+                                      plans={k: p for k, (p, _) in plans.items()}, control=default_spec(),
+                                      priority=())
+                found = BehaviorMap(knowledge).lane_token_problems()
+            except (KgcopError, ValueError, TypeError):
+                return
+        for sb_id, _sa_id, message, fix in found:
+            self.add(plans[sb_id][1], message, fix, severity="warning")
 
     # -- priority between intentions ----------------------------------------------------------------------
     def priority(self) -> None:
@@ -810,6 +859,7 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     checker.structure()
     checker.geometry()
     checker.directions()
+    checker.lane_tokens()
     checker.priority()
     checker.displaceable_defaults()
     unique: dict[tuple[Any, ...], Problem] = {}

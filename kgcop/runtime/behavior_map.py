@@ -38,8 +38,10 @@ from kgcop.errors import InvalidInput
 from kgcop.runtime import spatial
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.compiled import (
+    AGAINST_LANE_DIRECTION,
     APP,
     KG,
+    LANE_TOKENS,
     TOWARD_DESTINATION,
     ClassLeaf,
     FilterNode,
@@ -66,7 +68,8 @@ _APP = APP
 
 class BehaviorMapWarning(UserWarning):
     """Something in the application yields no behavior area, but is not an error (e.g. an SB whose filter
-    names a map SA that does not exist, or ``toward_destination`` without a destination)."""
+    names a map SA that does not exist, ``toward_destination`` without a destination, or
+    ``against_lane_direction`` on an SA that lies on no lane or on a lane without a direction)."""
 
 
 class FilterEvaluator(Protocol):
@@ -149,6 +152,8 @@ class BehaviorMap:
         self._static_leaf_classes: set[str] = set()
         self._static_leaf_ids: set[str] = set()
         self._direction_cache: dict[str, tuple[float, float] | None] = {}
+        #: per static SA, the lane-relative direction resolution: (lane id or None, lane direction or None)
+        self._lane_cache: dict[str, tuple[str | None, tuple[float, float] | None]] = {}
         #: per lane resolved for ``toward_destination``: (destination id, unit axis, extent of the
         #: destination along it (min, max), sign chosen); survives regenerations (hysteresis)
         self._direction_refs: dict[str, tuple[str, tuple[float, float], float, float, float]] = {}
@@ -252,7 +257,8 @@ class BehaviorMap:
         token (resolved per SA by the behavior map; :mod:`kgcop.runtime.navigation` may refine it per
         tick)."""
         plan = self._plan(sb_id)
-        return tuple(t for t, v in zip(plan.eb_parameter_type, plan.eb_parameter_value) if isinstance(v, Token))
+        return tuple(t for t, v in zip(plan.eb_parameter_type, plan.eb_parameter_value)
+                     if isinstance(v, Token) and v.name == TOWARD_DESTINATION)
 
     # -- the semantic map at runtime ------------------------------------------------------------------
     def update_displaceable(self, sa_id: str, geometry: BaseGeometry) -> None:
@@ -495,11 +501,18 @@ class BehaviorMap:
             except InvalidInput as exc:
                 raise fail(("EB_parameter_value", j), exc.problem.message, exc.problem.fix) from None
             if isinstance(v, Token) and resolve:
-                d = self._toward_destination_of(polygon, {})
-                if d is None:
-                    raise fail(("EB_parameter_value", j), f"{TOWARD_DESTINATION!r} needs a destination",
-                               "set a destination first or give the direction as two numbers")
-                v = d
+                if v.name in LANE_TOKENS:
+                    lane_id, d = self._lane_direction_of(polygon)
+                    if d is None:
+                        raise fail(("EB_parameter_value", j), f"{v.name!r}: " + _lane_problem(lane_id),
+                                   _LANE_FIX)
+                    v = d if v.name != AGAINST_LANE_DIRECTION else (0.0 - d[0], 0.0 - d[1])
+                else:
+                    d = self._toward_destination_of(polygon, {})
+                    if d is None:
+                        raise fail(("EB_parameter_value", j), f"{TOWARD_DESTINATION!r} needs a destination",
+                                   "set a destination first or give the direction as two numbers")
+                    v = d
             converted.append(v)
         remove = ba.get("remove_at_every_loop", False)
         if not isinstance(remove, bool):
@@ -636,6 +649,7 @@ class BehaviorMap:
         self._node_static.clear()
         self._static_values.clear()
         self._direction_cache.clear()
+        self._lane_cache.clear()
         self._static_leaf_classes = set()
         self._static_leaf_ids = set()
         if self.robot_id is not None and self.robot_id not in self.store:
@@ -781,18 +795,88 @@ class BehaviorMap:
         return out
 
     def _resolve_tokens(self, plan: Plan, sa: spatial.SA) -> tuple[tuple[Any, ...], tuple[Any, ...]] | None:
-        if sa.displaceable:
-            d = self._toward_destination_of(sa.geometry, sa.annotations)
-        else:
-            if sa.id not in self._direction_cache:
-                self._direction_cache[sa.id] = self._toward_destination_of(sa.geometry, sa.annotations, sa.id)
-            d = self._direction_cache[sa.id]
-        if d is None:
-            warnings.warn(f"SB {plan.sb}: {TOWARD_DESTINATION!r} on {sa.id} cannot be resolved (no destination "
-                          "and no lane direction); no BA", BehaviorMapWarning, stacklevel=4)
-            return None
-        sub = (lambda vals: tuple(d if isinstance(v, Token) else v for v in vals))
+        """``plan``'s TSQ and EB parameters with every :class:`Token` resolved for SA ``sa``, or None (and a
+        :class:`BehaviorMapWarning`) when one cannot be resolved: then ``sa`` gets no BA from ``plan``."""
+        values: dict[str, tuple[float, float]] = {}
+        for v in (*plan.tsq_parameters, *plan.eb_parameter_value):
+            if not isinstance(v, Token) or v.name in values:
+                continue
+            d = self._resolve_token(v.name, sa)
+            if d is None:
+                if v.name in LANE_TOKENS:
+                    lane_id = self._lane_of_sa(sa)[0]
+                    warnings.warn(f"SB {plan.sb}: {v.name!r} on {sa.id} cannot be resolved: "
+                                  f"{_lane_problem(lane_id)}; no BA for {sa.id}", BehaviorMapWarning, stacklevel=4)
+                else:
+                    warnings.warn(f"SB {plan.sb}: {TOWARD_DESTINATION!r} on {sa.id} cannot be resolved (no "
+                                  "destination and no lane direction); no BA", BehaviorMapWarning, stacklevel=4)
+                return None
+            values[v.name] = d
+        sub = (lambda vals: tuple(values[v.name] if isinstance(v, Token) else v for v in vals))
         return sub(plan.tsq_parameters), sub(plan.eb_parameter_value)
+
+    def _resolve_token(self, name: str, sa: spatial.SA) -> tuple[float, float] | None:
+        """The unit direction token ``name`` stands for on SA ``sa`` (None: it cannot be resolved)."""
+        if name in LANE_TOKENS:
+            d = self._lane_of_sa(sa)[1]
+            if d is None:
+                return None
+            return (0.0 - d[0], 0.0 - d[1]) if name == AGAINST_LANE_DIRECTION else d
+        if sa.displaceable:
+            return self._toward_destination_of(sa.geometry, sa.annotations)
+        if sa.id not in self._direction_cache:
+            self._direction_cache[sa.id] = self._toward_destination_of(sa.geometry, sa.annotations, sa.id)
+        return self._direction_cache[sa.id]
+
+    def _lane_of_sa(self, sa: spatial.SA) -> tuple[str | None, tuple[float, float] | None]:
+        """:meth:`_lane_direction_of` for SA ``sa``, cached per regeneration for a non-displaceable SA."""
+        if sa.displaceable:
+            return self._lane_direction_of(sa.geometry)
+        hit = self._lane_cache.get(sa.id)
+        if hit is None:
+            hit = self._lane_cache[sa.id] = self._lane_direction_of(sa.geometry)
+        return hit
+
+    def _lane_direction_of(self, geometry: BaseGeometry) -> tuple[str | None, tuple[float, float] | None]:
+        """The lane ``geometry`` overlaps most (:func:`kgcop.runtime.spatial.lane_of`; an SA of class
+        ``kg:Lane``, subclasses included; a lane's own geometry overlaps itself most) and its driving
+        direction as a unit vector: ``(lane id, direction)``; ``(None, None)`` on no lane, ``(lane id,
+        None)`` when that lane has no ``direction``. The lane-relative tokens of AreaInDirection are
+        resolved from it."""
+        lane = spatial.lane_of(geometry, self.store.query(geometry, "intersects", cls=_KG + "Lane"))
+        if lane is None:
+            return None, None
+        d = lane.annotations.get("direction")
+        if d is None:
+            return lane.id, None
+        try:
+            u = spatial.unit_vector(d)
+        except (ValueError, TypeError):
+            return lane.id, None
+        return lane.id, (u[0] + 0.0, u[1] + 0.0)
+
+    def lane_token_problems(self) -> list[tuple[str, str, str, str]]:
+        """Where the lane-relative direction tokens of the SBs cannot be resolved on the map as it is now:
+        one ``(SB id, SA id, message, fix)`` per SA that an SB's filter selects and whose AreaInDirection
+        says ``against_lane_direction`` or ``along_lane_direction``, but that lies on no lane or whose lane
+        (the one it overlaps most) has no ``direction``. Such an SA gets no BA from that SB (and a
+        :class:`BehaviorMapWarning` when the map is generated). ``kgcop validate`` reports these as
+        warnings; filters that need the robot or a destination select what they select without them."""
+        self._ensure_current()
+        out: list[tuple[str, str, str, str]] = []
+        for sid in sorted(self._plans):
+            plan = self._plans[sid]
+            names = sorted({v.name for v in (*plan.tsq_parameters, *plan.eb_parameter_value)
+                            if isinstance(v, Token) and v.name in LANE_TOKENS})
+            if not names:
+                continue
+            for sa in self._eval(plan.tree):
+                lane_id, d = self._lane_of_sa(sa)
+                if d is None:
+                    message = (f"{names[0]!r} on {sa.id} cannot be resolved: {_lane_problem(lane_id)}, so {sid} "
+                               f"gives {sa.id} no behavior area")
+                    out.append((sid, sa.id, message, _LANE_FIX))
+        return out
 
     def _toward_destination_of(self, geometry: BaseGeometry, annotations: Mapping[str, Any],
                                sa_id: str | None = None) -> tuple[float, float] | None:
@@ -866,6 +950,17 @@ class BehaviorMap:
 # ---------------------------------------------------------------------------------------------------
 # helpers
 # ---------------------------------------------------------------------------------------------------
+
+_LANE_FIX = ("give the lane a driving direction (\"direction\": [1, 0] in the GeoJSON map), put the SA on a lane, "
+             "or write the direction as two numbers in the map frame")
+
+
+def _lane_problem(lane_id: str | None) -> str:
+    """Why a lane-relative direction cannot be resolved: the SA lies on no lane, or its lane has no direction."""
+    if lane_id is None:
+        return "it lies on no lane (kg:Lane)"
+    return f"lane {lane_id}, the lane it overlaps most, has no direction"
+
 
 def _dot(a: Sequence[float], b: Sequence[float]) -> float:
     return a[0] * b[0] + a[1] * b[1]

@@ -29,8 +29,14 @@ from kgcop.runtime.spec import ControlSpec
 KG = "https://w3id.org/kgcop#"
 #: base IRI of application entities written without a namespace
 APP = "https://w3id.org/kgcop/app/"
-#: the token a direction parameter may carry instead of two numbers (design.md, "Values and units")
+#: the token a drive direction may carry instead of two numbers (design.md, "Values and units")
 TOWARD_DESTINATION = "toward_destination"
+#: tokens an AreaInDirection direction may carry instead of two numbers: the driving direction of the lane
+#: the transformed SA lies on, reversed ("in front of" a pillar for a robot driving along the lane) or as is
+AGAINST_LANE_DIRECTION = "against_lane_direction"
+ALONG_LANE_DIRECTION = "along_lane_direction"
+#: the lane-relative tokens, resolved per SA from the lane it overlaps most
+LANE_TOKENS = frozenset({AGAINST_LANE_DIRECTION, ALONG_LANE_DIRECTION})
 
 
 @dataclass(frozen=True)
@@ -49,7 +55,8 @@ class ParamType:
 
 @dataclass(frozen=True)
 class Token:
-    """A symbolic parameter value resolved per SA at evaluation time (``toward_destination``)."""
+    """A symbolic parameter value resolved per SA at evaluation time (``toward_destination``,
+    ``against_lane_direction``, ``along_lane_direction``)."""
 
     name: str
 

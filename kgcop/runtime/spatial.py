@@ -67,6 +67,7 @@ __all__ = [
     "equal_area",
     "human_in_direction",
     "intersects",
+    "lane_of",
     "simple_polygons",
     "unit_vector",
 ]
@@ -414,6 +415,23 @@ def apply_tsq(name: str, geom: BaseGeometry, params: Sequence[Any],
     else:
         out = spec.function(geom, *params)
     return simple_polygons(out)
+
+
+def lane_of(geom: BaseGeometry, lanes: Iterable[SA]) -> SA | None:
+    """The lane among ``lanes`` that ``geom`` overlaps most, or None if it intersects none of them.
+
+    "Most" is the area of the intersection; for a geometry without area (a point, a line) or lanes it only
+    touches, the length of the intersection, then mere touching. A tie goes to the lane with the smallest
+    id, so the choice does not depend on the order of the map. Used to resolve the lane-relative direction
+    tokens of AreaInDirection (``against_lane_direction``, ``along_lane_direction``) per SA.
+    """
+    ranked = []
+    for lane in lanes:
+        if geom.intersects(lane.geometry):
+            inter = geom.intersection(lane.geometry)
+            # rounded to 1e-9 m² / m: equal overlaps computed two ways compare equal, and the id decides
+            ranked.append((-round(float(inter.area), 9), -round(float(inter.length), 9), lane.id, lane))
+    return min(ranked, key=lambda r: r[:3])[3] if ranked else None
 
 
 # ---------------------------------------------------------------------------------------------------

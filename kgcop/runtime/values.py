@@ -6,6 +6,7 @@ injected BA's coordinates. Every failure is an :class:`~kgcop.errors.InvalidInpu
 """
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Sequence
 from decimal import Decimal
@@ -73,7 +74,9 @@ def convert_value(value: Any, members: list[Any] | None, p: ParamType, where: st
             if value in p.tokens:
                 return Token(value)
             accepted = f" or one of {sorted(p.tokens)}" if p.tokens else ""
-            raise InvalidInput(f"{where}: {value!r} is not a direction", node=node,
+            near = difflib.get_close_matches(value[:200], sorted(p.tokens), n=1, cutoff=0.6)
+            hint = f"; did you mean {near[0]!r}?" if near else ""
+            raise InvalidInput(f"{where}: {value[:200]!r} is not a direction{hint}", node=node,
                                fix=f"write two numbers in the map frame such as [1, 0]{accepted}")
         if members is None or len(members) != 2:
             raise InvalidInput(f"{where}: {value!r} is not a 2-vector", node=node,

@@ -130,7 +130,7 @@ WAREHOUSE_BEHAVIORS_TTL = """
         kg:execute_transformation_on :pillars_in_lanes ; kg:transformation_parameter_value ( 0.3 ) ] .
 :WB04 kg:execute_EB kg:EB_avoid ; kg:intention_type kg:Safety ; kg:EB_parameter_value ( 0.3 0.5 ) ;
     kg:description_geometry_BA [ kg:transformation_query kg:SQ_AreaInDirection ;
-        kg:execute_transformation_on :pillars_in_lanes ; kg:transformation_parameter_value ( ( -1 0 ) 1.0 0.6 ) ] .
+        kg:execute_transformation_on :pillars_in_lanes ; kg:transformation_parameter_value ( "against_lane_direction" 1.0 0.6 ) ] .
 :WB05 kg:execute_EB kg:EB_avoid ; kg:intention_type kg:Safety ; kg:EB_parameter_value ( 0.3 0.5 ) ;
     kg:description_geometry_BA [ kg:transformation_query kg:SQ_EqualArea ;
         kg:execute_transformation_on :fas_in_lanes ; kg:transformation_parameter_value () ] .
