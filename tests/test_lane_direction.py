@@ -117,9 +117,11 @@ def test_lane_of_ranks_by_overlap_then_id():
 
 def test_lane_without_direction_gives_no_area_and_a_warning(tmp_path):
     bm = _bm([_one_lane(tmp_path, None), TABLE1])
-    with pytest.warns(BehaviorMapWarning, match=r"SB_6: 'against_lane_direction' on P cannot be resolved: "
-                                                r"lane L, the lane it overlaps most, has no direction"):
+    with pytest.warns(BehaviorMapWarning) as caught:
         assert bm.bas_of("SB_6") == []
+    assert {str(w.message) for w in caught} == {
+        f"SB SB_{n}: 'against_lane_direction' on {sa} cannot be resolved: lane L, the lane it overlaps most, "
+        f"has no direction; no BA for {sa}" for n, sa in ((6, "P"), (7, "FA"))}
     assert bm.bas_of("SB_10")                           # the pillar's no-enter area is there all the same
     (problem,) = [p for p in bm.lane_token_problems() if p[0] == "SB_6"]
     assert problem[:2] == ("SB_6", "P")
