@@ -151,23 +151,37 @@ def _stop_area_at(result: RunResult, x: float, y: float, t: float) -> str | None
     return None
 
 
+#: at most this many standstills are explained in a figure's legend (all are marked on the map)
+MAX_LEGEND_STANDSTILLS = 8
+
+
 def _draw_standstills(ax: Any, result: RunResult, path: Any = None) -> list[Any]:
-    """Where the robot stood still (at least 0.5 s): numbered markers; when and why in the legend."""
+    """Where the robot stood still (at least 0.5 s): numbered markers; when and why in the legend (the
+    reason of the run's ``summary["standstills"]`` entry where there is one, :mod:`kgcop.sim.standstill`;
+    at most :data:`MAX_LEGEND_STANDSTILLS` entries)."""
     from matplotlib.lines import Line2D
 
-    from kgcop.sim.episodes import standstills
+    from kgcop.sim.episodes import Standstill, standstills
+    listed = (result.summary.get("standstills") if isinstance(result.summary, dict) else None) or []
     eps = standstills(result.records, min_ticks=max(1, round(0.5 / result.scenario.dt)))
+    for i, ep in enumerate(eps):      # a standstill of the summary: its reason, from the loop's diagnostics
+        end = ep.t_end if ep.t_end is not None else math.inf
+        hit = next((e for e in listed if ep.t - result.scenario.dt - 1e-9 <= e["start"] <= end), None)
+        if hit is not None:
+            eps[i] = Standstill(t=ep.t, x=ep.x, y=ep.y, reason=hit["reason"], t_end=ep.t_end)
     handles = []
     for k, ep in enumerate(eps, start=1):
         ax.plot(ep.x, ep.y, **STANDSTILL_STYLE, zorder=9.5)
         _label_away(ax, str(k), [((ep.x, ep.y), (dx, dy), "center", "center")
                                  for dx, dy in ((0, 11), (0, -11), (11, 0), (-11, 0))], path,
                     color="#b2182b", zorder=9.5, fontweight="bold")
+        if k > MAX_LEGEND_STANDSTILLS - 1 and len(eps) > MAX_LEGEND_STANDSTILLS:
+            continue
         reason = ep.reason
-        if ep.kind == "stop area":
+        if ep.kind == "stop area" and ep.reason.startswith("stop area:"):
             where = _stop_area_at(result, ep.x, ep.y, ep.t)
             reason = f"stop area {where}" if where else reason
-        elif ep.kind == "controller":
+        elif ep.kind == "controller" and not any(ep.reason == e["reason"] for e in listed):
             rec = next((r for r in result.records if r.t >= ep.t - 1e-9), None)
             near = [_ba_name(b) for b in (rec.relevant_bas if rec is not None else [])]
             if near:
@@ -175,6 +189,10 @@ def _draw_standstills(ax: Any, result: RunResult, path: Any = None) -> list[Any]
         until = f"-{ep.t_end:.1f}" if ep.t_end is not None else ""
         label = textwrap.fill(f"{k}: stood still t={ep.t:.1f}{until} s, {reason}", 64, subsequent_indent="    ")
         handles.append(Line2D([], [], **STANDSTILL_STYLE, label=label))
+    if len(eps) > MAX_LEGEND_STANDSTILLS:
+        rest = len(eps) - (MAX_LEGEND_STANDSTILLS - 1)
+        handles.append(Line2D([], [], **STANDSTILL_STYLE, label=f"{MAX_LEGEND_STANDSTILLS}-{len(eps)}: {rest} more "
+                              "standstills (summary.json lists them)"))
     return handles
 
 
