@@ -9,8 +9,11 @@
 """
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import math
+from collections import Counter
 
 import pytest
 from shapely.geometry import box
@@ -21,7 +24,7 @@ from kgcop.runtime.state import Command
 from kgcop.sim import runner
 from kgcop.sim.scenario import load_scenario
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman, World
-from kgcop.tools import campaign
+from kgcop.tools import campaign, worlds
 
 QUICK_RUNS = 50
 QUICK_SEED = 7
@@ -65,17 +68,88 @@ def test_case_seeds_are_pinned():
     assert len({campaign.case_seed(1, i) for i in range(1000)}) == 1000
 
 
+def _fingerprint(case) -> str:
+    scn = dataclasses.replace(case.scenario, behaviors=tuple(p.name for p in case.scenario.behaviors))
+    return json.dumps(case.geojson, sort_keys=True) + repr(scn) + json.dumps(case.info, sort_keys=True)
+
+
+def _digest(version: int, n: int = 40) -> str:
+    h = hashlib.sha256()
+    for i in range(n):
+        h.update(_fingerprint(campaign.generate_case(campaign.case_seed(1, i), version=version)).encode())
+    return h.hexdigest()[:16]
+
+
+def test_generator_version_1_is_frozen():
+    """The seeds of the regression tests that name version 1 still name the same cases."""
+    assert _digest(1) == "56c5606124c6a4c5"
+
+
 def test_generator_is_reproducible_from_the_seed_alone():
-    for seed in (campaign.case_seed(3, i) for i in range(12)):
+    assert campaign.GENERATOR_VERSION == 2
+    for seed in (campaign.case_seed(3, i) for i in range(16)):
         a, b = campaign.generate_case(seed), campaign.generate_case(seed)
-        assert json.dumps(a.geojson, sort_keys=True) == json.dumps(b.geojson, sort_keys=True)
+        assert _fingerprint(a) == _fingerprint(b)
         assert a.scenario == b.scenario and a.info == b.info
+    # ... and from nothing else: not the order of the calls, not the global random state
+    import random
+    seeds = [campaign.case_seed(3, i) for i in range(6)]
+    first = [_fingerprint(campaign.generate_case(s)) for s in seeds]
+    random.seed(12345)
+    assert [_fingerprint(campaign.generate_case(s)) for s in reversed(seeds)] == first[::-1]
+    assert campaign.generate_case(seeds[0], profile="quick").geojson != campaign.generate_case(seeds[0]).geojson
 
 
-def test_generator_covers_the_variety_the_campaign_claims():
-    cases = [campaign.generate_case(campaign.case_seed(11, i)) for i in range(60)]
-    kinds = {c.kind for c in cases}
-    assert kinds == set(campaign.MAP_KINDS)
+@pytest.fixture(scope="module")
+def cases():
+    return [campaign.generate_case(campaign.case_seed(11, i)) for i in range(240)]
+
+
+def test_generator_makes_every_kind_over_a_range_of_seeds(cases):
+    kinds = Counter(c.kind for c in cases)
+    assert set(kinds) == set(campaign.MAP_KINDS) == set(worlds.KINDS)
+    assert all(n >= 10 for n in kinds.values()), kinds
+    # the junction kinds in each variant, with lanes that overlap and lanes that only touch
+    junction = Counter((c.kind, c.info["variant"], c.info["contact"]) for c in cases
+                       if c.kind in ("t_junction", "crossing"))
+    for kind, variant in (("t_junction", "into_branch"), ("t_junction", "from_stem"), ("t_junction", "straight_on"),
+                          ("crossing", "turn"), ("crossing", "straight_on")):
+        assert junction[(kind, variant, "overlap")] + junction[(kind, variant, "touch")] > 0, (kind, variant)
+    assert {k[2] for k in junction} == {"overlap", "touch"}
+    doors = [c.info for c in cases if c.kind == "doorway"]
+    assert {d["door_fit"] for d in doors} >= {"wide", "snug"}
+    assert any(d["pillar_before_door"] for d in doors) and not all(d["pillar_before_door"] for d in doors)
+    assert {d["variant"] for d in doors} == {"corridor", "rooms"}
+    pallets = [p for c in cases for p in c.info.get("pallet_details", [])]
+    assert any(max(p["free_beside"]) >= worlds.WIDE_GAP for p in pallets)
+    assert any(max(p["free_beside"]) < worlds.WIDE_GAP for p in pallets)
+    assert {p["label"] for p in pallets} >= {"pallet", "bin"}
+    assert sum(c.info["pillar_pairs"] for c in cases) > 5, "pillars on both sides"
+    assert {c.info["variant"] for c in cases if c.kind == "one_way_pair"} == {"ahead", "other_lane", "loop"}
+    # one-way lanes (with a direction) and two-way lanes (without)
+    lanes = [f["properties"] for c in cases for f in c.geojson["features"] if f["properties"]["SA_type"] == "Lane"]
+    assert any("direction" in p for p in lanes) and any("direction" not in p for p in lanes)
+
+
+def test_generator_uses_the_user_sb_set_in_both_priority_orders(cases):
+    sets = Counter((c.info["sbs"], c.info["priority_order"]) for c in cases)
+    assert set(sets) == {("table1", "safety_first"), ("table1", "progress_first"),
+                         ("user", "safety_first"), ("user", "progress_first")}
+    assert 0.15 < (sets[("user", "safety_first")] + sets[("user", "progress_first")]) / len(cases) < 0.45
+    for c in cases:
+        p = c.scenario.priority
+        assert (p.index("Safety") < p.index("Progress")) == (c.info["priority_order"] == "safety_first")
+        if c.info["sbs"] == "user":
+            assert [b.name for b in c.scenario.behaviors] == ["campaign_user.ttl"]
+            assert not c.scenario.humans and not c.scenario.obstacles, "the user set has no SB for them"
+        else:
+            assert [b.name for b in c.scenario.behaviors] == ["paper_table1.ttl"]
+    text = worlds.user_behaviors_path().read_text()
+    assert "SB_8" not in text and "SQ_AroundArea" not in text, "no stay-in-lane SB in the user set"
+
+
+def test_generator_covers_the_variety_the_campaign_claims(cases):
+    cases = cases[:80]
     assert {c.scenario.robot.kinematics for c in cases} == {"unicycle", "holonomic"}
     assert len({c.scenario.priority for c in cases}) >= 6
     injected = [e for c in cases for e in c.scenario.events if isinstance(e, campaign.AddBehaviorArea)]
@@ -85,20 +159,37 @@ def test_generator_covers_the_variety_the_campaign_claims():
     assert any(c.scenario.humans for c in cases) and any(c.scenario.obstacles for c in cases)
     assert any(isinstance(e, campaign.LaserDropout) for c in cases for e in c.scenario.events)
     assert any(abs(c.info["rotation_deg"]) not in (0.0, 90.0, 180.0) for c in cases)
+    assert {c.info["mirrored"] for c in cases} == {True, False}
 
 
-def test_generated_maps_are_valid_and_starts_are_clear():
-    for i in range(10):
+def _lanes_and_goals(case):
+    graph = campaign._application_graph(case)
+    loop = runner.build_loop(case.scenario, graph=graph)
+    bm = loop.behavior_map
+    lanes = [sa for sa in bm.store.static if any(c.endswith("#Lane") for c in sa.classes)]
+    return loop, bm, lanes
+
+
+def test_generated_maps_are_valid_starts_are_clear_and_goals_lie_on_lanes():
+    seen = Counter()
+    for i in range(80):
         case = campaign.generate_case(campaign.case_seed(5, i))
-        graph = campaign._application_graph(case)
-        loop = runner.build_loop(case.scenario, graph=graph)
-        world = case.scenario.build_world(runner.map_obstacles(loop.behavior_map))
+        if seen[case.kind] >= 2:
+            continue
+        seen[case.kind] += 1
+        _, bm, lanes = _lanes_and_goals(case)
+        world = case.scenario.build_world(runner.map_obstacles(bm))
         assert not world.footprint_collisions(0.0), f"case {case.seed} starts in contact"
-        lanes = [sa for sa in loop.behavior_map.store.static if any(c.endswith("#Lane") for c in sa.classes)]
-        assert any(sa.geometry.contains(world.footprint()) for sa in lanes), "the robot starts in a lane"
+        start_lanes = [sa for sa in lanes if sa.geometry.contains(world.footprint())]
+        assert start_lanes, f"case {case.seed}: the robot starts in a lane"
         for g in case.scenario.goals:
-            goal = loop.behavior_map.store.get(g).geometry
+            goal = bm.store.get(g).geometry
             assert any(sa.geometry.contains(goal) for sa in lanes), f"goal {g} lies in a lane"
+        if case.kind in ("t_junction", "crossing"):
+            # the goal is on another lane than the start: no lane the robot starts on contains it
+            last = bm.store.get(case.scenario.goals[-1]).geometry
+            assert not any(sa.geometry.intersects(last) for sa in start_lanes), case.seed
+    assert set(seen) == set(campaign.MAP_KINDS), seen
 
 
 def test_exported_case_loads_as_a_scenario(tmp_path):
@@ -107,7 +198,13 @@ def test_exported_case_loads_as_a_scenario(tmp_path):
     scn = load_scenario(p)
     assert scn.robot == case.scenario.robot and scn.goals == case.scenario.goals
     assert len(scn.events) == len(case.scenario.events) and len(scn.humans) == len(case.scenario.humans)
+    assert "generator version 2" in p.read_text().splitlines()[0]
     assert main(["campaign", "--case", str(case.seed), "--export", str(tmp_path / "again")]) == 0
+    user = next(c for c in (campaign.generate_case(campaign.case_seed(1, i)) for i in range(40))
+                if c.info["sbs"] == "user")
+    p = campaign.export_case(user, tmp_path / "user")
+    scn = load_scenario(p)
+    assert [b.name for b in scn.behaviors] == ["campaign_user.ttl"] and scn.priority == user.scenario.priority
 
 
 # ------------------------------------------------------------------------------------------ the driver
@@ -241,3 +338,113 @@ def test_path_oracle_tells_a_blocked_world_from_an_open_one():
                     for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
     blocked = replace(case.scenario, obstacles=(Obstacle("across", KIND_UNKNOWN, slab),))
     assert campaign.path_exists(SimpleNamespace(scenario=blocked, behavior_map=bm)) is False
+
+
+# ------------------------------------------------------------------------------------------ the path oracle
+def _feature(fid, sa_type, poly, **props):
+    ring = [list(map(float, q)) for q in poly.exterior.coords]
+    return {"type": "Feature", "properties": {"id": fid, "SA_type": sa_type, **props},
+            "geometry": {"type": "Polygon", "coordinates": [ring]}}
+
+
+def _hand_case(features, start, goals, *, radius=0.3, table1=False):
+    """A case on a map the test builds itself (the user SB set unless ``table1``)."""
+    from pathlib import Path
+
+    from kgcop.sim.scenario import Scenario
+
+    scn = Scenario(name="hand", path=Path("hand.yaml"), map=Path("hand.geojson"),
+                   behaviors=(campaign.behaviors_path() if table1 else worlds.user_behaviors_path(),),
+                   priority=worlds.USER_PRIORITIES["safety_first"],
+                   robot=campaign.RobotSpec(start=(*start, 0.0), radius=radius, v_max=1.0, omega_max=1.5),
+                   goals=tuple(goals), duration=30.0, dt=0.1)
+    geojson = {"type": "FeatureCollection", "features": features}
+    return campaign.Case(seed=0, index=None, kind="hand", geojson=geojson, scenario=scn)
+
+
+def _pallet_corridor(gap: float, *, radius: float = 0.3, direction=(1.0, 0.0), table1: bool = False):
+    """A 2.7 m corridor (lane across its whole width) with a 1.2 x 0.8 pallet in the middle of the lane,
+    ``gap`` m free between the pallet and the lower wall and 0.2 m above it."""
+    W = 2.7
+    lane_props = {} if direction is None else {"direction": list(direction)}
+    feats = [_feature("W1", "Wall", box(-0.2, -0.2, 12.2, 0.0)), _feature("W2", "Wall", box(-0.2, W, 12.2, W + 0.2)),
+             _feature("W3", "Wall", box(-0.2, 0.0, 0.0, W)), _feature("W4", "Wall", box(12.0, 0.0, 12.2, W)),
+             _feature("L1", "Lane", box(0.05, 0.05, 11.95, W - 0.05), **lane_props),
+             _feature("G1", "Goal", box(10.0, 0.1, 11.3, W - 0.1)),
+             _feature("PAL1", "Pillar", box(5.0, gap, 6.2, W - 0.2), label="pallet")]
+    return _hand_case(feats, (1.2, W / 2), ["G1"], radius=radius, table1=table1)
+
+
+def test_oracle_uses_the_footprint_beside_a_pallet():
+    """A pallet leaving less than the robot's diameter beside it blocks the lane; leaving the diameter
+    plus a little, or 1.3 m, it does not — in both SB sets."""
+    r = 0.3
+    for table1 in (False, True):
+        assert campaign.case_verdict(_pallet_corridor(2 * r + 0.05, radius=r, table1=table1)) == (True, None)
+        assert campaign.case_verdict(_pallet_corridor(1.3, radius=r, table1=table1)) == (True, None)
+        ok, why = campaign.case_verdict(_pallet_corridor(2 * r - 0.05, radius=r, table1=table1))
+        assert not ok and why == "pallet or bin leaves less than the footprint: PAL1", why
+    # the same gap is wide enough for a smaller robot
+    assert campaign.case_verdict(_pallet_corridor(0.55, radius=0.25))[0]
+    assert not campaign.case_verdict(_pallet_corridor(0.55, radius=0.3))[0]
+
+
+def test_oracle_keeps_one_way_lanes_one_way():
+    """A goal behind the start on a one-way lane cannot be reached; on a two-way lane it can."""
+    def behind(direction):
+        W = 2.7
+        props = {} if direction is None else {"direction": list(direction)}
+        feats = [_feature("W1", "Wall", box(-0.2, -0.2, 12.2, 0.0)), _feature("W2", "Wall", box(-0.2, W, 12.2, W + 0.2)),
+                 _feature("L1", "Lane", box(0.05, 0.05, 11.95, W - 0.05), **props),
+                 _feature("G1", "Goal", box(0.5, 0.1, 1.8, W - 0.1))]
+        return _hand_case(feats, (8.0, W / 2), ["G1"])
+    assert campaign.case_verdict(behind(None)) == (True, None)
+    assert campaign.case_verdict(behind((-1.0, 0.0))) == (True, None)
+    assert campaign.case_verdict(behind((1.0, 0.0))) == (False, "one-way lanes lead away from the goal")
+
+
+def _tee(contact: str, branch_width: float = 2.6, robot: float = 0.3):
+    """A T: a through lane along x (0..12, width 2.6), a branch lane up from x = 5 with the goal at its
+    end; the branch lane overlaps the through lane (``overlap``), ends at its edge (``touch``) or stops
+    0.5 m short of it (``apart``)."""
+    W = 2.6
+    y0 = {"overlap": 0.05, "touch": W - 0.05, "apart": W + 0.45}[contact]
+    x0 = 5.0 + (2.6 - branch_width) / 2
+    feats = [_feature("L1", "Lane", box(0.05, 0.05, 11.95, W - 0.05), direction=[1.0, 0.0]),
+             _feature("L2", "Lane", box(x0, y0, x0 + branch_width, 9.0), direction=[0.0, 1.0]),
+             _feature("G1", "Goal", box(x0 + 0.05, 7.0, x0 + branch_width - 0.05, 8.4)),
+             _feature("W1", "Wall", box(-0.2, -0.2, 12.2, 0.0)), _feature("W2", "Wall", box(-0.2, W, 5.0, W + 0.2)),
+             _feature("W3", "Wall", box(7.6, W, 12.2, W + 0.2)), _feature("W4", "Wall", box(4.8, W, 5.0, 9.2)),
+             _feature("W5", "Wall", box(7.6, W, 7.8, 9.2))]
+    return _hand_case(feats, (1.2, W / 2), ["G1"], radius=robot)
+
+
+def test_oracle_routes_through_lanes_at_a_junction():
+    """The goal on the branch lane is reachable through the junction whether the lanes overlap or only
+    touch; lanes with a gap between them are not connected (the footprint would leave every lane)."""
+    assert campaign.case_verdict(_tee("overlap")) == (True, None)
+    assert campaign.case_verdict(_tee("touch")) == (True, None)
+    ok, why = campaign.case_verdict(_tee("apart", robot=0.2))
+    assert not ok and why == "no lane connection with room for the footprint", why
+
+
+def test_summary_counts_impassable_worlds_and_their_reasons():
+    recs = [{"index": i, "seed": i, "kind": k, "info": {"sbs": "user", "priority_order": "safety_first"},
+             "outcome": o, "reason": "no drive area: x" if o == "standstill" else "reached", "failed": False,
+             "path_exists": p, "path_reason": why, "ticks": 10}
+            for i, (k, o, p, why) in enumerate([
+                ("pallet_lane", "standstill", False, "pallet or bin leaves less than the footprint: PAL1"),
+                ("doorway", "standstill", False, "door narrower than the footprint: DW1, DW2"),
+                ("pallet_lane", "standstill", False, "pallet or bin leaves less than the footprint: PAL2"),
+                ("corridor", "goal", True, None), ("t_junction", "standstill", True, None)])]
+    s = campaign.summarize(recs, seed=1, wall_time=1.0, workers=1)
+    for key in (*campaign.TOTAL_KEYS, "runs_with_path", "standstills_with_path", "standstills_without_path",
+                "by_kind", "standstill_reasons", "run_list", "failing_runs"):
+        assert key in s, key       # v1's fields are all still there
+    assert s["impassable"] == 3 and s["runs_with_path"] == 2 and s["goals_reached_with_path"] == 1
+    assert s["impassable_reasons"] == {"pallet or bin leaves less than the footprint": 2,
+                                       "door narrower than the footprint": 1}
+    assert s["by_kind"]["pallet_lane"]["impassable"] == 2 and s["by_sb_set"]["user/safety_first"]["runs"] == 5
+    assert s["run_list"][0]["path_reason"].startswith("pallet")
+    table = campaign.format_table(s)
+    assert "judged impassable by the path oracle" in table and "door narrower than the footprint" in table

@@ -47,11 +47,10 @@ import itertools
 import json
 import math
 import os
-import random
 import time
 import traceback
 from collections import Counter
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,21 +61,18 @@ from shapely.geometry import Point, Polygon, box
 
 from kgcop import jsonout
 from kgcop.resources import data_dir
-from kgcop.sim.laser import LaserConfig
 from kgcop.sim.scenario import (
     AddBehaviorArea,
-    Event,
     LaserDropout,
     RobotSpec,
     Scenario,
     SetPriority,
 )
-from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman
 
 FORMAT = "kgcop-campaign/1"
 #: version of :func:`generate_case`: a case seed names the same case only for the same version (bump it
 #: whenever the generator changes, and re-derive the regression seeds of tests/test_campaign_regressions.py)
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 
 
 def paper_priority() -> tuple[str, ...]:
@@ -85,7 +81,8 @@ def paper_priority() -> tuple[str, ...]:
     from kgcop.knowledge.control import default_spec
     return tuple(default_spec().default_priority)
 
-MAP_KINDS = ("corridor", "l_corridor", "room")
+#: the map kinds of generator version 2 (:data:`kgcop.tools.worlds.KINDS`)
+MAP_KINDS = ("corridor", "l_corridor", "room", "t_junction", "crossing", "doorway", "pallet_lane", "one_way_pair")
 TRANSLATIONAL = "translational speed limit"
 ROTATIONAL = "rotational speed limit"
 DIRECTION = "direction array"
@@ -195,335 +192,21 @@ class Case:
     info: dict[str, Any] = field(default_factory=dict)
 
 
-class _Gen:
-    """Builds one case in a local frame (the robot drives along +x first), then maps it to the map frame."""
+def generate_case(seed: int, index: int | None = None, profile: str = "full",
+                  version: int = GENERATOR_VERSION) -> Case:
+    """The closed-loop case of ``seed`` (deterministic: the seed, the profile and the generator version
+    alone decide it). ``profile`` ``"quick"`` makes smaller maps and shorter runs (the test-suite
+    profile); ``"full"`` is the campaign's. ``version`` 2 is :mod:`kgcop.tools.worlds`; version 1 (the
+    first campaign's corridors, L-shapes and rooms) is kept, frozen, in :mod:`kgcop.tools.worlds_v1` for
+    the case seeds found with it."""
+    if version == 2:
+        from kgcop.tools.worlds import generate
+        return generate(seed, index, profile)
+    if version == 1:
+        from kgcop.tools.worlds_v1 import generate_case_v1
+        return generate_case_v1(seed, index, profile)
+    raise ValueError(f"generator version {version!r}: kgcop has versions 1 and 2")
 
-    def __init__(self, seed: int, profile: str):
-        self.rng = random.Random(seed)
-        self.seed = seed
-        self.profile = profile
-        self.features: list[dict[str, Any]] = []
-        self.counts: Counter[str] = Counter()
-        self.local_obstacles: list[Polygon] = []     # walls, pillars, unknown obstacles (local frame)
-
-    def u(self, a: float, b: float) -> float:
-        return self.rng.uniform(a, b)
-
-    def chance(self, p: float) -> bool:
-        return self.rng.random() < p
-
-    def add(self, prefix: str, sa_type: str, poly: Polygon, **props: Any) -> str:
-        self.counts[prefix] += 1
-        fid = f"{prefix}{self.counts[prefix]}"
-        self.features.append({"type": "Feature", "properties": {"id": fid, "SA_type": sa_type, **props},
-                              "local": poly})
-        if sa_type in ("Wall", "Pillar"):
-            self.local_obstacles.append(poly)
-        return fid
-
-
-def _size(profile: str, quick: tuple[float, float], full: tuple[float, float]) -> tuple[float, float]:
-    return quick if profile == "quick" else full
-
-
-def _straight_lane(g: _Gen, x0: float, x1: float, y0: float, lw: float, start_x: tuple[float, float],
-                   start_spread: float) -> tuple[str, Polygon, str, Polygon, tuple[float, float]]:
-    """A lane from x0 to x1 (local frame, driving direction +x, width lw from y0), a goal spanning it that
-    ends 0.5 m before the lane does, and a start near the lane's beginning (x drawn from ``start_x``,
-    y the lane's middle plus up to ``start_spread`` x 0.3 m). Returns (lane id, lane, goal id, goal, start)."""
-    lane = _rect(x0, y0, x1, y0 + lw)
-    lane_id = g.add("L", "Lane", lane, direction=[1, 0])
-    gl = g.u(1.0, 1.5)
-    gp = _rect(x1 - 0.5 - gl, y0 + 0.05, x1 - 0.5, y0 + lw - 0.05)
-    goal_id = g.add("G", "Goal", gp)
-    start = (g.u(*start_x), y0 + lw / 2 + g.u(-0.3, 0.3) * start_spread)
-    return lane_id, lane, goal_id, gp, start
-
-
-def generate_case(seed: int, index: int | None = None, profile: str = "full") -> Case:
-    """The closed-loop case of ``seed`` (deterministic). ``profile`` ``"quick"`` makes smaller maps and
-    shorter runs (the test-suite profile); ``"full"`` is the campaign's."""
-    g = _Gen(seed, profile)
-    rng = g.rng
-    tscale = 1.0 if profile == "full" else 0.5       # times of humans and events
-    kind = MAP_KINDS[rng.randrange(len(MAP_KINDS))]
-    radius = round(g.u(0.2, 0.35), 3)
-    holonomic = g.chance(0.25)
-    v_max = round(g.u(0.5, 1.2), 3)
-    omega_max = round(g.u(1.0, 2.0), 3)
-
-    # --- free space, lanes, goals (local frame) ---------------------------------------------------------
-    lanes: list[tuple[str, Polygon]] = []
-    goals: list[str] = []
-    goal_polys: list[Polygon] = []
-    route: list[tuple[float, float]] = []            # local waypoints start -> goals (for humans, BAs)
-    if kind == "corridor":
-        L = g.u(*_size(profile, (5.0, 7.5), (9.0, 16.0)))
-        W = g.u(2.4, 3.6)
-        free = _rect(0, 0, L, W)
-        lw = min(W - 0.1, g.u(2.0, 2.6))
-        y0 = g.u(0.05, W - lw - 0.05) if W - lw > 0.1 else (W - lw) / 2
-        straight = _straight_lane(g, 0.1, L - 0.1, y0, lw, (0.8, 1.8), (lw / 2 - radius - 0.1) / 0.3)
-    elif kind == "l_corridor":
-        La = g.u(*_size(profile, (5.0, 6.5), (7.0, 12.0)))
-        Lb = g.u(*_size(profile, (4.5, 6.0), (6.0, 10.0)))
-        W = g.u(2.6, 3.4)
-        left = g.chance(0.5)
-        if left:   # second leg goes +y from the end of the first
-            free = shapely.union(_rect(0, 0, La, W), _rect(La - W, 0, La, Lb)).normalize()
-        else:
-            free = shapely.union(_rect(0, 0, La, W), _rect(La - W, W - Lb, La, W)).normalize()
-        free = Polygon(free.exterior.coords)
-        free = shapely.simplify(free, 0.0)
-        lw = min(W - 0.1, g.u(2.2, 2.6))
-        y0 = (W - lw) / 2
-        x0 = La - W + (W - lw) / 2
-        lane_a = _rect(0.1, y0, La - 0.05, y0 + lw)
-        lanes.append((g.add("L", "Lane", lane_a, direction=[1, 0]), lane_a))
-        if left:
-            lane_b = _rect(x0, 0.05, x0 + lw, Lb - 0.1)
-            dir_b = [0, 1]
-        else:
-            lane_b = _rect(x0, W - Lb + 0.1, x0 + lw, W - 0.05)
-            dir_b = [0, -1]
-        lanes.append((g.add("L", "Lane", lane_b, direction=dir_b), lane_b))
-        corner = lane_a.intersection(lane_b)
-        g1 = _rect(corner.bounds[0] + 0.05, corner.bounds[1] + 0.05, corner.bounds[2] - 0.05, corner.bounds[3] - 0.05)
-        gl = g.u(1.0, 1.5)
-        if left:
-            g2 = _rect(x0 + 0.05, Lb - 0.6 - gl, x0 + lw - 0.05, Lb - 0.6)
-        else:
-            g2 = _rect(x0 + 0.05, W - Lb + 0.6, x0 + lw - 0.05, W - Lb + 0.6 + gl)
-        goals.append(g.add("G", "Goal", g1))
-        goals.append(g.add("G", "Goal", g2))
-        goal_polys += [g1, g2]
-        start = (g.u(0.8, 1.8), W / 2 + g.u(-0.3, 0.3))
-        route = [start, (g1.centroid.x, g1.centroid.y), (g2.centroid.x, g2.centroid.y)]
-        lane_axis = [(lane_a, (1.0, 0.0), y0, y0 + lw)]
-    else:  # room
-        Wr = g.u(*_size(profile, (6.0, 8.0), (8.0, 14.0)))
-        Hr = g.u(5.0, 9.0)
-        free = _rect(0, 0, Wr, Hr)
-        lw = g.u(2.0, 2.6)
-        y0 = g.u(0.4, Hr - lw - 0.4)
-        straight = _straight_lane(g, 0.4, Wr - 0.4, y0, lw, (1.2, 2.0), 1.0)
-
-    if kind != "l_corridor":   # one straight lane along +x, its goal near the far end
-        lane_id, lane, goal_id, gp, start = straight
-        lanes.append((lane_id, lane))
-        goals.append(goal_id)
-        goal_polys.append(gp)
-        route = [start, (gp.centroid.x, gp.centroid.y)]
-        lane_axis = [(lane, (1.0, 0.0), y0, y0 + lw)]
-    for w in _wall_rects(free, WALL_THICKNESS):
-        g.add("W", "Wall", w)
-    start_disc = Point(start).buffer(radius + 0.4)
-    keep_clear = [start_disc, *[p.buffer(0.05) for p in goal_polys]]
-
-    def clear_of(poly: Polygon, extra: Iterable[Polygon] = ()) -> bool:
-        return not any(poly.intersects(k) for k in (*keep_clear, *extra))
-
-    # --- pillars ----------------------------------------------------------------------------------------
-    first_lane, _, ly0, ly1 = lane_axis[0]
-    x_lo, x_hi = first_lane.bounds[0] + 2.5, first_lane.bounds[2] - 2.5
-    n_pillars = rng.choice([0, 1, 1, 2, 3] if kind != "room" else [0, 1, 2, 3, 4])
-    placed_pillars: list[Polygon] = []
-    for _ in range(n_pillars):
-        for _try in range(10):
-            s = g.u(0.3, 0.6)
-            x = g.u(x_lo, max(x_lo, x_hi))
-            if kind == "room" and g.chance(0.4):       # free-standing anywhere in the room
-                y = g.u(0.3, free.bounds[3] - 0.3 - s)
-                p = _rect(x, y, x + s, y + s)
-            elif kind != "room" and g.chance(0.7):    # against a corridor wall, intruding into the lane
-                depth = g.u(0.1, 0.7)
-                if g.chance(0.5):
-                    p = _rect(x, -0.05, x + s, max(ly0 + depth, 0.3))
-                else:
-                    p = _rect(x, min(ly1 - depth, W - 0.3), x + s, W + 0.05)
-            else:                                      # in the lane, leaving a gap on one side
-                y = g.u(ly0 - s / 2, ly1 - s / 2)
-                p = _rect(x, y, x + s, y + s)
-            if clear_of(p, placed_pillars) and p.intersection(free).area > 0.01:
-                placed_pillars.append(p)
-                g.add("P", "Pillar", p)
-                break
-    # --- interior wall stubs (rooms): from the top or bottom wall toward the lane, ending short of it or
-    # intruding up to 0.6 m into it
-    if kind == "room":
-        for _ in range(rng.choice([0, 0, 1, 2])):
-            for _try in range(10):
-                x = g.u(x_lo, max(x_lo, x_hi))
-                th = g.u(0.1, 0.25)
-                if g.chance(0.5):
-                    p = _rect(x, -0.05, x + th, ly0 + g.u(-0.6, 0.6))
-                else:
-                    p = _rect(x, ly1 - g.u(-0.6, 0.6), x + th, free.bounds[3] + 0.05)
-                if p.area > 0 and clear_of(p, placed_pillars):
-                    placed_pillars.append(p)
-                    g.add("W", "Wall", p)
-                    break
-    # --- functional areas -------------------------------------------------------------------------------
-    for _ in range(rng.randint(0, 2)):
-        w, h = g.u(0.8, 2.5), g.u(0.5, 1.5)
-        x = g.u(x_lo - 1.5, max(x_lo, x_hi))
-        y = g.u(ly0 - h + 0.2, ly1 - 0.2)
-        fa = _rect(x, y, x + w, y + h).intersection(free)
-        if fa.area > 0.2 and isinstance(fa, Polygon):
-            g.add("FA", "FunctionalArea", fa, label=rng.choice(["table", "bench", "couch", "shelf"]))
-
-    # --- unknown obstacles (not in the map) --------------------------------------------------------------
-    obstacles_local: list[tuple[str, Polygon]] = []
-    for i in range(rng.choice([0, 0, 1, 1, 2])):
-        for _try in range(10):
-            w, h = g.u(0.25, 0.7), g.u(0.25, 0.7)
-            x = g.u(x_lo - 1.0, max(x_lo, x_hi) + 1.0)
-            y = g.u(ly0 - h / 2, ly1 - h / 2)
-            p = _rect(x, y, x + w, y + h)
-            if clear_of(p, [*placed_pillars, *(o for _, o in obstacles_local)]) and free.contains(p):
-                obstacles_local.append((f"box{i + 1}", p))
-                break
-
-    # --- humans -----------------------------------------------------------------------------------------
-    humans_local: list[dict[str, Any]] = []
-    leg_y = (0.0, free.bounds[3] if kind == "room" else W)   # free space across the first leg
-    length = first_lane.bounds[2] - first_lane.bounds[0]
-    for i in range(rng.choice([0, 1, 1, 2, 3])):
-        hid = f"human{i + 1}"
-        mode = rng.choice(["oncoming", "crossing", "standing"])
-        hr = round(g.u(0.2, 0.3), 3)
-        mid = (ly0 + ly1) / 2
-        out_lo, out_hi = leg_y[0] - 0.8, leg_y[1] + 0.8    # beyond the walls: doors humans use
-        if mode == "oncoming":      # walks toward the start and leaves through the end wall
-            off = g.u(-0.9, 0.9)
-            xa = first_lane.bounds[0] + g.u(0.6, 1.0) * length
-            xb = first_lane.bounds[0] + g.u(0.0, 0.3) * length
-            path = [(xa, mid + off), (xb, mid + off + g.u(-0.3, 0.3)), (-0.8, mid + off)]
-            waits = [0.0, g.u(0.0, 5.0) if g.chance(0.3) else 0.0, 0.0]
-        elif mode == "crossing":    # comes through a door in one wall and leaves through the other
-            x = g.u(x_lo - 1.0, max(x_lo, x_hi) + 1.0)
-            a, b = (out_lo, out_hi) if g.chance(0.5) else (out_hi, out_lo)
-            path = [(x, a), (x, mid + g.u(-0.5, 0.5)), (x + g.u(-1.0, 1.0), b)]
-            waits = [0.0, g.u(0.0, 8.0) if g.chance(0.4) else 0.0, 0.0]
-        else:                       # stands in the lane for a while, then leaves through a side door
-            x = g.u(x_lo, max(x_lo, x_hi) + 1.0)
-            path = [(x, mid + g.u(-0.6, 0.6)), (x + g.u(-0.5, 0.5), out_lo if g.chance(0.5) else out_hi)]
-            waits = [g.u(2.0, 20.0) * tscale, 0.0]
-        humans_local.append({"id": hid, "mode": mode, "path": path, "waits": waits, "radius": hr,
-                             "speed": round(g.u(0.4, 1.2), 3), "start": round(g.u(0.0, 12.0) * tscale, 2),
-                             "present_before_start": g.chance(0.7)})
-
-    # --- injected BAs, laser dropouts, priority changes ---------------------------------------------------
-    events_local: list[dict[str, Any]] = []
-    intentions = paper_priority()
-    for i in range(rng.choice([0, 1, 1, 2, 2, 3])):
-        eb = rng.choice(["stop", "avoid", "avoid", "no_enter", "no_enter", "drive"])
-        intention = rng.choice(intentions)
-        if eb == "stop":
-            types: tuple[str, ...] = ()
-            values: tuple[Any, ...] = ()
-        elif eb == "no_enter":
-            types, values = (), ()
-        elif eb == "avoid":
-            types = (TRANSLATIONAL, ROTATIONAL)
-            values = (round(g.u(0.05, 0.6), 3), round(g.u(0.2, 1.2), 3))
-        else:
-            types = (TRANSLATIONAL, ROTATIONAL, DIRECTION)
-            ang = g.u(-math.pi, math.pi)
-            direction: Any = "toward_destination" if g.chance(0.5) else (math.cos(ang), math.sin(ang))
-            values = (round(g.u(0.2, 1.5), 3), round(g.u(0.3, 1.5), 3), direction)
-        at = round(g.u(0.0, 25.0) * tscale, 1)
-        duration = None if g.chance(0.3) else round(g.u(1.0, 12.0) * tscale, 1)
-        robot_frame = g.chance(0.5)
-        n = rng.choice([4, 4, 5, 6])
-        if robot_frame:      # ahead of (or on) the robot, in its frame
-            cx = g.u(-0.3, 3.5) if eb != "stop" else g.u(-0.3, 1.5)
-            cy = g.u(-1.0, 1.0)
-        else:                # somewhere along the route, map (local) frame
-            cx = g.u(x_lo - 1.5, max(x_lo, x_hi) + 1.5)
-            cy = g.u(ly0, ly1)
-        rx, ry = g.u(0.3, 1.2), g.u(0.3, 1.2)
-        rot = g.u(0, math.pi)
-        angles = sorted(g.u(0, 2 * math.pi) for _ in range(n)) if n > 4 else \
-            [k * math.pi / 2 + math.pi / 4 for k in range(4)]
-        pts = [(cx + rx * math.cos(a) * math.cos(rot) - ry * math.sin(a) * math.sin(rot),
-                cy + rx * math.cos(a) * math.sin(rot) + ry * math.sin(a) * math.cos(rot)) for a in angles]
-        if not Polygon(pts).is_valid or Polygon(pts).area < 0.05:
-            continue
-        events_local.append({"kind": "add", "id": f"BA_{i + 1}", "EB_type": eb, "types": types,
-                             "values": values, "intention": intention, "points": pts, "at": at,
-                             "duration": duration, "frame": "robot" if robot_frame else "map",
-                             "remove_at_every_loop": g.chance(0.05)})
-    if g.chance(0.2):
-        events_local.append({"kind": "dropout", "at": round(g.u(1.0, 20.0) * tscale, 1), "duration": round(g.u(0.2, 2.0), 1)})
-    priority = intentions if g.chance(0.4) else tuple(rng.sample(intentions, 4))
-    if g.chance(0.15):
-        events_local.append({"kind": "priority", "at": round(g.u(2.0, 20.0) * tscale, 1),
-                             "priority": tuple(rng.sample(intentions, 4))})
-
-    # --- to the map frame ---------------------------------------------------------------------------------
-    phi = 0.0 if g.chance(0.4) else g.u(-math.pi, math.pi)
-    if g.chance(0.3):
-        phi = rng.choice([0.5, 1.0, -0.5]) * math.pi
-    frame = _Frame(phi, round(g.u(-30, 30), 3), round(g.u(-30, 30), 3))
-    features = []
-    for f in g.features:
-        props = dict(f["properties"])
-        if "direction" in props:
-            props["direction"] = list(frame.vector(*props["direction"]))
-        poly = frame.polygon(f["local"])
-        features.append({"type": "Feature", "properties": props,
-                         "geometry": {"type": "Polygon", "coordinates": [_ring(poly)]}})
-    geojson = {"type": "FeatureCollection", "name": f"campaign_{seed}", "features": features}
-    heading0 = g.u(-0.6, 0.6) if g.chance(0.8) else g.u(-math.pi, math.pi)
-    sx, sy = frame.point(*start)
-    robot = RobotSpec(start=(sx, sy, round(frame.heading(heading0), 6)), radius=radius, v_max=v_max,
-                      omega_max=omega_max, kinematics="holonomic" if holonomic else "unicycle")
-    obstacles = tuple(Obstacle(id=oid, kind=KIND_UNKNOWN, polygon=frame.polygon(p)) for oid, p in obstacles_local)
-    humans = tuple(ScriptedHuman(id=h["id"], path=tuple(frame.point(*q) for q in h["path"]), speed=h["speed"],
-                                 start=h["start"], radius=h["radius"],
-                                 present_before_start=h["present_before_start"], waits=tuple(h["waits"]))
-                   for h in humans_local)
-    events: list[Event] = []
-    for k, e in enumerate(events_local):
-        if e["kind"] == "add":
-            if e["frame"] == "map":
-                pts = [frame.point(*q) for q in e["points"]]
-                vals = tuple(frame.vector(*v) if isinstance(v, tuple) else v for v in e["values"])
-            else:
-                pts, vals = e["points"], e["values"]
-            area = {"id": e["id"], "EB_type": e["EB_type"], "EB_parameter_type": list(e["types"]),
-                    "EB_parameter_value": [list(v) if isinstance(v, tuple) else v for v in vals],
-                    "intention_type": e["intention"],
-                    "coordinates_x": [round(p[0], 6) for p in pts], "coordinates_y": [round(p[1], 6) for p in pts],
-                    "remove_at_every_loop": e["remove_at_every_loop"]}
-            events.append(AddBehaviorArea(e["at"], k, area, e["duration"], e["frame"]))
-        elif e["kind"] == "dropout":
-            events.append(LaserDropout(e["at"], k, e["duration"]))
-        else:
-            events.append(SetPriority(e["at"], k, e["priority"]))
-    events.sort(key=lambda ev: (ev.at, ev.index))
-
-    # duration: the route at a slow 0.25 m/s, plus the latest human / event activity, plus a margin
-    route_len = sum(math.dist(a, b) for a, b in itertools.pairwise(route))
-    last_activity = max([0.0, *(h.end_time for h in humans), *(ev.at + (getattr(ev, "duration", 0.0) or 0.0)
-                                                                for ev in events)])
-    duration = min(route_len / 0.25 + 15.0 * tscale + 0.5 * last_activity, 90.0 if profile == "full" else 35.0)
-    duration = round(max(duration, 25.0 * tscale), 1)
-    laser = LaserConfig(range_max=8.0, noise_std=rng.choice([0.0, 0.0, 0.003, 0.01]), seed=seed % (2 ** 31))
-    name = f"campaign case {seed}" + (f" (run {index})" if index is not None else "")
-    scn = Scenario(name=name, path=Path(f"campaign_{seed}.yaml"), map=Path(f"campaign_{seed}.geojson"),
-                   behaviors=(behaviors_path(),), priority=tuple(priority), robot=robot, goals=tuple(goals),
-                   duration=duration, dt=DT, events=tuple(events), humans=humans, obstacles=obstacles,
-                   laser=laser, description=f"generated by kgcop.tools.campaign, kind {kind}")
-    info = {"kind": kind, "rotation_deg": round(math.degrees(phi), 1), "kinematics": robot.kinematics,
-            "radius": radius, "limits": [v_max, omega_max], "priority": list(priority),
-            "pillars": g.counts["P"], "functional_areas": g.counts["FA"], "obstacles": len(obstacles),
-            "humans": [h["mode"] for h in humans_local],
-            "injected": [f"{e['EB_type']}/{e['intention']}/{e['frame']}" for e in events_local if e["kind"] == "add"],
-            "laser_dropouts": sum(1 for e in events_local if e["kind"] == "dropout"),
-            "duration": duration}
-    return Case(seed=seed, index=index, kind=kind, geojson=geojson, scenario=scn, info=info)
 
 
 # ------------------------------------------------------------------------------------------------ the driver
@@ -531,21 +214,24 @@ _CACHE: dict[str, Any] = {}
 
 
 def _application_graph(case: Case) -> Any:
-    """Ontology + control knowledge + Table 1 + the case's map, closed under inference, built in memory.
+    """Ontology + control knowledge + the case's SBs (Table 1 or the user set) + the case's map, closed
+    under inference, built in memory.
 
-    The bundled parts and the behaviors file are read once per process; the map goes through the same
+    The bundled parts and each behaviors file are read once per process; the map goes through the same
     GeoJSON -> JSON-LD -> RDF translation and checks as a ``.geojson`` file given to ``kgcop simulate``.
     """
     from kgcop.knowledge import io
     from kgcop.knowledge.graph import expand, load_parts, merge
     from kgcop.knowledge.vocab import APP
 
-    if "parts" not in _CACHE:
-        _CACHE["parts"] = load_parts([behaviors_path()])
+    files = tuple(Path(p) for p in case.scenario.behaviors) or (behaviors_path(),)
+    key = "parts:" + "|".join(str(p) for p in files)
+    if key not in _CACHE:
+        _CACHE[key] = load_parts(list(files))
     name = f"campaign_{case.seed}.geojson"
     g = io._parse_jsonld(io._geojson_to_jsonld(case.geojson, name), name, str(APP))
     io._check_graph(g, name)
-    graph = merge([*_CACHE["parts"], (name, g)])
+    graph = merge([*_CACHE[key], (name, g)])
     expand(graph)
     return graph
 
@@ -784,7 +470,9 @@ BLOCKING_DISTANCE = 0.15
 #: what the BAs of Table 1's SBs stand for, in standstill reasons
 _SOURCES = {"SB_3": "wall", "SB_4": "pillar", "SB_5": "functional area", "SB_6": "pillar", "SB_7": "functional area",
             "SB_8": "lane border", "SB_9": "wall", "SB_10": "pillar", "SB_11": "human", "SB_12": "human",
-            "SB_13": "unknown laser points"}
+            "SB_13": "unknown laser points",
+            # the minimal user set of generator 2 (data/behaviors/campaign_user.ttl)
+            "SB_user_slow_near_pallet": "pillar", "SB_user_no_enter_pallet": "pillar", "SB_user_no_enter_wall": "wall"}
 
 
 def _functions(spec: Any, eb_type: str) -> set[str]:
@@ -794,37 +482,222 @@ def _functions(spec: Any, eb_type: str) -> set[str]:
 
 def _ba_source(ba: Any) -> str:
     sb = ba.semantic_behavior
-    return _SOURCES.get(sb, "injected" if sb is None else str(sb))
+    source = _SOURCES.get(sb, "injected" if sb is None else str(sb))
+    if source == "pillar" and ba.source_sas and ba.source_sas[0].startswith(("PAL", "BIN")):
+        return "pallet or bin"     # generator 2's pallets and bins are Pillar SAs
+    return source
 
 
 def path_exists(result: Any) -> bool:
-    """Whether the robot's disc could have reached every goal of the run at all, ignoring people, injected
-    BAs and the MPC: a path for its centre from the start to a pose with the disc inside each goal, that
-    keeps the footprint on a lane (the drive area of SB2 exists only there) and out of every no-enter area
-    that does not move — walls, pillars, the no-enter BAs of non-continuous SBs and the unknown obstacles
-    grown by SB13's buffer. A standstill without such a path is a blocked world, one with it a robot that
-    got stuck (a local minimum of the short-horizon MPC, or people and injected areas in the way)."""
+    """Whether the robot's disc could have reached every goal of the run at all (:func:`path_verdict`)."""
+    return path_verdict(result)[0]
+
+
+#: buffer (m) that SB13 (Table 1) puts around unknown laser points; the oracle grows unknown obstacles by it
+UNKNOWN_BUFFER = 0.1
+#: along a one-way lane the oracle lets the robot back up this much (m) against the lane's direction
+ONE_WAY_SLACK = 0.3
+#: the robot's own disc is this much (m) smaller for the oracle than for the simulator (numerical slack)
+ORACLE_SLACK = 1e-3
+
+
+@dataclass(frozen=True)
+class _Blocker:
+    group: str          # pallet, pillar, wall, doorway, unknown obstacle, injected no-enter area, no-enter area
+    id: str
+    polygon: Any
+
+
+def _drive_sas(bm: Any) -> tuple[list[Any], bool]:
+    """The static map SAs a drive SB can make a drive area of — the SAs of the class (or the SA) at the
+    start of the first-argument chain of every non-continuous SB whose EB gives a driving direction — and
+    whether there is any such SB."""
+    from kgcop.runtime.compiled import ClassLeaf, FilterNode, SALeaf
+
+    drive_types = bm.knowledge.control.drive_types
+    classes: set[str] = set()
+    ids: set[str] = set()
+    any_drive = False
+    for sb, plan in bm.plans.items():
+        if plan.eb_type not in drive_types or sb in bm.removed_behaviors:
+            continue
+        any_drive = True
+        node = plan.tree
+        while isinstance(node, FilterNode):
+            node = node.first
+        if isinstance(node, ClassLeaf):
+            classes.add(node.cls)
+        elif isinstance(node, SALeaf):
+            ids.add(node.sa_id)
+    sas = [sa for sa in bm.store.static if sa.id in ids or any(c in sa.classes for c in classes)]
+    return [sa for sa in sas if sa.geometry.area > 0], any_drive
+
+
+def _blockers(result: Any) -> list[_Blocker]:
+    """What the footprint must keep out of, by group: the map's physical bodies (walls, pillars; pallets
+    and bins are pillars with such a label or id; the walls of a doorway have ids DW...), the other
+    no-enter areas of non-continuous SBs, the unknown obstacles grown by SB13's buffer, and the injected
+    no-enter areas still there at the end of the run that never expire (those that appeared on the
+    robot's start are left out)."""
     from kgcop.sim.runner import map_obstacles
 
     scn, bm = result.scenario, result.behavior_map
-    r = scn.robot.radius
-    lanes = [sa.geometry for sa in bm.store.static if any(c.endswith("#Lane") for c in sa.classes)]
-    if not lanes or not scn.goals:
-        return False
     keep_out = bm.knowledge.control.keep_out_types
-    blocked = [ba.polygon for ba in bm.bas if ba.EB_type in keep_out and ba.semantic_behavior is not None
-               and not bm.is_continuous(ba.semantic_behavior)]
-    blocked += [o.polygon for o in map_obstacles(bm)]
-    blocked += [o.polygon.buffer(0.1, quad_segs=4) for o in scn.obstacles]
-    space = shapely.union_all(lanes).buffer(r - 1e-3, quad_segs=4)
-    if blocked:
-        space = space.difference(shapely.union_all(blocked).buffer(r, quad_segs=4))
+    out: list[_Blocker] = []
+    physical: set[str] = set()
+    for o in map_obstacles(bm):
+        sa = bm.store.get(o.id)
+        label = str(sa.annotations.get("label", "")).lower() if sa is not None else ""
+        if o.kind == "pillar" and (label in ("pallet", "pallets", "bin") or o.id.startswith(("PAL", "BIN"))):
+            group = "pallet or bin"
+        elif o.kind == "wall" and o.id.startswith("DW"):
+            group = "doorway"
+        else:
+            group = o.kind
+        out.append(_Blocker(group, o.id, o.polygon))
+        physical.add(o.id)
     start = Point(scn.robot.start[0], scn.robot.start[1])
-    parts = [g for g in getattr(space, "geoms", [space]) if g.distance(start) < 1e-6]
-    if not parts:
-        return False
-    component = parts[0]
-    return all(component.intersects(bm.store.get(g).geometry.buffer(-r)) for g in scn.goals)
+    r = scn.robot.radius
+    for ba in bm.bas:
+        if ba.EB_type not in keep_out:
+            continue
+        if ba.semantic_behavior is None:
+            if ba.expires_at is None and not ba.polygon.buffer(r).contains(start):
+                out.append(_Blocker("injected no-enter area", ba.id, ba.polygon))
+        elif not bm.is_continuous(ba.semantic_behavior) and not set(ba.source_sas) <= physical:
+            out.append(_Blocker("no-enter area", ba.id, ba.polygon))
+    out += [_Blocker("unknown obstacle", o.id, o.polygon.buffer(UNKNOWN_BUFFER, quad_segs=4)) for o in scn.obstacles]
+    return out
+
+
+def _halfplane(d: tuple[float, float], c: float, big: float = 1e4) -> Polygon:
+    """{p : d . p >= c} within a large square (``d`` a unit vector)."""
+    n = (-d[1], d[0])
+    o = (d[0] * c, d[1] * c)
+    return Polygon([(o[0] + n[0] * big, o[1] + n[1] * big), (o[0] - n[0] * big, o[1] - n[1] * big),
+                    (o[0] - n[0] * big + d[0] * big, o[1] - n[1] * big + d[1] * big),
+                    (o[0] + n[0] * big + d[0] * big, o[1] + n[1] * big + d[1] * big)])
+
+
+def _parts(geom: Any) -> list[Any]:
+    return [p for p in getattr(geom, "geoms", [geom]) if not p.is_empty and p.area > 0]
+
+
+def _reach(lanes: Sequence[tuple[str, Any, tuple[float, float] | None]], space: Any, seed: Any,
+           one_way: bool = True) -> Any:
+    """The positions of the robot's centre reachable from ``seed`` (a small area) in ``space`` (free
+    space eroded by the footprint), moving on the lanes: on lane i the centre stays in
+    ``space ∩ lane_i ⊕ r`` (the footprint touches the lane, so its drive area stays relevant); it
+    changes lanes wherever two such regions meet (a junction where the lanes overlap or touch with room
+    for the footprint); on a one-way lane it moves along the lane's direction only (backing up at most
+    ``ONE_WAY_SLACK``). Returns the union of everything reached (a fixpoint over the lanes)."""
+    regions = {lid: space.intersection(zone) for lid, zone, _ in lanes}
+    dirs = {lid: d for lid, _, d in lanes}
+    reached: dict[str, Any] = {lid: Polygon() for lid, _, _ in lanes}
+    entries = [(lid, seed.intersection(regions[lid])) for lid, _, _ in lanes]
+    entries = [(lid, e) for lid, e in entries if not e.is_empty and e.area > 0]
+    for _round in range(8 * max(1, len(lanes))):
+        if not entries:
+            break
+        new: list[tuple[str, Any]] = []
+        for lid, entry in entries:
+            region = regions[lid]
+            d = dirs[lid] if one_way else None
+            if d is not None:
+                c = min(d[0] * x + d[1] * y for part in _parts(entry) for x, y in part.exterior.coords)
+                region = region.intersection(_halfplane(d, c - ONE_WAY_SLACK))
+            got = [p for p in _parts(region) if p.intersects(entry)]
+            if not got:
+                continue
+            add = shapely.union_all(got)
+            if add.difference(reached[lid]).area < 1e-6:
+                continue
+            reached[lid] = shapely.union_all([reached[lid], add])
+            for other, _, _ in lanes:
+                if other == lid:
+                    continue
+                x = reached[lid].intersection(regions[other])
+                if not x.is_empty and x.difference(reached[other]).area > 1e-6:
+                    new.append((other, x))
+        entries = new
+    return shapely.union_all(list(reached.values()))
+
+
+def path_verdict(result: Any) -> tuple[bool, str | None]:
+    """``(passable, reason)``: whether the robot's disc could have reached every goal of the run, in
+    turn, ignoring people, temporary injected BAs and the MPC — and if not, why (one short class of
+    reason, counted by the campaign summary; the ids involved follow a colon).
+
+    The space is honest about the footprint and about what the SBs allow: the robot's centre must stay
+    where its disc (radius r) touches a drive SA (the SAs the drive SBs make drive areas of — the lanes)
+    and clear of every no-enter area and body (:func:`_blockers`) grown by r; it may change lanes where
+    two lanes overlap or touch with room for the disc (the route a lane router takes through a junction);
+    it drives one-way lanes (lanes with a ``direction``) only along their direction; and it reaches a
+    goal when its disc lies inside it. A standstill without such a path is a blocked world; one with it a
+    robot that got stuck (a local minimum of the short-horizon MPC, no route guidance, or people and
+    injected areas in the way)."""
+    scn, bm = result.scenario, result.behavior_map
+    r = scn.robot.radius
+    if not scn.goals:
+        return False, "no goal"
+    drive, any_drive = _drive_sas(bm)
+    if not any_drive:
+        return False, "no drive SB"
+    if not drive:
+        return False, "no SA a drive SB drives on"
+    zone_r = r - ORACLE_SLACK
+    lanes = []
+    for sa in sorted(drive, key=lambda s: s.id):
+        d = sa.annotations.get("direction")
+        d = None if d is None else (float(d[0]), float(d[1]))
+        lanes.append((sa.id, sa.geometry.buffer(zone_r, quad_segs=4), d))
+    drivable = shapely.union_all([z for _, z, _ in lanes])
+    blockers = _blockers(result)
+    goals = [bm.store.get(g).geometry for g in scn.goals]
+    inner = [g.buffer(-(r - ORACLE_SLACK)) for g in goals]
+    small = [gid for gid, core in zip(scn.goals, inner) if core.is_empty]
+    if small:
+        return False, "goal smaller than the footprint: " + ", ".join(small)
+    start = Point(scn.robot.start[0], scn.robot.start[1]).buffer(0.02, quad_segs=2)
+
+    def passable(skip: frozenset[str] = frozenset(), skip_ids: frozenset[str] = frozenset(),
+                 one_way: bool = True) -> bool:
+        keep = [b.polygon for b in blockers if b.group not in skip and b.id not in skip_ids]
+        space = drivable if not keep else drivable.difference(shapely.union_all(keep).buffer(r, quad_segs=4))
+        seed = start
+        for core in inner:
+            reached = _reach(lanes, space, seed, one_way)
+            at = reached.intersection(core)
+            if at.is_empty or at.area <= 0:
+                return False
+            seed = at
+        return True
+
+    if passable():
+        return True, None
+    if not drivable.intersects(start):
+        return False, "start off the drive areas"
+    groups = {b.group for b in blockers}
+    if any(d is not None for _, _, d in lanes) and passable(one_way=False):
+        return False, "one-way lanes lead away from the goal"
+    for group, what in _BLOCKED_BY.items():
+        if group in groups and passable(frozenset({group})):
+            ids = [b.id for b in blockers if b.group == group]
+            culprits = [i for i in ids if passable(skip_ids=frozenset({i}))] if len(ids) <= 12 else []
+            return False, what + ": " + ", ".join((culprits or ids)[:4])
+    if passable(frozenset(groups - {"wall"})):
+        return False, "several kinds of obstacle together leave less than the footprint"
+    return False, "no lane connection with room for the footprint"
+
+
+#: the reason of an impassable world that one group of blockers closes (tried in this order)
+_BLOCKED_BY = {"pallet or bin": "pallet or bin leaves less than the footprint",
+               "doorway": "door narrower than the footprint",
+               "pillar": "pillars leave less than the footprint",
+               "unknown obstacle": "unknown obstacle blocks the way",
+               "injected no-enter area": "injected no-enter area (permanent) blocks the way",
+               "no-enter area": "no-enter area blocks the way",
+               "wall": "walls leave less than the footprint"}
 
 
 # ------------------------------------------------------------------------------------------------ running
@@ -846,7 +719,7 @@ def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_sto
                     "tick_ms_p95": tt.get("p95"), "tick_ms_max": tt.get("max"),
                     "metrics_collision_ticks": int(sm["collisions"]["ticks"]),
                     "no_enter_appeared_on_robot": int(sm["no_enter"].get("appeared_on_robot", 0)),
-                    "path_exists": path_exists(result)})
+                    **_verdict_fields(result)})
         if keep:
             rec["_result"] = result
     except Exception as exc:  # noqa: BLE001 - a crash is a failing run, reported with its traceback
@@ -856,6 +729,37 @@ def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_sto
     rec["wall_time"] = time.perf_counter() - t0
     rec["failed"] = is_failure(rec)
     return rec
+
+
+def _verdict_fields(result: Any) -> dict[str, Any]:
+    ok, why = path_verdict(result)
+    return {"path_exists": ok, "path_reason": why}
+
+
+def case_verdict(case: Case) -> tuple[bool, str | None]:
+    """:func:`path_verdict` of a case before it runs (its map, SBs, robot and unknown obstacles; no
+    injected area yet)."""
+    from types import SimpleNamespace
+
+    from kgcop.sim import runner
+
+    loop = runner.build_loop(case.scenario, graph=_application_graph(case))
+    return path_verdict(SimpleNamespace(scenario=case.scenario, behavior_map=loop.behavior_map))
+
+
+def impassable_class(reason: str | None) -> str:
+    """The class of an impassable world's reason (its text before the ids)."""
+    return (reason or "unknown").split(":", 1)[0]
+
+
+def sb_set_of(rec: dict[str, Any]) -> str:
+    """A run's SB set and priority order (``table1`` / ``user``, ``safety_first`` / ``progress_first``)."""
+    info = rec.get("info") or {}
+    order = info.get("priority_order")
+    if order is None and info.get("priority"):
+        pr = list(info["priority"])
+        order = "safety_first" if pr.index("Safety") < pr.index("Progress") else "progress_first"
+    return f"{info.get('sbs', 'table1')}/{order or '?'}"
 
 
 def is_failure(rec: dict[str, Any]) -> bool:
@@ -928,7 +832,11 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
     outcomes: Counter[str] = Counter()
     reasons: Counter[str] = Counter()
     by_kind: dict[str, Counter[str]] = {}
+    by_sbs: dict[str, Counter[str]] = {}
+    impassable: Counter[str] = Counter()
     for r in records:
+        if r.get("path_exists") is False:
+            impassable[impassable_class(r.get("path_reason"))] += 1
         for c, k in r.get("fallbacks", {}).items():
             fallbacks[c] += k
             fallback_runs[c] += 1
@@ -936,10 +844,13 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         if r["outcome"] == "standstill":
             reasons[_reason_class(r["reason"])] += 1
             stuck["with_path" if r.get("path_exists") else "without_path"] += 1
-        kc = by_kind.setdefault(r["kind"], Counter())
-        kc["runs"] += 1
-        kc[r["outcome"]] += 1
-        kc["failed"] += int(r["failed"])
+        for kc in (by_kind.setdefault(r["kind"], Counter()), by_sbs.setdefault(sb_set_of(r), Counter())):
+            kc["runs"] += 1
+            kc[r["outcome"]] += 1
+            kc["failed"] += int(r["failed"])
+            kc["impassable"] += int(r.get("path_exists") is False)
+            kc["goal_with_path"] += int(r["outcome"] == "goal" and bool(r.get("path_exists")))
+            kc["with_path"] += int(bool(r.get("path_exists")))
     medians = [r["tick_ms_median"] for r in records if r.get("tick_ms_median") is not None]
     p95s = [r["tick_ms_p95"] for r in records if r.get("tick_ms_p95") is not None]
     failing = [_failure_record(r) for r in records if r["failed"]]
@@ -958,6 +869,11 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         "standstills_without_path": stuck["without_path"],
         "standstills_with_path": stuck["with_path"],
         "runs_with_path": sum(1 for r in records if r.get("path_exists")),
+        "goals_reached_with_path": sum(1 for r in records if r["outcome"] == "goal" and r.get("path_exists")),
+        #: worlds the path oracle judges impassable (path_verdict), and why (reason classes)
+        "impassable": sum(impassable.values()),
+        "impassable_reasons": dict(impassable.most_common()),
+        "generator_version": GENERATOR_VERSION,
         "fallbacks": dict(sorted(fallbacks.items())),
         "fallback_runs": dict(sorted(fallback_runs.items())),
         "human_contacts": sum(int(r.get("human_contacts", 0)) for r in records),
@@ -968,6 +884,7 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         "outcomes": dict(outcomes),
         "standstill_reasons": dict(reasons.most_common()),
         "by_kind": {k: dict(v) for k, v in sorted(by_kind.items())},
+        "by_sb_set": {k: dict(v) for k, v in sorted(by_sbs.items())},
         "ticks": sum(int(r.get("ticks", 0)) for r in records),
         "sim_time_s": round(sum(float(r.get("sim_time", 0.0)) for r in records), 1),
         "tick_time_ms": {"median_of_run_medians": float(np.median(medians)) if medians else None,
@@ -977,7 +894,8 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         "failing_runs": failing,
         #: every run with its case seed, so that any of them can be rerun or exported with --case SEED
         "run_list": [{"index": r["index"], "seed": r["seed"], "kind": r["kind"], "outcome": r["outcome"],
-                      "reason": r.get("reason", "")} for r in records],
+                      "reason": r.get("reason", ""), "sbs": sb_set_of(r), "path_exists": r.get("path_exists"),
+                      "path_reason": r.get("path_reason")} for r in records],
     }
 
 
@@ -1004,7 +922,10 @@ def format_table(summary: dict[str, Any]) -> str:
     """The summary as a plain-text table."""
     s = summary
     rows = [("runs", s["runs"]), ("  of which a path to the goals exists", s["runs_with_path"]),
-            ("goals reached", s["goals_reached"]), ("standstills", s["standstills"]),
+            ("  judged impassable by the path oracle", s.get("impassable", s["runs"] - s["runs_with_path"])),
+            ("goals reached", s["goals_reached"]),
+            ("  of the runs with a path", s.get("goals_reached_with_path", s["goals_reached"])),
+            ("standstills", s["standstills"]),
             ("  blocked: no path to the goals", s["standstills_without_path"]),
             ("  stuck although a path exists", s["standstills_with_path"]),
             ("collisions (ticks)", s["collisions"]), ("no-enter entries", s["no_enter_entries"]),
@@ -1022,10 +943,16 @@ def format_table(summary: dict[str, Any]) -> str:
     if s["standstill_reasons"]:
         lines += ["", "  standstill reasons                                          runs"]
         lines += [f"    {c[:58]:<58}{n:>6}" for c, n in s["standstill_reasons"].items()]
-    lines += ["", "  by map kind     runs   goal  standstill  failed"]
-    for k, c in s["by_kind"].items():
-        lines.append(f"    {k:<12}{c.get('runs', 0):>6}{c.get('goal', 0):>7}{c.get('standstill', 0):>12}"
-                     f"{c.get('failed', 0):>8}")
+    if s.get("impassable_reasons"):
+        lines += ["", "  impassable worlds: reasons                                  runs"]
+        lines += [f"    {c[:58]:<58}{n:>6}" for c, n in s["impassable_reasons"].items()]
+    for title, table in (("by map kind", s["by_kind"]), ("by SB set", s.get("by_sb_set", {}))):
+        if not table:
+            continue
+        lines += ["", f"  {title:<24}runs   goal  standstill  failed  no path"]
+        for k, c in table.items():
+            lines.append(f"    {k:<22}{c.get('runs', 0):>6}{c.get('goal', 0):>7}{c.get('standstill', 0):>12}"
+                         f"{c.get('failed', 0):>8}{c.get('impassable', 0):>9}")
     tt = s["tick_time_ms"]
     if tt["median_of_run_medians"] is not None:
         lines += ["", (f"  tick time: median {tt['median_of_run_medians']:.1f} ms, worst run p95 "
@@ -1051,7 +978,8 @@ def write_summary(summary: dict[str, Any], path: Path) -> None:
 # ------------------------------------------------------------------------------------------------ export
 def export_case(case: Case, folder: Path) -> Path:
     """Write a case as files ``kgcop simulate`` runs: ``folder/campaign_SEED.yaml`` naming
-    ``maps/campaign_SEED.geojson`` and ``behaviors/paper_table1.ttl`` below it; returns the YAML.
+    ``maps/campaign_SEED.geojson`` and the case's SB file (``behaviors/paper_table1.ttl`` or
+    ``behaviors/campaign_user.ttl``) below it; returns the YAML.
     (The simulate path has no early stop and reports through ``summary.json`` / ``trajectory.png``.)"""
     import shutil
 
@@ -1061,12 +989,14 @@ def export_case(case: Case, folder: Path) -> Path:
     for sub in ("maps", "behaviors"):
         (folder / sub).mkdir(parents=True, exist_ok=True)
     (folder / "maps" / f"campaign_{case.seed}.geojson").write_text(json.dumps(case.geojson, indent=1) + "\n")
-    shutil.copyfile(behaviors_path(), folder / "behaviors" / behaviors_path().name)
+    sb_files = [Path(p) for p in case.scenario.behaviors] or [behaviors_path()]
+    for f in sb_files:
+        shutil.copyfile(f, folder / "behaviors" / f.name)
     scn = case.scenario
     r = scn.robot
     doc: dict[str, Any] = {
         "name": scn.name, "description": scn.description,
-        "map": f"maps/campaign_{case.seed}.geojson", "behaviors": [f"behaviors/{behaviors_path().name}"],
+        "map": f"maps/campaign_{case.seed}.geojson", "behaviors": [f"behaviors/{f.name}" for f in sb_files],
         "priority": list(scn.priority),
         "robot": {"start": list(r.start), "radius": r.radius, "limits": [r.v_max, r.omega_max],
                   "kinematics": r.kinematics},
@@ -1096,6 +1026,6 @@ def export_case(case: Case, folder: Path) -> Path:
                              "polygon": [list(q) for q in list(o.polygon.exterior.coords)[:-1]]}
                             for o in scn.obstacles]
     p = folder / f"campaign_{case.seed}.yaml"
-    p.write_text(f"# kgcop campaign case {case.seed} ({case.kind}); generator version {GENERATOR_VERSION}\n"
+    p.write_text(f"# kgcop campaign case {case.seed} ({case.kind}); generator version {case.info.get('generator', 1)}\n"
                  + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120))
     return p

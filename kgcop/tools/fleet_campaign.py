@@ -81,17 +81,20 @@ _CACHE: dict[str, Any] = {}
 
 
 def _graph(case: C.Case) -> Any:
-    """Ontology + control knowledge + Table 1 + the fleet SBs + the case's map, built in memory."""
+    """Ontology + control knowledge + the case's SBs (Table 1 or the user set) + the fleet SBs + the case's
+    map, built in memory."""
     from kgcop.knowledge import io
     from kgcop.knowledge.graph import expand, load_parts, merge
     from kgcop.knowledge.vocab import APP
 
-    if "parts" not in _CACHE:
-        _CACHE["parts"] = load_parts([C.behaviors_path(), fleet_behaviors_path()])
+    files = [*(case.scenario.behaviors or (C.behaviors_path(),)), fleet_behaviors_path()]
+    key = "|".join(str(f) for f in files)
+    if key not in _CACHE:
+        _CACHE[key] = load_parts(files)
     name = f"campaign_{case.seed}.geojson"
     g = io._parse_jsonld(io._geojson_to_jsonld(case.geojson, name), name, str(APP))
     io._check_graph(g, name)
-    graph = merge([*_CACHE["parts"], (name, g)])
+    graph = merge([*_CACHE[key], (name, g)])
     expand(graph)
     return graph
 
