@@ -205,6 +205,10 @@ def test_exported_case_loads_as_a_scenario(tmp_path):
     p = campaign.export_case(user, tmp_path / "user")
     scn = load_scenario(p)
     assert [b.name for b in scn.behaviors] == ["campaign_user.ttl"] and scn.priority == user.scenario.priority
+    # a seed of the first generator, by its version
+    assert main(["campaign", "--case", "8944379271107171713", "--generator", "1", "--export", str(tmp_path / "v1")]) == 0
+    first = (tmp_path / "v1" / "campaign_8944379271107171713.yaml").read_text().splitlines()[0]
+    assert first.endswith("(l_corridor); generator version 1"), first
 
 
 # ------------------------------------------------------------------------------------------ the driver

@@ -1,13 +1,25 @@
 """Every case seed the closed-loop campaign found failing, kept as a regression test: one test per seed,
-named after it (``kgcop campaign --case SEED`` reruns one; ``--export DIR`` writes it as a scenario for
-``kgcop simulate``).
+named after it (``kgcop campaign --case SEED`` reruns one of the current generator; ``--export DIR`` writes
+it as a scenario for ``kgcop simulate``).
 
-The seeds refer to version 1 of the case generator (:data:`kgcop.tools.campaign.GENERATOR_VERSION`); they were
-found with ``kgcop campaign --seed 1`` with the fixes below undone (all at once, then one at a time to name
-the fix each case needs). Each test runs its case in closed loop without wall-clock limits, so that it is
-the same on every machine, and asserts the campaign's invariants: no collision, no no-enter entry, no
-out-of-limit command, and not a failing outcome (oscillation, stuck in the goal, error). Its docstring says
-what the case did before and which fix makes it pass.
+Two generations of seeds:
+
+* **generator version 1** (the first 31 tests): found with ``kgcop campaign --seed 1`` on version 1 of the
+  case generator with the fixes below undone (all at once, then one at a time to name the fix each case
+  needs). Version 1 is kept frozen (:mod:`kgcop.tools.worlds_v1`, pinned by
+  ``test_generator_version_1_is_frozen``), so these seeds still name the cases that failed:
+  ``check(seed, version=1)``.
+* **generator version 2** (the tests after them, :data:`kgcop.tools.campaign.GENERATOR_VERSION`): found the
+  same way on version 2's worlds (junctions, doorways, pallets, one-way lanes, the user SB set) with the
+  ``cop`` fix undone (``kgcop.runtime.cop._ACROSS_INTENTIONS.discard("NoEnterArea")``) and, separately, the
+  ``slot`` fix undone (``kgcop.runtime.mpc._FIRST_EDGE_BONUS = 0.0``), on campaigns of ``--no-wall-clock``
+  runs; each failing seed was checked to pass with the fix in place. The other fixes cannot be undone
+  from outside the code; version 1's seeds keep covering them.
+
+Each test runs its case in closed loop without wall-clock limits, so that it is the same on every
+machine, and asserts the campaign's invariants: no collision, no no-enter entry, no out-of-limit command,
+and not a failing outcome (oscillation, stuck in the goal, error). Its docstring says what the case did
+before and which fix makes it pass.
 
 The fixes:
 * ``cop`` — Algorithm 3 kept only the no-enter areas of the highest intention (kgcop/control/cop.py:
@@ -39,11 +51,15 @@ from kgcop.tools import campaign
 
 pytestmark = pytest.mark.slow
 
-assert campaign.GENERATOR_VERSION == 1, "the seeds below name cases of generator version 1: re-derive them"
+#: the version the seeds of the second part name: bump GENERATOR_VERSION and this test fails until they are
+#: re-derived (the first part names version 1 explicitly)
+V2 = 2
+assert campaign.GENERATOR_VERSION == V2, "the version-2 seeds below name cases of generator version 2: re-derive them"
 
 
-def check(seed: int, profile: str = "full") -> dict:
-    rec = campaign.run_case(campaign.generate_case(seed, profile=profile), wall_clock=False)   # load-independent
+def check(seed: int, profile: str = "full", version: int = 1) -> dict:
+    case = campaign.generate_case(seed, profile=profile, version=version)
+    rec = campaign.run_case(case, wall_clock=False)   # load-independent
     assert rec["outcome"] != "error", rec.get("traceback")
     what = json.dumps({k: rec.get(k) for k in ("outcome", "reason", "collisions_by_body", "no_enter_events",
                                                  "out_of_limit_details")}, default=str)
@@ -54,189 +70,190 @@ def check(seed: int, profile: str = "full") -> dict:
     return rec
 
 
+# ------------------------------------------------------------------------------------------ generator version 1
 def test_seed_8944379271107171713():
     """Before: l_corridor: entered the injected no-enter area BA_2 (intention CompleteTask) at 11.9 s.
     Fixed by: ``cop``."""
-    check(8944379271107171713)
+    check(8944379271107171713, version=1)
 
 
 def test_seed_5273221464812427461():
     """Before: room: entered a person's no-enter zone (SB_12) at 10.0 s.
     Fixed by: ``slot``."""
-    check(5273221464812427461)
+    check(5273221464812427461, version=1)
 
 
 def test_seed_1740540613971992036():
     """Before: l_corridor: 189 ticks in an unknown box: a passing person's comfort zone 'explained' the
     box's laser points, then the person walked through the robot and blinded the laser.
     Fixed by: ``laser``; ``contact``."""
-    check(1740540613971992036)
+    check(1740540613971992036, version=1)
 
 
 def test_seed_7065740356211253356():
     """Before: room: 45 ticks in wall W4 (its no-enter area dismissed by an injected no-enter area of a
     higher intention).
     Fixed by: ``cop``."""
-    check(7065740356211253356)
+    check(7065740356211253356, version=1)
 
 
 def test_seed_8767002974099338674():
     """Before: l_corridor: 22 ticks in an unknown box next to a pillar.
     Fixed by: ``slot``."""
-    check(8767002974099338674)
+    check(8767002974099338674, version=1)
 
 
 def test_seed_1763162904876375748():
     """Before: l_corridor: 11 ticks in a box and a person, entries into SB_12 and SB_13 areas at 4.5 s.
     Fixed by: ``cop``."""
-    check(1763162904876375748)
+    check(1763162904876375748, version=1)
 
 
 def test_seed_5713790990689492829():
     """Before: l_corridor: 15 ticks in wall W5.
     Fixed by: ``slot``."""
-    check(5713790990689492829)
+    check(5713790990689492829, version=1)
 
 
 def test_seed_8110261258992896797():
     """Before: room: entered a person's no-enter zone (SB_12) at 11.6 s.
     Fixed by: ``slot``."""
-    check(8110261258992896797)
+    check(8110261258992896797, version=1)
 
 
 def test_seed_2977844139405013248():
     """Before: l_corridor: entered a person's no-enter zone (SB_12) at 12.4 s.
     Fixed by: ``slot``."""
-    check(2977844139405013248)
+    check(2977844139405013248, version=1)
 
 
 def test_seed_6139530514243792097():
     """Before: l_corridor: 2 ticks in wall W6.
     Fixed by: ``slot``."""
-    check(6139530514243792097)
+    check(6139530514243792097, version=1)
 
 
 def test_seed_3970598553287757816():
     """Before: corridor: entered the injected no-enter area BA_2 at 6.2 s, then passed its goal and
     oscillated at the end wall, driven on along the lane by a direction resolved from the lane's centre.
     Fixed by: ``cop``; ``direction``."""
-    check(3970598553287757816)
+    check(3970598553287757816, version=1)
 
 
 def test_seed_1853823906074391014():
     """Before: corridor: 136 ticks in wall W2.
     Fixed by: ``slot``."""
-    check(1853823906074391014)
+    check(1853823906074391014, version=1)
 
 
 def test_seed_4518931764391523401():
     """Before: room: entered the injected no-enter area BA_2 at 4.7 s.
     Fixed by: ``cop``."""
-    check(4518931764391523401)
+    check(4518931764391523401, version=1)
 
 
 def test_seed_5100142251544659491():
     """Before: corridor: 25 ticks in wall W3 and one in a person.
     Fixed by: ``cop``; ``slot``."""
-    check(5100142251544659491)
+    check(5100142251544659491, version=1)
 
 
 def test_seed_364521663975327786():
     """Before: room: 129 ticks in an unknown box.
     Fixed by: ``slot``; ``laser``."""
-    check(364521663975327786)
+    check(364521663975327786, version=1)
 
 
 def test_seed_1259165995172653532():
     """Before: room: 190 ticks in wall W4.
     Fixed by: ``slot``."""
-    check(1259165995172653532)
+    check(1259165995172653532, version=1)
 
 
 def test_seed_6081667508242750018():
     """Before: room: entered a person's no-enter zone (SB_12) at 19.4 s.
     Fixed by: ``slot``."""
-    check(6081667508242750018)
+    check(6081667508242750018, version=1)
 
 
 def test_seed_3515479912935372595():
     """Before: room: entered the injected no-enter area BA_2 at 7.6 s.
     Fixed by: ``cop``."""
-    check(3515479912935372595)
+    check(3515479912935372595, version=1)
 
 
 def test_seed_8960571231449969178():
     """Before: corridor: entered a person's no-enter zone (SB_12) at 7.5 s.
     Fixed by: ``cop``."""
-    check(8960571231449969178)
+    check(8960571231449969178, version=1)
 
 
 def test_seed_5681472338859272250():
     """Before: l_corridor: 168 ticks in wall W6.
     Fixed by: ``slot``."""
-    check(5681472338859272250)
+    check(5681472338859272250, version=1)
 
 
 def test_seed_8852555340929476582():
     """Before: corridor: 123 ticks in wall W2.
     Fixed by: ``slot``."""
-    check(8852555340929476582)
+    check(8852555340929476582, version=1)
 
 
 def test_seed_1350383619584580055():
     """Before: room: 263 ticks in two unknown boxes after people walked through the robot.
     Fixed by: ``contact``."""
-    check(1350383619584580055)
+    check(1350383619584580055, version=1)
 
 
 def test_seed_5282949203406292142():
     """Before: room: 75 ticks in pillar P1.
     Fixed by: ``slot``."""
-    check(5282949203406292142)
+    check(5282949203406292142, version=1)
 
 
 def test_seed_1822589007800382775():
     """Before: l_corridor: 189 ticks in walls W5 and W6.
     Fixed by: ``slot``."""
-    check(1822589007800382775)
+    check(1822589007800382775, version=1)
 
 
 def test_seed_8779897135362480566():
     """Before: room: entered a person's no-enter zone (SB_12) at 13.2 s.
     Fixed by: ``slot``."""
-    check(8779897135362480566)
+    check(8779897135362480566, version=1)
 
 
 def test_seed_1309346415878308894():
     """Before: l_corridor: touched a person while inside the person's comfort zone.
     Fixed by: ``centroid``."""
-    check(1309346415878308894)
+    check(1309346415878308894, version=1)
 
 
 def test_seed_6930478649533685487():
     """Before: room: touched a person while inside the person's comfort zone.
     Fixed by: ``centroid``."""
-    check(6930478649533685487)
+    check(6930478649533685487, version=1)
 
 
 def test_seed_8875901066661635392():
     """Before: corridor: touched a person while inside the person's comfort zone.
     Fixed by: ``centroid``."""
-    check(8875901066661635392)
+    check(8875901066661635392, version=1)
 
 
 def test_seed_7010727145999642739():
     """Before: stood for ever at the edge of its goal: the monitor's footprint polygon was inside the stop
     area, the true disc 0.5 mm out of it, so the goal never counted.
     Fixed by: ``footprint``."""
-    check(7010727145999642739, profile="quick")
+    check(7010727145999642739, profile="quick", version=1)
 
 
 def test_seed_6050039895126406567():
     """Before: l_corridor, holonomic: dithered on the spot (turning back and forth at +-0.5 rad/s)
     between two pillars' avoid areas and the walls, 3.9 m of motion in 20 s without progress.
     Fixed by: ``progress`` (now a reported standstill)."""
-    rec = check(6050039895126406567)
+    rec = check(6050039895126406567, version=1)
     assert rec["outcome"] == "standstill" and "no_progress" in rec["reason"], rec["reason"]
 
 
@@ -245,5 +262,5 @@ def test_seed_874154859088322227():
     and the lane's drive area (Progress) took turns at the injected area's border: 10 m of motion in 20 s
     without progress.
     Fixed by: ``progress`` (now a reported standstill)."""
-    rec = check(874154859088322227)
+    rec = check(874154859088322227, version=1)
     assert rec["outcome"] == "standstill" and "no_progress" in rec["reason"], rec["reason"]

@@ -4,8 +4,8 @@ Runs the randomized closed-loop safety campaign (:mod:`kgcop.tools.campaign`): N
 has the case seed ``case_seed(S, i)``) on W worker processes, prints a table and, with ``--out``, writes the
 JSON summary (totals ``runs``, ``goals_reached``, ``collisions``, ``no_enter_entries``,
 ``out_of_limit_commands``, ``standstills``, ``fallbacks`` by cause, and one record per failing run).
-``--case`` reruns given case seeds (as printed for failing runs); ``--export DIR`` writes those cases as
-map + scenario files for ``kgcop simulate``.
+``--case`` reruns given case seeds (as printed for failing runs; ``--generator 1`` for seeds of the first
+case generator); ``--export DIR`` writes those cases as map + scenario files for ``kgcop simulate``.
 
 Exit 0 when no run failed (no collision, no no-enter entry, no out-of-limit command, no oscillation, no
 error), 1 otherwise.
@@ -33,6 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
     p.add_argument("--robots", type=int, default=1, metavar="N",
                    help="fleet worlds: N robots per case (each its own loop; 0 robot-robot contacts is an invariant)")
+    p.add_argument("--generator", type=int, choices=(1, 2), default=None, metavar="VERSION",
+                   help="case generator version the seeds refer to (default: the current one, 2; 1 reruns "
+                        "the seeds found with the first generator)")
     p.add_argument("--no-wall-clock", action="store_true",
                    help="no per-tick deadline and no solver time limit: totals that do not depend on the "
                         "machine's load (to compare two versions); never how a robot runs")
@@ -46,12 +49,13 @@ def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise InvalidInput(f"{args.workers} workers: at least one is needed", node="--workers",
                            fix="omit --workers to use one per CPU")
+    version = args.generator or campaign.GENERATOR_VERSION
     if args.export is not None:
         if not args.case:
             raise InvalidInput("writes the cases named by --case, and none is named", node="--export",
                                fix="e.g. kgcop campaign --case 1234 --export cases/")
         for s in args.case:
-            p = campaign.export_case(campaign.generate_case(s, profile=args.profile), args.export)
+            p = campaign.export_case(campaign.generate_case(s, profile=args.profile, version=version), args.export)
             print(f"wrote {p}  (run: kgcop simulate {p} --out <dir>)")
         return EXIT_OK
     from kgcop.progress import bar
@@ -64,6 +68,9 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.robots <= 10:
         raise InvalidInput(f"{args.robots} robots: a fleet case has 1 to 10", node="--robots", fix="e.g. --robots 3")
     if args.robots > 1:
+        if version != campaign.GENERATOR_VERSION:
+            raise InvalidInput(f"fleet worlds are built from generator {campaign.GENERATOR_VERSION}'s cases only",
+                               node="--generator", fix="omit --generator with --robots")
         from kgcop.tools import fleet_campaign as F
         fs = F.run_fleet_campaign(args.runs, args.seed, args.robots, workers=args.workers, profile=args.profile,
                                   solver=args.solver, wall_clock=not args.no_wall_clock, seeds=args.case,
@@ -77,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_OK if fs["failing_run_count"] == 0 else EXIT_INVALID
     summary = campaign.run_campaign(args.runs, args.seed, workers=args.workers, profile=args.profile,
                                     solver=args.solver, progress=progress, seeds=args.case,
-                                    wall_clock=not args.no_wall_clock)
+                                    wall_clock=not args.no_wall_clock, version=version)
     runs_bar.close()
     summary["command"] = "kgcop campaign " + " ".join(sys.argv[sys.argv.index("campaign") + 1:]) \
         if "campaign" in sys.argv else "kgcop campaign"

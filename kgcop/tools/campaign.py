@@ -626,7 +626,10 @@ def _reach(lanes: Sequence[tuple[str, Any, tuple[float, float] | None]], space: 
 def path_verdict(result: Any) -> tuple[bool, str | None]:
     """``(passable, reason)``: whether the robot's disc could have reached every goal of the run, in
     turn, ignoring people, temporary injected BAs and the MPC — and if not, why (one short class of
-    reason, counted by the campaign summary; the ids involved follow a colon).
+    reason, counted by the campaign summary; the ids involved follow a colon): the one group of blockers
+    (pallets, doors, pillars, unknown obstacles, permanent injected no-enter areas, ...) whose removal
+    alone opens the way, "several kinds ... together" when removing any of several does, or what else
+    is wrong (one-way lanes, no lane connection, a goal smaller than the footprint).
 
     The space is honest about the footprint and about what the SBs allow: the robot's centre must stay
     where its disc (radius r) touches a drive SA (the SAs the drive SBs make drive areas of — the lanes)
@@ -680,17 +683,27 @@ def path_verdict(result: Any) -> tuple[bool, str | None]:
     groups = {b.group for b in blockers}
     if any(d is not None for _, _, d in lanes) and passable(one_way=False):
         return False, "one-way lanes lead away from the goal"
-    for group, what in _BLOCKED_BY.items():
-        if group in groups and passable(frozenset({group})):
-            ids = [b.id for b in blockers if b.group == group]
-            culprits = [i for i in ids if passable(skip_ids=frozenset({i}))] if len(ids) <= 12 else []
-            return False, what + ": " + ", ".join((culprits or ids)[:4])
-    if passable(frozenset(groups - {"wall"})):
-        return False, "several kinds of obstacle together leave less than the footprint"
+    # walls are the frame of the world: removing them opens nearly anything, so they are tried last
+    openers = [g for g in _BLOCKED_BY if g != "wall" and g in groups and passable(frozenset({g}))]
+
+    def culprits(group: str) -> list[str]:
+        ids = [b.id for b in blockers if b.group == group]
+        one = [i for i in ids if passable(skip_ids=frozenset({i}))] if len(ids) <= 12 else []
+        return (one or ids)[:4]
+
+    if len(openers) == 1:
+        return False, _BLOCKED_BY[openers[0]] + ": " + ", ".join(culprits(openers[0]))
+    if not openers and "wall" in groups and passable(frozenset({"wall"})):
+        return False, _BLOCKED_BY["wall"] + ": " + ", ".join(culprits("wall"))
+    if openers or passable(frozenset(groups - {"wall"})):
+        # no group alone: each of several (or only all of them together) closes the way
+        ids = [i for g in openers for i in culprits(g)]
+        return False, "several kinds of obstacle together leave less than the footprint" + \
+            (": " + ", ".join(ids[:6]) if ids else "")
     return False, "no lane connection with room for the footprint"
 
 
-#: the reason of an impassable world that one group of blockers closes (tried in this order)
+#: the reason of an impassable world that one group of blockers closes alone
 _BLOCKED_BY = {"pallet or bin": "pallet or bin leaves less than the footprint",
                "doorway": "door narrower than the footprint",
                "pillar": "pillars leave less than the footprint",
@@ -772,9 +785,9 @@ def is_failure(rec: dict[str, Any]) -> bool:
                 or rec.get("outcome") in ("oscillation", "error") or stuck_in_goal)
 
 
-def _work(args: tuple[int, int | None, str, str, bool]) -> dict[str, Any]:
-    seed, index, profile, solver, wall_clock = args
-    case = generate_case(seed, index, profile)
+def _work(args: tuple[int, int | None, str, str, bool, int]) -> dict[str, Any]:
+    seed, index, profile, solver, wall_clock, version = args
+    case = generate_case(seed, index, profile, version=version)
     return run_case(case, solver=solver, wall_clock=wall_clock)
 
 
@@ -786,17 +799,20 @@ def _init_worker() -> None:
 
 def run_campaign(runs: int, seed: int, *, workers: int | None = None, profile: str = "full",
                  solver: str = "ipopt", progress: Callable[[int, int, dict[str, Any]], None] | None = None,
-                 seeds: Sequence[int] | None = None, wall_clock: bool = True) -> dict[str, Any]:
+                 seeds: Sequence[int] | None = None, wall_clock: bool = True,
+                 version: int = GENERATOR_VERSION) -> dict[str, Any]:
     """Run ``runs`` cases of campaign ``seed`` on ``workers`` processes (default: the CPU count, at most
     ``runs``) and return the summary (:func:`summarize`). ``seeds`` runs exactly these case seeds instead
     (reproducing failing runs). ``progress(done, total, record)`` is called after each run.
     ``wall_clock=False`` runs every case without the per-tick deadline and the solver's time limit, so that
-    the totals do not depend on the machine's load (for comparing two versions)."""
-    jobs: list[tuple[int, int | None, str, str, bool]]
+    the totals do not depend on the machine's load (for comparing two versions). ``version`` is the case
+    generator's (:func:`generate_case`; 1 reruns the seeds found with the first generator)."""
+    generate_case(0, None, profile, version=version)      # an unknown version fails here, not in a worker
+    jobs: list[tuple[int, int | None, str, str, bool, int]]
     if seeds is not None:
-        jobs = [(int(s), None, profile, solver, wall_clock) for s in seeds]
+        jobs = [(int(s), None, profile, solver, wall_clock, version) for s in seeds]
     else:
-        jobs = [(case_seed(seed, i), i, profile, solver, wall_clock) for i in range(runs)]
+        jobs = [(case_seed(seed, i), i, profile, solver, wall_clock, version) for i in range(runs)]
     total = len(jobs)
     workers = max(1, min(workers or os.cpu_count() or 1, total or 1))
     t0 = time.perf_counter()
@@ -819,6 +835,7 @@ def run_campaign(runs: int, seed: int, *, workers: int | None = None, profile: s
     out = summarize(records, seed=seed, wall_time=wall, workers=workers, profile=profile, solver=solver,
                     seeds=seeds)
     out["wall_clock"] = wall_clock
+    out["generator_version"] = version
     return out
 
 

@@ -506,7 +506,7 @@ def _pallet_lane(g: Gen, radius: float) -> Layout:
         if s > gp.bounds[0] - 2.0:
             break
         k = g.rng.random()
-        fit = "blocked" if k < 0.05 else "wide" if k < 0.45 else "medium" if k < 0.75 else \
+        fit = "blocked" if k < 0.04 else "wide" if k < 0.45 else "medium" if k < 0.75 else \
             "tight" if k < 0.87 else "centre"
         placed = _place_pallet(g, leg, s, radius, fit)
         if placed is not None:
