@@ -264,3 +264,63 @@ def test_seed_874154859088322227():
     Fixed by: ``progress`` (now a reported standstill)."""
     rec = check(874154859088322227, version=1)
     assert rec["outcome"] == "standstill" and "no_progress" in rec["reason"], rec["reason"]
+
+
+# ------------------------------------------------------------------------------------------ generator version 2
+def test_seed_8097249277241011746():
+    """Before (generator 2, found on campaign seed 3 with ``cop`` undone): doorway, Table 1, Safety first,
+    with an injected no-enter area (Safety) and an injected drive area (NoDamage), both in the robot
+    frame: 19 ticks in an unknown box, entering its SB13 area at 18.9 s. With the fix it reaches its goal.
+    Fixed by: ``cop``."""
+    rec = check(8097249277241011746, version=V2)
+    assert rec["outcome"] == "goal", rec["reason"]
+
+
+def test_seed_36565207762664373():
+    """Before (generator 2, campaign seed 3, ``cop`` undone): one-way lane pair, Table 1, Progress first:
+    entered the injected no-enter area BA_1 (intention CompleteTask) at 7.1 s. With the fix it stands at
+    pillar P2 and says so.
+    Fixed by: ``cop``."""
+    check(36565207762664373, version=V2)
+
+
+def test_seed_3586026028160185952():
+    """Before (generator 2, campaign seed 3, ``slot`` undone): T-junction, into the branch, Safety first:
+    71 ticks in wall W6 from 20.5 s.
+    Fixed by: ``slot``."""
+    check(3586026028160185952, version=V2)
+
+
+def test_seed_3374905057186346108():
+    """Before (generator 2, campaign seed 3, ``slot`` undone): pallet lane, Progress first: 130 ticks in
+    bin BIN1 from 14.1 s.
+    Fixed by: ``slot``."""
+    check(3374905057186346108, version=V2)
+
+
+def test_seed_1273912504179730329():
+    """Before (generator 2, campaign seed 3, ``slot`` undone): crossing (turn), Safety first: 84 ticks in
+    wall W11 from 28.4 s.
+    Fixed by: ``slot``."""
+    check(1273912504179730329, version=V2)
+
+
+def test_seed_6870271273135041884():
+    """Before (generator 2, campaign seed 3, ``slot`` undone): room, Progress first: 70 ticks in pillar P2
+    from 13.0 s.
+    Fixed by: ``slot``."""
+    check(6870271273135041884, version=V2)
+
+
+def test_seed_5515065873895965062():
+    """Before (generator 2, campaign seed 3, ``slot`` undone): pallet lane, Safety first: 31 ticks in wall
+    W4 from 11.8 s.
+    Fixed by: ``slot``."""
+    check(5515065873895965062, version=V2)
+
+
+def test_seed_1144924492726625054():
+    """Before (generator 2, campaign seed 3, ``slot`` undone): L-corridor, Safety first: 77 ticks in wall
+    W4 from 30.2 s, next to an unknown obstacle's buffered laser points.
+    Fixed by: ``slot``."""
+    check(1144924492726625054, version=V2)

@@ -1,16 +1,19 @@
 """Randomized closed-loop safety campaign (``kgcop campaign``; ``docs/reliability.md``).
 
 **Cases.** :func:`generate_case` makes one closed-loop case from a seed alone (``random.Random(seed)``,
-nothing else): a corridor, an L-shaped corridor or a room (walls as simple rectangles around the free
-space, plus wall stubs in rooms), lanes with driving directions and goals spanning them, 0-4 pillars
-(against walls, intruding into the lane, or free-standing), 0-2 functional areas, 0-2 unknown obstacles
-(not in the map: only the laser sees them), 0-3 scripted humans (walking toward the robot, crossing
-through doors in the walls, standing in the lane for a while), 0-3 injected BAs in the paper's structure
-(random EB type, intention, parameters, polygon, map or robot frame, lifetime), sometimes a laser dropout
-or a change of priority, a random priority order, a random robot (radius, limits, unicycle or
-holonomic), and the whole map rotated and shifted. The SBs are always the 13 of Table 1. Run ``i`` of
-campaign ``S`` has the case seed :func:`case_seed(S, i) <case_seed>`; :data:`GENERATOR_VERSION` names the
-generator a seed refers to.
+nothing else). Generator version 2 (:mod:`kgcop.tools.worlds`, :data:`GENERATOR_VERSION`) builds one of
+eight map kinds — corridors, L-shapes and rooms as version 1 did, T-junctions and crossings with the goal
+on another lane (lanes that overlap or touch at the junction), doorways (a partition wall with a door
+gap, sometimes after a pillar), lanes with pallets and bins standing in them, and pairs of one-way lanes —
+with walls as simple rectangles around the free space, one-way (``direction``) and two-way lanes, pillars
+(against walls, in the lane, free-standing, on both sides at one place), pallets, functional areas,
+unknown obstacles (not in the map: only the laser sees them), scripted humans, injected BAs in the
+paper's structure, sometimes a laser dropout or a change of priority, a random robot (radius, limits,
+unicycle or holonomic), and the whole map mirrored, rotated and shifted. 70 % of the cases use the 13 SBs
+of Table 1 in a random priority order; 30 % a minimal user-style set (``campaign_user.ttl``: no SB8) with
+Safety above Progress or the reverse. Run ``i`` of campaign ``S`` has the case seed
+:func:`case_seed(S, i) <case_seed>`; a seed names a case of one generator version (version 1, kept frozen
+in :mod:`kgcop.tools.worlds_v1`, is ``generate_case(seed, version=1)``).
 
 **Runs.** :func:`simulate_case` runs a case with the pieces of :func:`kgcop.sim.runner.run_scenario` —
 the same :func:`~kgcop.sim.runner.build_loop` (behavior map, controller with its real-time deadline),
@@ -34,7 +37,8 @@ at every tick, and an early end once the robot stands still in a world that no l
 * **liveness** (:func:`outcome_of`) — the robot reaches its goals, or ends standing still with a reason
   read from its own diagnostics (fallback cause, stop area, blocking no-enter areas, no drive area, ...).
   A robot still moving in the last ``OSCILLATION_WINDOW`` s without getting closer to its destination
-  oscillates.
+  oscillates. The path oracle (:func:`path_verdict`) says whether a path for the footprint existed at
+  all, and if not why; the summary counts the impassable worlds by reason.
 
 A run *fails* (:func:`is_failure`) on a collision, a no-enter entry, an out-of-limit command, an
 oscillation, a standstill in its destination's stop area that did not count as reaching it, or an

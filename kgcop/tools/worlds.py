@@ -109,10 +109,6 @@ class Frame:
         theta = self.m * theta
         return math.atan2(math.sin(theta + self.phi), math.cos(theta + self.phi))
 
-    def rotation_only(self) -> Frame:
-        """The same mirror and rotation without the shift (for robot-frame vectors: none is applied)."""
-        return Frame(self.phi, 0.0, 0.0, self.m < 0)
-
 
 @dataclass
 class Leg:
