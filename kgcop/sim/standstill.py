@@ -42,9 +42,12 @@ def _kind(ba: Any, bm: Any) -> str:
 
 
 def standstill_reason(*, fallback: str | None, function_ids: Any, relevant_bas: Any, destination: str | None,
-                      x: float, y: float, radius: float, bm: Any, navigation: dict[str, Any] | None = None) -> str:
+                      x: float, y: float, radius: float, bm: Any, navigation: dict[str, Any] | None = None,
+                      kind: Any = None) -> str:
     """The reason a robot at (x, y) stands, from one tick's diagnostics (fallback, the COP's function ids,
-    the relevant BAs, the destination, the navigator's state) and the behavior map ``bm``."""
+    the relevant BAs, the destination, the navigator's state) and the behavior map ``bm``. ``kind(ba)``
+    names what a BA stands for (default: the most specific class of its source SA)."""
+    name = kind if kind is not None else (lambda ba: _kind(ba, bm))
     status = str((navigation or {}).get("status") or "")
     if status.startswith(("no_route", "blocked")):
         return status.replace("no_route:", "no route:", 1)
@@ -64,12 +67,12 @@ def standstill_reason(*, fallback: str | None, function_ids: Any, relevant_bas: 
     against = [b for b in rel if b in bas and bas[b].EB_type in spec.keep_out_types
                and bas[b].polygon.intersects(here)]
     if against:
-        kinds = sorted({_kind(bas[b], bm) for b in against})
+        kinds = sorted({name(bas[b]) for b in against})
         return f"against no-enter areas ({', '.join(kinds)}): {', '.join(against[:4])}"
     avoid_types = spec.eb_types_with("AvoidArea")
     avoid = [b for b in rel if b in bas and bas[b].EB_type in avoid_types]
     if avoid:
-        kinds = sorted({_kind(bas[b], bm) for b in avoid})
+        kinds = sorted({name(bas[b]) for b in avoid})
         return f"stalled at avoid areas ({', '.join(kinds)}): {', '.join(avoid[:4])} (local minimum)"
     return "stalled with a drive area and nothing in the way (local minimum)"
 

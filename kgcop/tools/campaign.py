@@ -441,47 +441,26 @@ def final_window(result: Any) -> dict[str, Any]:
 
 
 def standstill_reason(result: Any) -> str:
-    """Why the robot stands at the end of a run, from the loop's own diagnostics of its last tick."""
+    """Why the robot stands at the end of a run, from the loop's own diagnostics of its last tick
+    (:func:`kgcop.sim.standstill.standstill_reason`, with Table 1's SBs named by what they stand for);
+    the navigator's verdict (no route, blocked) of the run's last standstill comes first."""
+    from kgcop.sim.standstill import standstill_reason as reason_of
     last = result.records[-1]
-    if last.fallback:
-        return f"safe stop: {last.fallback}"
-    fids = set(last.function_ids)
-    rel = list(last.relevant_bas)
-    bm = result.behavior_map
-    spec = bm.knowledge.control
-    bas = {b.id: b for b in bm.bas}
-    if "Standstill" in fids:
-        stop = [b for b in rel if b in bas and bas[b].EB_type in spec.stop_types]
-        return f"stop area {', '.join(stop) or '?'}"
-    if "MaximizeTranslationalSpeed" not in fids and "AlignDirection" not in fids:
-        return (f"no drive area: the robot is not on a lane to its destination {last.destination}"
-                if last.destination else "no destination")
-    here = Point(last.x, last.y).buffer(result.scenario.robot.radius + BLOCKING_DISTANCE)
-    against = [b for b in rel if b in bas and bas[b].EB_type in spec.keep_out_types
-               and bas[b].polygon.intersects(here)]
-    if against:
-        kinds = sorted({_ba_source(bas[b]) for b in against})
-        return f"against no-enter areas ({', '.join(kinds)}): {', '.join(against[:4])}"
-    avoid = [b for b in rel if b in bas and "AvoidArea" in _functions(spec, bas[b].EB_type)]
-    if avoid:
-        kinds = sorted({_ba_source(bas[b]) for b in avoid})
-        return f"stalled at avoid areas ({', '.join(kinds)}): {', '.join(avoid[:4])} (local minimum)"
-    return "stalled with a drive area and nothing in the way (local minimum)"
+    stands = result.summary.get("standstills") or []
+    if stands and stands[-1]["reason"].startswith(("no route", "blocked")) and \
+            stands[-1]["start"] + stands[-1]["duration"] >= last.t - result.scenario.dt - 1e-9:
+        return stands[-1]["reason"]
+    return reason_of(fallback=last.fallback, function_ids=last.function_ids, relevant_bas=last.relevant_bas,
+                     destination=last.destination, x=last.x, y=last.y, radius=result.scenario.robot.radius,
+                     bm=result.behavior_map, kind=_ba_source)
 
 
-#: a no-enter area closer than this (m) to the standing robot's footprint is what it stands against
-BLOCKING_DISTANCE = 0.15
 #: what the BAs of Table 1's SBs stand for, in standstill reasons
 _SOURCES = {"SB_3": "wall", "SB_4": "pillar", "SB_5": "functional area", "SB_6": "pillar", "SB_7": "functional area",
             "SB_8": "lane border", "SB_9": "wall", "SB_10": "pillar", "SB_11": "human", "SB_12": "human",
             "SB_13": "unknown laser points",
             # the minimal user set of generator 2 (data/behaviors/campaign_user.ttl)
             "SB_user_slow_near_pallet": "pillar", "SB_user_no_enter_pallet": "pillar", "SB_user_no_enter_wall": "wall"}
-
-
-def _functions(spec: Any, eb_type: str) -> set[str]:
-    c = spec.controls.get(eb_type)
-    return set() if c is None else {f.function_id for f in (*c.objectives, *c.constraints)}
 
 
 def _ba_source(ba: Any) -> str:
