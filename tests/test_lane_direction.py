@@ -115,16 +115,29 @@ def test_lane_of_ranks_by_overlap_then_id():
 
 # --- no lane, or a lane without a direction: no BA, a warning at run time and at validate time ---------------
 
-def test_lane_without_direction_gives_no_area_and_a_warning(tmp_path):
+def test_lane_without_direction_and_destination_gives_no_area_and_a_warning(tmp_path):
     bm = _bm([_one_lane(tmp_path, None), TABLE1])
     with pytest.warns(BehaviorMapWarning) as caught:
         assert bm.bas_of("SB_6") == []
     assert {str(w.message) for w in caught} == {
         f"SB SB_{n}: 'against_lane_direction' on {sa} cannot be resolved: lane L, the lane it overlaps most, "
-        f"has no direction; no BA for {sa}" for n, sa in ((6, "P"), (7, "FA"))}
+        f"has no direction and there is no destination to drive it toward; no BA for {sa}"
+        for n, sa in ((6, "P"), (7, "FA"))}
     assert bm.bas_of("SB_10")                           # the pillar's no-enter area is there all the same
-    (problem,) = [p for p in bm.lane_token_problems() if p[0] == "SB_6"]
-    assert problem[:2] == ("SB_6", "P")
+
+
+@pytest.mark.parametrize("goal_x, front", [(18.0, "west"), (1.0, "east")])
+def test_two_way_lane_puts_the_front_where_the_robot_comes_from_on_its_way(tmp_path, goal_x, front):
+    """A lane without a direction: "in front of" the pillar is the side a robot driving the lane toward its
+    destination comes from (toward_destination's vector for that lane)."""
+    m = MapBuilder().lane("L", rect(0, 0, 20, 2.5)).pillar("P", PILLAR).goal("G", rect(goal_x, 0.5, goal_x + 1, 2.0))
+    bm = _bm([m.write(tmp_path / "two_way.geojson"), _sb_file(tmp_path, '"against_lane_direction"')])
+    bm.set_destination("G")
+    (area,) = [ba.polygon.bounds for ba in bm.bas_of("SB_front")]
+    if front == "west":
+        assert area[2] == pytest.approx(9.7)
+    else:
+        assert area[0] == pytest.approx(10.3)
 
 
 def test_sa_on_no_lane_gives_no_area_and_a_warning(tmp_path):
@@ -135,13 +148,14 @@ def test_sa_on_no_lane_gives_no_area_and_a_warning(tmp_path):
 
 
 def test_validate_warns_where_the_direction_cannot_be_resolved(tmp_path):
-    report = validate([_one_lane(tmp_path, None), TABLE1])
+    m = MapBuilder().lane("L", rect(0, 0, 20, 2.5), direction=(1, 0)).pillar("P_off", rect(5, 5, 5.6, 5.6))
+    report = validate([m.write(tmp_path / "off.geojson"), _sb_file(tmp_path, '"against_lane_direction"', ":SA_pillar")])
     assert report.conforms                                # runnable: only those areas are missing
     texts = [p.message for p in report.warnings]
-    assert any("SB_6" in p.node and "lane L, the lane it overlaps most, has no direction" in p.message
+    assert any("SB_front" in p.node and "P_off cannot be resolved: it lies on no lane" in p.message
                and "no behavior area" in p.message for p in report.warnings), texts
-    assert any(p.node.startswith("SB_7") for p in report.warnings)
-    assert all("direction" in p.fix for p in report.warnings if "overlaps most" in p.message)
+    # a two-way lane is not a problem: the front follows the way to the destination at run time
+    assert not [p for p in validate([_one_lane(tmp_path, None), TABLE1]).warnings if "overlaps most" in p.message]
 
 
 def test_validate_accepts_the_tokens_on_a_map_with_lane_directions(tmp_path):

@@ -818,7 +818,11 @@ class BehaviorMap:
     def _resolve_token(self, name: str, sa: spatial.SA) -> tuple[float, float] | None:
         """The unit direction token ``name`` stands for on SA ``sa`` (None: it cannot be resolved)."""
         if name in LANE_TOKENS:
-            d = self._lane_of_sa(sa)[1]
+            lane_id, d = self._lane_of_sa(sa)
+            if d is None and lane_id is not None and lane_id in self.store:
+                # a two-way lane (no direction): the way a robot drives it toward the destination, as
+                # toward_destination resolves it for that lane (None without a destination)
+                d = self._resolve_token(TOWARD_DESTINATION, self.store.get(lane_id))
             if d is None:
                 return None
             return (0.0 - d[0], 0.0 - d[1]) if name == AGAINST_LANE_DIRECTION else d
@@ -858,8 +862,9 @@ class BehaviorMap:
     def lane_token_problems(self) -> list[tuple[str, str, str, str]]:
         """Where the lane-relative direction tokens of the SBs cannot be resolved on the map as it is now:
         one ``(SB id, SA id, message, fix)`` per SA that an SB's filter selects and whose AreaInDirection
-        says ``against_lane_direction`` or ``along_lane_direction``, but that lies on no lane or whose lane
-        (the one it overlaps most) has no ``direction``. Such an SA gets no BA from that SB (and a
+        says ``against_lane_direction`` or ``along_lane_direction``, but that lies on no lane (on a lane
+        without ``direction`` the token follows the way to the destination at run time). Such an SA gets
+        no BA from that SB (and a
         :class:`BehaviorMapWarning` when the map is generated). ``kgcop validate`` reports these as
         warnings; filters that need the robot or a destination select what they select without them."""
         self._ensure_current()
@@ -872,7 +877,7 @@ class BehaviorMap:
                 continue
             for sa in self._eval(plan.tree):
                 lane_id, d = self._lane_of_sa(sa)
-                if d is None:
+                if lane_id is None:
                     message = (f"{names[0]!r} on {sa.id} cannot be resolved: {_lane_problem(lane_id)}, so {sid} "
                                f"gives {sa.id} no behavior area")
                     out.append((sid, sa.id, message, _LANE_FIX))
@@ -959,7 +964,7 @@ def _lane_problem(lane_id: str | None) -> str:
     """Why a lane-relative direction cannot be resolved: the SA lies on no lane, or its lane has no direction."""
     if lane_id is None:
         return "it lies on no lane (kg:Lane)"
-    return f"lane {lane_id}, the lane it overlaps most, has no direction"
+    return f"lane {lane_id}, the lane it overlaps most, has no direction and there is no destination to drive it toward"
 
 
 def _dot(a: Sequence[float], b: Sequence[float]) -> float:
