@@ -876,7 +876,7 @@ class BehaviorMap:
             if not names:
                 continue
             for sa in self._eval(plan.tree):
-                lane_id, d = self._lane_of_sa(sa)
+                lane_id = self._lane_of_sa(sa)[0]
                 if lane_id is None:
                     message = (f"{names[0]!r} on {sa.id} cannot be resolved: {_lane_problem(lane_id)}, so {sid} "
                                f"gives {sa.id} no behavior area")
