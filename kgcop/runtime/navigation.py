@@ -314,6 +314,11 @@ class Navigator:
         for k, leg in enumerate(route.legs[:-1]):
             wid = f"{WAYPOINT_PREFIX}{leg.lane}|{leg.next_lane}#{k}"
             target = leg.target if leg.target.geom_type == "Polygon" else leg.target.convex_hull
+            # 1 cm inside the portal's part on this lane: a lane must *contain* its waypoint (SB2's
+            # Contains(lane, destination)) also where rounding puts a vertex on the wrong side of its border
+            inner = target.buffer(-0.01, quad_segs=2, join_style="mitre")
+            if inner.geom_type == "Polygon" and inner.area > 1e-4:
+                target = inner
             bm.add_sa(wid, "Goal", target, {"route_waypoint": True})
             self._waypoints.append(wid)
         self._static_key = None
@@ -334,16 +339,29 @@ class Navigator:
         if route is None or graph is None:
             return
         disc = Point(x, y).buffer(max(self.radius - self.settings.advance_overlap, 1e-3), quad_segs=8)
+        centre = Point(x, y)
         moved = False
+        passed: list[str] = []
         while self.state.leg < len(route.legs) - 1:
-            nxt = route.legs[self.state.leg].next_lane
-            if nxt is None or nxt not in graph.lanes or not graph.lanes[nxt].polygon.intersects(disc):
+            k = self.state.leg
+            nxt = route.legs[k].next_lane
+            wid = self._waypoints[k] if k < len(self._waypoints) else None
+            # the leg ends once the footprint overlaps the next lane, or once the centre is in the leg's
+            # waypoint (a waypoint smaller than the footprint, at lanes that only touch, is reached so)
+            at_waypoint = wid is not None and wid in bm.store and bm.store.get(wid).geometry.covers(centre)
+            if not at_waypoint and (nxt is None or nxt not in graph.lanes
+                                    or not graph.lanes[nxt].polygon.intersects(disc)):
                 break
             self.state.leg += 1
             moved = True
+            if wid is not None:
+                passed.append(wid)
         if moved:
             self._apply_leg(bm)
             self._static_key = None
+            for wid in passed:       # a passed waypoint leaves the map (after the destination moved on):
+                if wid in bm.store:  # no SB (a user's "stop at every goal", say) acts on it any more
+                    bm.remove_sa(wid)
 
     def _keep_area(self, graph: LaneGraph | None, x: float, y: float) -> tuple[Any, Any] | None:
         """Half-planes of the current leg's lane grown by radius - lane_overlap (without a route: of the
