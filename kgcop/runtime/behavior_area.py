@@ -7,9 +7,11 @@ A BA is a plain value. Its geometry is always one simple polygon (no holes): the
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import shapely
 from shapely.geometry import Polygon
 
 #: The EB types of the bundled ontology (``kg:EB_type`` of kg:EB_stop, ...). The vocabulary is open: an
@@ -82,9 +84,77 @@ class BehaviorArea:
         }
 
     @classmethod
+    def many_checked(cls, fields: dict[str, Any], ids: Sequence[str], polygons: Sequence[Polygon],
+                     sources: Sequence[tuple[str, ...]]) -> list[BehaviorArea]:
+        """BAs made from simple polygons whose exterior rings the caller has already checked (at least 3
+        vertices, all finite: the behavior map checks the rings of a whole regeneration in one array
+        operation): one per entry of ``ids``, with its polygon and ``source_sas``, the other fields
+        (``EB_type``, ``EB_parameter_type``, ``EB_parameter_value``, ``intention_type``,
+        ``remove_at_every_loop``, ``semantic_behavior``) from ``fields``. ``coordinates_x`` /
+        ``coordinates_y`` are read from the polygon when first asked for (most BAs of a large map are
+        only ever tested against the robot's surroundings), and :meth:`__post_init__`'s per-vertex checks
+        are skipped."""
+        if not isinstance(fields.get("EB_type"), str) or not fields["EB_type"]:
+            raise ValueError(f"EB_type {fields.get('EB_type')!r} is not an EB type name")
+        base = {"id": None, "EB_type": fields["EB_type"], "EB_parameter_type": fields["EB_parameter_type"],
+                "EB_parameter_value": fields["EB_parameter_value"], "intention_type": fields["intention_type"],
+                "_cx": None, "_cy": None, "remove_at_every_loop": fields["remove_at_every_loop"],
+                "semantic_behavior": fields.get("semantic_behavior"), "source_sas": (),
+                "expires_at": fields.get("expires_at"), "_polygon": None}
+        new = cls.__new__
+        out = []
+        for ba_id, polygon, src in zip(ids, polygons, sources):
+            ba = new(cls)
+            d = base.copy()
+            d["id"] = ba_id
+            d["source_sas"] = src
+            d["_polygon"] = polygon
+            ba.__dict__ = d
+            out.append(ba)
+        return out
+
+    @classmethod
     def from_polygon(cls, id: str, polygon: Polygon, **kw: Any) -> BehaviorArea:
         """Build a BA from a simple shapely polygon (its exterior ring, without the closing vertex)."""
         xs, ys = polygon.exterior.coords.xy
         ba = cls(id=id, coordinates_x=tuple(xs[:-1]), coordinates_y=tuple(ys[:-1]), **kw)
         ba._polygon = polygon
         return ba
+
+
+def _read_ring(ba: BehaviorArea) -> None:
+    """Fill in the coordinates of a BA made by :meth:`BehaviorArea.many_checked` from its polygon (the
+    exterior ring without the closing vertex, as :func:`kgcop.runtime.values.new_ba` reads it)."""
+    xy = shapely.get_coordinates(ba._polygon.exterior)[:-1]   # type: ignore[union-attr]
+    ba.__dict__["_cx"] = tuple(xy[:, 0].tolist())
+    ba.__dict__["_cy"] = tuple(xy[:, 1].tolist())
+
+
+def _get_x(self: BehaviorArea) -> tuple[float, ...]:
+    v = self.__dict__.get("_cx")
+    if v is None:
+        _read_ring(self)
+        v = self.__dict__["_cx"]
+    return v
+
+
+def _get_y(self: BehaviorArea) -> tuple[float, ...]:
+    v = self.__dict__.get("_cy")
+    if v is None:
+        _read_ring(self)
+        v = self.__dict__["_cy"]
+    return v
+
+
+def _set_x(self: BehaviorArea, value: tuple[float, ...]) -> None:
+    self.__dict__["_cx"] = value
+
+
+def _set_y(self: BehaviorArea, value: tuple[float, ...]) -> None:
+    self.__dict__["_cy"] = value
+
+
+# The ring is a field of the dataclass (the paper's coordinates_x / coordinates_y: constructor arguments, in
+# repr and asdict) stored behind a property, so that a BA made from a polygon reads it only when asked.
+BehaviorArea.coordinates_x = property(_get_x, _set_x, doc="x of the ring's vertices (m, map frame), not closed")  # type: ignore[assignment]
+BehaviorArea.coordinates_y = property(_get_y, _set_y, doc="y of the ring's vertices (m, map frame), not closed")  # type: ignore[assignment]

@@ -30,11 +30,13 @@ import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
+import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from kgcop.errors import InvalidInput
+from kgcop.perf import paused_gc
 from kgcop.runtime import spatial
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.compiled import (
@@ -58,6 +60,8 @@ __all__ = ["DEFAULT_ROBOT_ID", "BehaviorMap", "BehaviorMapWarning", "bas_to_geoj
 DEFAULT_ROBOT_ID = "robot"
 #: default robot footprint radius (m).
 DEFAULT_ROBOT_RADIUS = 0.3
+#: an SB evaluated on at least this many SAs has its TSQ applied in array operations (same BAs)
+_BATCH = 16
 
 _KG = KG
 _APP = APP
@@ -98,8 +102,9 @@ class BehaviorMap:
             "last_tick_reevaluated_sbs": 0,
         }
         self.store = spatial.SpatialStore()
-        for sa in knowledge.sas:
-            self.store.add(_copy_sa(sa))
+        with paused_gc():
+            for sa in knowledge.sas:
+                self.store.add(_copy_sa(sa))
         self._plans: dict[str, Plan] = dict(knowledge.plans)
         self._removed_sbs: set[str] = set()
         self._check_leaf_references()
@@ -580,6 +585,10 @@ class BehaviorMap:
 
     def _regenerate(self) -> None:
         """Algorithm 2 lines 2-6 and 13-38 for every SB: clear all BAs and generate them again."""
+        with paused_gc():
+            self._regenerate_all()
+
+    def _regenerate_all(self) -> None:
         self._node_static.clear()
         self._static_values.clear()
         self._direction_cache.clear()
@@ -689,6 +698,10 @@ class BehaviorMap:
         sas = self._eval(plan.tree)
         if not sas:
             return []
+        if len(sas) >= _BATCH and not plan.has_tokens and not spatial.TSQS[plan.tsq].needs_robot:
+            batch = self._evaluate_batch(plan, sas)
+            if batch is not None:
+                return batch
         toward = self._robot_xy() if spatial.TSQS[plan.tsq].needs_robot else None
         out: list[BehaviorArea] = []
         for sa in sas:
@@ -711,6 +724,41 @@ class BehaviorMap:
                     intention_type=plan.intention, remove_at_every_loop=plan.continuous,
                     semantic_behavior=plan.sb, source_sas=(sa.id,)))
         return out
+
+    def _evaluate_batch(self, plan: Plan, sas: spatial.SASet) -> list[BehaviorArea] | None:
+        """:meth:`_evaluate` for an SB whose TSQ needs neither the robot nor a token, on many SAs at once: the
+        TSQ and the decomposition into simple polygons in array operations
+        (:func:`kgcop.runtime.spatial.apply_tsq_many`), the rings of all BAs read and checked in one go. The
+        same BAs (ids, order, coordinates) as one SA at a time; None when something needs the one-by-one path
+        to report it (a GEOS error, a non-finite vertex)."""
+        checked: list[bool] = []
+        try:
+            pieces, owner = spatial.apply_tsq_many(plan.tsq, sas.geoms, plan.tsq_parameters, checked=checked)
+        except (shapely.errors.GEOSException, ValueError, FloatingPointError, OverflowError):
+            return None
+        if not pieces:
+            return []
+        rest = [j for j, ok in enumerate(checked) if not ok]
+        if rest:   # pieces of the one-by-one decomposition: check their rings here
+            xy, index = shapely.get_coordinates(np.asarray([pieces[j] for j in rest], dtype=object),
+                                                return_index=True)   # no holes: the exterior rings
+            if not np.isfinite(xy).all() or (np.bincount(index, minlength=len(rest)) < 4).any():
+                return None   # let the one-by-one path say what is wrong
+        own = np.asarray(owner)
+        first = np.r_[True, own[1:] != own[:-1]]
+        ids_of = sas.ids
+        sids = [ids_of[o] for o in owner]
+        prefix = plan.sb + "/"
+        if first.all():   # one piece per SA, the usual case
+            ids = [f"{prefix}{sid}/0" for sid in sids]
+        else:
+            run_start = np.maximum.accumulate(np.where(first, np.arange(len(own)), 0))
+            ks = (np.arange(len(own)) - run_start).tolist()
+            ids = [f"{prefix}{sid}/{k}" for sid, k in zip(sids, ks)]
+        fields = {"EB_type": plan.eb_type, "EB_parameter_type": plan.eb_parameter_type,
+                  "EB_parameter_value": plan.eb_parameter_value, "intention_type": plan.intention,
+                  "remove_at_every_loop": plan.continuous, "semantic_behavior": plan.sb}
+        return BehaviorArea.many_checked(fields, ids, pieces, list(zip(sids)))
 
     def _resolve_tokens(self, plan: Plan, sa: spatial.SA) -> tuple[tuple[Any, ...], tuple[Any, ...]] | None:
         if sa.displaceable:

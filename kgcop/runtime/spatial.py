@@ -58,7 +58,9 @@ __all__ = [
     "SpatialStore",
     "TSQSpec",
     "apply_tsq",
+    "apply_tsq_many",
     "area_in_direction",
+    "area_in_direction_many",
     "around_area",
     "buffer_area",
     "check_tsq_parameters",
@@ -68,6 +70,7 @@ __all__ = [
     "human_in_direction",
     "intersects",
     "simple_polygons",
+    "simple_polygons_many",
     "unit_vector",
 ]
 
@@ -114,11 +117,12 @@ class SASet(Sequence[SA]):
     times (the static part of a filter expression) is indexed only once.
     """
 
-    __slots__ = ("_geoms", "_items", "_tree")
+    __slots__ = ("_geoms", "_ids", "_items", "_tree")
 
     def __init__(self, items: Iterable[SA] = ()):
         self._items: tuple[SA, ...] = tuple(items)
         self._geoms: np.ndarray | None = None
+        self._ids: list[str] | None = None
         self._tree: STRtree | None = None
 
     def __len__(self) -> int:
@@ -135,8 +139,10 @@ class SASet(Sequence[SA]):
 
     @property
     def ids(self) -> list[str]:
-        """The ids of the member SAs, in order."""
-        return [sa.id for sa in self._items]
+        """The ids of the member SAs, in order (a list cached with the set: do not change it)."""
+        if self._ids is None:
+            self._ids = [sa.id for sa in self._items]
+        return self._ids
 
     @property
     def geoms(self) -> np.ndarray:
@@ -288,32 +294,80 @@ def area_in_direction(geom: BaseGeometry, direction: Sequence[float], length: fl
         raise ValueError(f"width must be > 0 m, got {width}")
     if geom.is_empty:
         return Polygon()
+    return area_in_direction_many(np.array([geom], dtype=object), direction, length, width)[0]
+
+
+def area_in_direction_many(geoms: np.ndarray, direction: Sequence[float], length: float, width: float
+                           ) -> np.ndarray:
+    """:func:`area_in_direction` of every geometry of the object array ``geoms`` (none empty), one direction,
+    length and width for all, in array operations (:func:`area_in_direction` is this on one geometry, so
+    the results are the same exactly)."""
     dx, dy = unit_vector(direction)
     nx, ny = -dy, dx
-    pts = shapely.get_coordinates(geom)
-    s = pts @ np.array([nx, ny])
-    centre_n = 0.5 * (float(s.min()) + float(s.max()))
+    n = len(geoms)
+    if n == 0:
+        return np.empty(0, dtype=object)
+    pts, owner = shapely.get_coordinates(geoms, return_index=True)
+    starts = np.searchsorted(owner, np.arange(n))
+    s = pts[:, 0] * nx + pts[:, 1] * ny
+    t = pts[:, 0] * dx + pts[:, 1] * dy
+    centre_n = 0.5 * (np.minimum.reduceat(s, starts) + np.maximum.reduceat(s, starts))
     half = 0.5 * width
-    # The band of the rectangle, as a long strip, to find where the SA ends along d inside the band.
-    t = pts @ np.array([dx, dy])
-    t_lo, t_hi = float(t.min()), float(t.max())
-    reach = (t_hi - t_lo) + abs(centre_n) + half + 1.0
-    strip = _oriented_rect(dx, dy, centre_n, half, t_lo - reach, t_hi + reach)
-    inside = geom.intersection(strip)
-    if inside.is_empty:  # e.g. a U-shaped SA whose middle is empty: start beyond the whole SA
-        t0 = t_hi
-    else:
-        t0 = float((shapely.get_coordinates(inside) @ np.array([dx, dy])).max())
-    return _oriented_rect(dx, dy, centre_n, half, t0, t0 + length)
+    t_hi = np.maximum.reduceat(t, starts)
+    # Where the SA ends along d inside the band of the rectangle (|n.p - centre_n| <= width / 2).
+    t0 = _band_reach(geoms, dx, dy, nx, ny, centre_n - half, centre_n + half, t_hi)
+    return _oriented_rects(dx, dy, centre_n, half, t0, t0 + length)
 
 
-def _oriented_rect(dx: float, dy: float, centre_n: float, half: float, t0: float, t1: float) -> Polygon:
-    """Rectangle {p : t0 <= d.p <= t1, |n.p - centre_n| <= half} with d = (dx, dy), n = (-dy, dx)."""
+def _band_reach(geoms: np.ndarray, dx: float, dy: float, nx: float, ny: float, lo: np.ndarray, hi: np.ndarray,
+                default: np.ndarray) -> np.ndarray:
+    """Per geometry, the largest d.p over the part of it inside the band lo <= n.p <= hi (``default`` where
+    none is): the largest of its vertices inside the band and of the points where its edges cross the band's
+    sides. Over a polygon (whose boundary is its edges) or a line the maximum of a linear function lies
+    there, so this is the maximum over the intersection with the band, in array operations."""
+    out = default.copy()
+    parts, part_of = shapely.get_parts(geoms, return_index=True)
+    lines, line_part = shapely.get_rings(parts, return_index=True)   # polygons' rings
+    kinds = shapely.get_type_id(parts)
+    not_poly = np.flatnonzero(kinds != 3)
+    if len(not_poly):   # points and lines: their own vertices (and edges)
+        lines = np.concatenate((lines, parts[not_poly]))
+        line_part = np.concatenate((line_part, not_poly))
+    pts, seq = shapely.get_coordinates(lines, return_index=True)
+    if not len(pts):
+        return out
+    owner = part_of[line_part][seq]
+    s = pts[:, 0] * nx + pts[:, 1] * ny
+    t = pts[:, 0] * dx + pts[:, 1] * dy
+    lo_p, hi_p = lo[owner], hi[owner]
+    best = np.full(len(out), -np.inf)
+    inside = (s >= lo_p) & (s <= hi_p)
+    np.maximum.at(best, owner[inside], t[inside])
+    edge = np.flatnonzero(seq[1:] == seq[:-1])          # consecutive vertices of one ring or line
+    if len(edge):
+        sa, sb, ta, tb = s[edge], s[edge + 1], t[edge], t[edge + 1]
+        o = owner[edge]
+        ds = sb - sa
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for side in (lo[o], hi[o]):
+                u = (side - sa) / ds
+                cross = (ds != 0) & (u >= 0.0) & (u <= 1.0)
+                np.maximum.at(best, o[cross], (ta + u * (tb - ta))[cross])
+    found = np.isfinite(best)
+    out[found] = best[found]
+    return out
+
+
+def _oriented_rects(dx: float, dy: float, centre_n: np.ndarray, half: float, t0: np.ndarray, t1: np.ndarray
+                    ) -> np.ndarray:
+    """Rectangles {p : t0 <= d.p <= t1, |n.p - centre_n| <= half} with d = (dx, dy), n = (-dy, dx), one per
+    entry of the arrays (corners in the order (t0, -), (t1, -), (t1, +), (t0, +))."""
     nx, ny = -dy, dx
-    corners = []
-    for t, s in ((t0, centre_n - half), (t1, centre_n - half), (t1, centre_n + half), (t0, centre_n + half)):
-        corners.append((t * dx + s * nx, t * dy + s * ny))
-    return Polygon(corners)
+    lo, hi = centre_n - half, centre_n + half
+    ts = np.stack((t0, t1, t1, t0, t0), axis=1)
+    ss = np.stack((lo, lo, hi, hi, lo), axis=1)
+    coords = np.stack((ts * dx + ss * nx, ts * dy + ss * ny), axis=2)
+    return shapely.polygons(coords)
 
 
 def human_in_direction(geom: BaseGeometry, radius: float, length: float,
@@ -416,6 +470,110 @@ def apply_tsq(name: str, geom: BaseGeometry, params: Sequence[Any],
     return simple_polygons(out)
 
 
+def apply_tsq_many(name: str, geoms: np.ndarray, params: Sequence[Any], *, checked: list[bool] | None = None
+                   ) -> tuple[list[Polygon], list[int]]:
+    """:func:`apply_tsq` on every geometry of the object array ``geoms`` with the same SI ``params`` (a TSQ
+    that needs no robot position, a numeric direction): the simple polygons of all results, and for each the
+    index of the geometry it came from, in order (geometry by geometry, pieces as :func:`simple_polygons`
+    orders them). The same results as one :func:`apply_tsq` call per geometry, in array operations.
+    ``checked``: see :func:`simple_polygons_many`."""
+    spec = TSQS[name]
+    if spec.needs_robot:
+        raise ValueError(f"{name} needs the robot position; apply it one geometry at a time")
+    n = len(geoms)
+    if n == 0:
+        return [], []
+    empty = shapely.is_empty(geoms)
+    areal = ~empty & (shapely.area(geoms) > 0.0)
+    out = np.empty(n, dtype=object)
+    if name == "EqualArea":
+        if not areal.all():
+            warnings.warn(
+                f"EqualArea of a {geoms[~areal][0].geom_type} has no area and yields no behavior area; use "
+                "BufferArea to give points and lines an area",
+                DegenerateGeometryWarning, stacklevel=2)
+        out[:] = np.where(areal, geoms, None)
+    elif name == "BufferArea":
+        (buffer,) = params
+        if not buffer >= 0.0:
+            raise ValueError(f"buffer value must be >= 0 m, got {buffer}")
+        out[:] = np.where(areal, geoms, None) if buffer == 0.0 else shapely.buffer(geoms, buffer, quad_segs=QUAD_SEGS)
+    elif name == "AroundArea":
+        (width,) = params
+        if not width > 0.0:
+            raise ValueError(f"width must be > 0 m, got {width}")
+        grown = shapely.buffer(geoms, width, quad_segs=QUAD_SEGS)
+        out[:] = grown
+        if areal.any():
+            out[areal] = shapely.difference(grown[areal], geoms[areal])
+    elif name == "AreaInDirection":
+        direction, length, width = params
+        if not length > 0.0:
+            raise ValueError(f"length must be > 0 m, got {length}")
+        if not width > 0.0:
+            raise ValueError(f"width must be > 0 m, got {width}")
+        if (~empty).any():
+            out[~empty] = area_in_direction_many(geoms[~empty], direction, length, width)
+    else:  # a TSQ without an array form: one geometry at a time
+        for k, g in enumerate(geoms):
+            out[k] = spec.function(g, *params)
+        return simple_polygons_many(out, checked=checked)
+    # map SAs are valid (checked when they enter the map); buffers, overlays and the rectangles are too
+    return simple_polygons_many(out, valid=True, checked=checked)
+
+
+def simple_polygons_many(geoms: np.ndarray, min_area: float = MIN_PIECE_AREA, *, valid: bool = False,
+                         checked: list[bool] | None = None) -> tuple[list[Polygon], list[int]]:
+    """:func:`simple_polygons` of every entry of the object array ``geoms`` (None counts as empty): the pieces
+    and the index of the entry each came from. Polygons without holes (the usual case) are handled in array
+    operations: one already counter-clockwise is its own piece, others are reversed; the rest go through
+    :func:`simple_polygons`. ``valid=True`` says the polygons are known to be valid (map SA geometries are
+    checked when they enter the map; GEOS buffers and overlays are valid), which saves the validity test."""
+    n = len(geoms)
+    present = np.array([g is not None for g in geoms], dtype=bool) if n else np.zeros(0, dtype=bool)
+    fast = np.zeros(n, dtype=bool)
+    ccw = np.zeros(n, dtype=bool)
+    if present.any():
+        idx = np.flatnonzero(present)
+        g = geoms[idx]
+        simple = (shapely.get_type_id(g) == 3) & ~shapely.is_empty(g) & (shapely.get_num_interior_rings(g) == 0)
+        cand = idx[simple]
+        if len(cand):
+            xy, owner = shapely.get_coordinates(geoms[cand], return_index=True)
+            starts = np.searchsorted(owner, np.arange(len(cand)))
+            x, y = xy[:, 0], xy[:, 1]
+            cross = np.empty(len(xy))
+            cross[:-1] = x[:-1] * y[1:] - x[1:] * y[:-1]
+            cross[-1] = 0.0
+            last = np.r_[starts[1:], len(xy)] - 1       # the closing vertex of each ring: no edge after it
+            cross[last] = 0.0
+            signed = 0.5 * np.add.reduceat(cross, starts)
+            # a non-finite coordinate makes the sum NaN or infinite: such a polygon takes the slow path
+            big = np.isfinite(signed) & (np.abs(signed) >= min_area)
+            ok = big if valid else big & shapely.is_valid(geoms[cand])
+            fast[cand[ok]] = True
+            ccw[cand[ok & (signed > 0)]] = True
+    oriented = np.empty(n, dtype=object)
+    turn = fast & ~ccw
+    if turn.any():
+        oriented[turn] = shapely.orient_polygons(geoms[turn], exterior_cw=False)
+    pieces: list[Polygon] = []
+    owner_of: list[int] = []
+    for k in np.flatnonzero(present).tolist():
+        if fast[k]:
+            pieces.append(geoms[k] if ccw[k] else oriented[k])
+            owner_of.append(k)
+            if checked is not None:
+                checked.append(True)
+        else:
+            for piece in simple_polygons(geoms[k], min_area):
+                pieces.append(piece)
+                owner_of.append(k)
+                if checked is not None:
+                    checked.append(False)
+    return pieces, owner_of
+
+
 # ---------------------------------------------------------------------------------------------------
 # Decomposition into simple polygons (one ring each)
 # ---------------------------------------------------------------------------------------------------
@@ -481,6 +639,9 @@ class SpatialStore:
     def __init__(self, sas: Iterable[SA] = ()):
         self._sas: dict[str, SA] = {}
         self._by_class: dict[str, list[str]] = {}
+        #: the displaceable SAs' ids by class (few: robot, humans, laser points), so that a class's moving
+        #: members are found without scanning its static ones
+        self._moving_by_class: dict[str, list[str]] = {}
         self._static_cache: dict[str, SASet] = {}
         self._static_tree: tuple[STRtree, list[SA]] | None = None
         self.static_version = 0
@@ -531,17 +692,20 @@ class SpatialStore:
         self._sas[sa.id] = sa
         for cls in sa.classes:
             self._by_class.setdefault(cls, []).append(sa.id)
+            if sa.displaceable:
+                self._moving_by_class.setdefault(cls, []).append(sa.id)
         self._touch(sa.displaceable, sa.classes)
 
     def remove(self, sa_id: str) -> SA:
         """Remove and return the SA ``sa_id`` (KeyError if absent)."""
         sa = self._sas.pop(sa_id)
         for cls in sa.classes:
-            ids = self._by_class.get(cls)
-            if ids is not None:
-                ids.remove(sa_id)
-                if not ids:
-                    del self._by_class[cls]
+            for index in (self._by_class, self._moving_by_class) if sa.displaceable else (self._by_class,):
+                ids = index.get(cls)
+                if ids is not None:
+                    ids.remove(sa_id)
+                    if not ids:
+                        del index[cls]
         self._touch(sa.displaceable, sa.classes)
         return sa
 
@@ -576,11 +740,14 @@ class SpatialStore:
                  geometry if geometry is not None else old.geometry, old.displaceable,
                  {**old.annotations, **(annotations or {})})
         for cls in old.classes - new.classes:
-            self._by_class[cls].remove(sa_id)
-            if not self._by_class[cls]:
-                del self._by_class[cls]
+            for index in (self._by_class, self._moving_by_class) if old.displaceable else (self._by_class,):
+                index[cls].remove(sa_id)
+                if not index[cls]:
+                    del index[cls]
         for cls in new.classes - old.classes:
             self._by_class.setdefault(cls, []).append(sa_id)
+            if new.displaceable:
+                self._moving_by_class.setdefault(cls, []).append(sa_id)
         self._sas[sa_id] = new
         self._touch(new.displaceable, old.classes | new.classes)
         return new
@@ -592,7 +759,7 @@ class SpatialStore:
         The static part is cached (with its STRtree) until a static SA changes.
         """
         static = self.static_by_class(cls)
-        dynamic = [self._sas[i] for i in self._by_class.get(cls, ()) if self._sas[i].displaceable]
+        dynamic = [self._sas[i] for i in self._moving_by_class.get(cls, ())]
         return SASet((*static, *dynamic)) if dynamic else static
 
     def static_by_class(self, cls: str) -> SASet:
@@ -605,7 +772,7 @@ class SpatialStore:
 
     def displaceable_by_class(self, cls: str) -> list[SA]:
         """The displaceable SAs of class ``cls``."""
-        return [self._sas[i] for i in self._by_class.get(cls, ()) if self._sas[i].displaceable]
+        return [self._sas[i] for i in self._moving_by_class.get(cls, ())]
 
     def has_class(self, cls: str) -> bool:
         """Whether any SA is of class ``cls``."""
