@@ -69,16 +69,27 @@ class RobotDescription:
         return RobotLimits(v_max=self.v_max, omega_max=self.omega_max, a_max=self.a_max, alpha_max=self.alpha_max)
 
 
-def compile_sources(sources: Any) -> Knowledge:
-    """Compiled knowledge from files (a path or a sequence of paths), an rdflib graph, or Knowledge as is."""
+def compile_sources(sources: Any, *, origin: tuple[float, float] | None = None) -> Knowledge:
+    """Compiled knowledge from files (a path or a sequence of paths), an rdflib graph, the
+    :class:`~kgcop.knowledge.graph.Sources` of :func:`kgcop.knowledge.graph.load_sources`, or Knowledge as is.
+
+    Files are read with :func:`kgcop.knowledge.graph.load_sources` (GeoJSON maps as map layers, straight into
+    geometry); ``origin`` = (lat, lon) is the local origin for GeoJSON maps in geographic coordinates."""
     if isinstance(sources, Knowledge):
         return sources
-    from kgcop.knowledge import compile_knowledge, load_application
+    from kgcop.knowledge.compiler import compile_knowledge
+    from kgcop.knowledge.graph import Sources, load_sources
+    if isinstance(sources, Sources):
+        return compile_knowledge(sources.graph, maps=sources.layers)
     if isinstance(sources, (str, os.PathLike)):
         sources = [sources]
     if isinstance(sources, Sequence):
         files = [str(s) for s in sources]
-        return _located(lambda: compile_knowledge(load_application(files), files=files), files)
+
+        def load() -> Knowledge:
+            graph, layers = load_sources(files, origin=origin)
+            return compile_knowledge(graph, maps=layers, files=files)
+        return _located(load, files)
     return compile_knowledge(sources)
 
 
@@ -92,11 +103,13 @@ def _located(fn: Any, files: Sequence[str]) -> Any:
 
 
 def build_behavior_map(sources: Any, *, robot_radius: float = 0.3, goal: str | None = None,
-                       behaviors: Sequence[str] | None = None) -> BehaviorMap:
+                       behaviors: Sequence[str] | None = None, origin: tuple[float, float] | None = None
+                       ) -> BehaviorMap:
     """The behavior map of the application ``sources`` (as for :func:`assemble`): footprint radius
-    ``robot_radius`` (m), ``goal`` made the destination, only the SBs ``behaviors`` if given. What
-    :func:`assemble` builds its control loop around; ``kgcop behavior-map`` uses it alone."""
-    knowledge = compile_sources(sources)
+    ``robot_radius`` (m), ``goal`` made the destination, only the SBs ``behaviors`` if given, ``origin`` for
+    geographic maps (:func:`compile_sources`). What :func:`assemble` builds its control loop around;
+    ``kgcop behavior-map`` uses it alone."""
+    knowledge = compile_sources(sources, origin=origin)
     bm = BehaviorMap(knowledge, robot_radius=robot_radius)
     if behaviors is not None:
         keep = set(behaviors)
@@ -116,7 +129,8 @@ def build_behavior_map(sources: Any, *, robot_radius: float = 0.3, goal: str | N
 def assemble(sources: Any, robot: RobotDescription | None = None, *, priority: str | Sequence[str] | None = None,
              goal: str | None = None, behaviors: Sequence[str] | None = None, solver: str = "ipopt",
              mpc: MPCSettings | None = None, safety: SafetySettings | None = None,
-             loop: LoopSettings | None = None, wall_clock: bool = True) -> ControlLoop:
+             loop: LoopSettings | None = None, wall_clock: bool = True,
+             origin: tuple[float, float] | None = None) -> ControlLoop:
     """A ready :class:`~kgcop.runtime.loop.ControlLoop` for ``robot`` on the application ``sources``.
 
     ``sources``: application file paths (map, SB and control files), an rdflib graph of
@@ -126,13 +140,14 @@ def assemble(sources: Any, robot: RobotDescription | None = None, *, priority: s
     ``behaviors``: keep only these SB ids. ``solver``: ``"ipopt"`` or ``"sqpmethod"``. ``mpc`` /
     ``safety`` / ``loop``: settings to start from (the robot's radius, dt, kinematics and the solver are
     set on ``mpc``). ``wall_clock=False`` lifts the per-tick deadline and the solver's time limit, for
-    reproducible offline runs (benchmarks compare, tests assert outcomes); never on a robot.
+    reproducible offline runs (benchmarks compare, tests assert outcomes); never on a robot. ``origin`` =
+    (lat, lon): the local origin for GeoJSON maps in geographic coordinates (:func:`compile_sources`).
 
     Raises :class:`~kgcop.errors.InvalidInput` / :class:`~kgcop.errors.UnreadableInput` naming the file,
     node and fix.
     """
     robot = robot or RobotDescription()
-    knowledge = compile_sources(sources)
+    knowledge = compile_sources(sources, origin=origin)
     bm = build_behavior_map(knowledge, robot_radius=robot.radius, goal=goal, behaviors=behaviors)
     order = default_priority(knowledge) if priority is None else \
         parse_priority(priority, knowledge.intentions, example=knowledge.priority)

@@ -21,10 +21,11 @@ from __future__ import annotations
 import math
 import re
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import shapely
 import shapely.errors
 import shapely.wkt
@@ -45,11 +46,13 @@ MAX_FILTER_NODES = 256
 
 @dataclass(frozen=True)
 class Finding:
-    """One problem: the node it is about, what is wrong and how to fix it."""
+    """One problem: the node it is about, what is wrong and how to fix it (and the file, when the node is a
+    map SA of a layer, which no graph holds)."""
 
     node: Any
     message: str
     fix: str
+    file: str | None = None
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -170,6 +173,68 @@ def areal_geometry(g: Graph) -> list[Finding]:
     return out
 
 
+def layer_areal_geometry(g: Graph, sas: Sequence[Any], files: Sequence[str],
+                         classes: Sequence[str] | None = None) -> list[Finding]:
+    """:func:`areal_geometry` for the SAs of map layers (:class:`kgcop.runtime.spatial.SA` values, the file of
+    each in ``files``, the class each was declared with in ``classes``): physical SAs without an area, and
+    SAs that an ``SQ_EqualArea`` SB of the graph targets without an area. The node of a finding about an SA
+    is its IRI; its file is set."""
+    if not sas:
+        return []
+    from rdflib import URIRef
+
+    from kgcop.knowledge.names import short_id
+    from kgcop.knowledge.vocab import APP
+
+    geoms = np.array([sa.geometry for sa in sas], dtype=object)
+    areal = np.isin(shapely.get_type_id(geoms), (3, 6)) & (shapely.area(geoms) >= units.MIN_AREA)
+    physical = {str(c) for c in PHYSICAL_CLASSES}
+    out: list[Finding] = []
+    reported: set[int] = set()
+
+    def iri(sa: Any) -> Any:
+        return URIRef(str(APP) + sa.id)
+
+    for k, sa in enumerate(sas):
+        if areal[k] or not (sa.classes & physical):
+            continue
+        own = classes[k] if classes is not None else next(c for c in sorted(physical) if c in sa.classes)
+        reported.add(k)
+        out.append(Finding(
+            iri(sa), f"{sa.id} is a {short(URIRef(own))} (a physical body) drawn as {_drawn_as(sa.geometry)}, which "
+                     "has no area: the controller keeps the robot out of areas only, so it would drive through it",
+            "draw it as a polygon (its footprint), e.g. buffer the line or point by half the body's thickness "
+            "(shapely: geom.buffer(0.1); QGIS: Vector > Geoprocessing > Buffer)", files[k]))
+    index = {sa.id: k for k, sa in enumerate(sas)}
+    goal = str(KG.Goal)
+    destination = {str(c) for c in subclasses(g, [KG.Destination])}
+    for sb, tsq, leaf in _sb_targets(g):
+        if tsq is None or str(g.value(tsq, KG.transformation_type) or "") != "EqualArea":
+            continue
+        if isinstance(leaf, URIRef) and short_id(leaf) in index and (leaf, GEO.hasGeometry, None) not in g:
+            targets = [index[short_id(leaf)]]
+        else:
+            wanted = {str(c) for c in g.objects(leaf, KG.SA_type)}
+            if not wanted:
+                continue
+            if wanted & destination:   # the Destination is whichever Goal is driven to
+                wanted.add(goal)
+            targets = [k for k, sa in enumerate(sas) if not areal[k] and sa.classes & wanted]
+        for k in sorted((k for k in targets if not areal[k] and k not in reported), key=lambda k: sas[k].id):
+            sa = sas[k]
+            out.append(Finding(
+                sb, f"{short(sb)} executes {short(tsq)} on {sa.id}, drawn as {_drawn_as(sa.geometry)}, which has no "
+                    f"area: {short(sb)} would yield no behavior area for it",
+                f"draw {sa.id} as a polygon, or give it an area with SQ_BufferArea"))
+    return out
+
+
+def refuse_layers(g: Graph, sas: Sequence[Any], files: Sequence[str], classes: Sequence[str] | None = None) -> None:
+    """Raise the first finding of :func:`layer_areal_geometry` as :class:`InvalidInput` naming its file."""
+    for f in layer_areal_geometry(g, sas, files, classes):
+        raise InvalidInput(f.message, node=short(f.node), fix=f.fix, file=f.file)
+
+
 # ------------------------------------------------------------------------------------------------------
 # Filtered-SA expressions: small trees
 # ------------------------------------------------------------------------------------------------------
@@ -281,4 +346,4 @@ def refuse(g: Graph) -> None:
 
 
 __all__ = ["MAX_FILTER_DEPTH", "MAX_FILTER_NODES", "Finding", "areal_geometry", "check_filter_expression",
-           "expression_shape", "filter_expressions", "refuse", "subclasses"]
+           "expression_shape", "filter_expressions", "layer_areal_geometry", "refuse", "refuse_layers", "subclasses"]

@@ -21,7 +21,7 @@ another graph.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from functools import cache
 from typing import Any
 
@@ -33,8 +33,10 @@ from rdflib.plugins.sparql.sparql import Query
 from kgcop import resources
 from kgcop.errors import InvalidInput
 from kgcop.knowledge import checks
+from kgcop.knowledge.maps import MapLayer, layer_sas
 from kgcop.knowledge.names import short_id
 from kgcop.knowledge.vocab import KG
+from kgcop.perf import paused_gc
 from kgcop.runtime import spatial
 from kgcop.runtime.behavior_map import BehaviorMap, BehaviorMapWarning
 from kgcop.runtime.compiled import (
@@ -64,10 +66,18 @@ def _prepared(name: str) -> Query:
 
 class Compiler:
     """Reads one application graph (see the module docstring); ``stats`` counts the SPARQL queries run
-    (``sparql_queries``) and the SBs compiled (``compiled_sbs``)."""
+    (``sparql_queries``) and the SBs compiled (``compiled_sbs``).
 
-    def __init__(self, graph: Graph):
+    ``maps`` are GeoJSON map layers read beside the graph (:func:`kgcop.knowledge.maps.read_geojson`): their
+    SAs join the graph's map SAs, and an SB file may name them directly (``execute_transformation_on: P_B``).
+    ``known_sas`` are further SAs by id that SB files may name (those of a running behavior map, for
+    :func:`add_behaviors`)."""
+
+    def __init__(self, graph: Graph, *, maps: Sequence[MapLayer] = (), known_sas: Mapping[str, SA] | None = None):
         self._graph = graph
+        self._layers = tuple(maps)
+        self._known: dict[str, SA] = dict(known_sas or {})
+        self._layer_sas: list[SA] | None = None
         self.stats: dict[str, int] = {"sparql_queries": 0, "compiled_sbs": 0}
         self.read_vocabulary()
 
@@ -151,10 +161,48 @@ class Compiler:
 
 
     def map_sas(self) -> list[SA]:
-        """The map SAs of the graph (nodes with a WKT geometry and an SA class), sorted by id."""
+        """The map SAs: those of the graph (nodes with a WKT geometry and an SA class) and those of the map
+        layers, sorted by id. An id defined twice (in two map files) is an error, as is a layer SA that
+        ``kgcop validate`` would reject (an unknown class, an unusable geometry, a wall without area, ...)."""
+        out = self._graph_map_sas()
+        layered = self.layer_sas()
+        if layered:
+            where = {sa.id: "the graph" for sa in out}
+            for layer in self._layers:
+                for sid in layer.ids:
+                    other = where.get(sid)
+                    if other is not None:
+                        raise InvalidInput(f"map SA {sid} has 2 geometries ({'two map files define it' if other != layer.file else 'it is defined twice'})",
+                                           file=layer.file, node=sid,
+                                           fix="give each SA exactly one geometry: every map feature needs its own id")
+                    where[sid] = layer.file
+            out = out + layered
+            out.sort(key=lambda s: s.id)
+        return out
+
+    def layer_sas(self) -> list[SA]:
+        """The SAs of the map layers, in file and feature order (resolved with the vocabulary, checked like the
+        map SAs of the graph: :func:`kgcop.knowledge.checks.refuse_layers`)."""
+        if self._layer_sas is None:
+            sas: list[SA] = []
+            files: list[str] = []
+            classes: list[str] = []
+            for layer in self._layers:
+                with paused_gc():
+                    got = layer_sas(layer, self.vocabulary, resolved=classes)
+                sas.extend(got)
+                files.extend([layer.file] * len(got))
+            checks.refuse_layers(self._graph, sas, files, classes)
+            self._layer_sas = sas
+            self._known.update((sa.id, sa) for sa in sas)
+        return self._layer_sas
+
+    def _graph_map_sas(self) -> list[SA]:
         wkts: dict[Any, set[str]] = {}
         for r in self._query("map_sas"):
             wkts.setdefault(r.sa, set()).add(str(r.wkt))
+        if not wkts:   # no map in the graph (the maps are layers): nothing more to read
+            return []
         types: dict[Any, set[str]] = {}
         for r in self._query("map_sa_types"):
             types.setdefault(r.sa, set()).add(str(r.cls))
@@ -339,6 +387,8 @@ class Compiler:
                     e[key].add(val)
             if r.is_map_sa is not None and r.is_map_sa.toPython():
                 e["map"].add(True)
+            elif isinstance(r.node, URIRef) and short_id(r.node) in self._known:
+                e["map"].add(True)     # a map SA of a layer (GeoJSON map), named directly
 
         def build(term: Any, stack: tuple[Any, ...]) -> Node:
             nid = short_id(term)
@@ -396,6 +446,9 @@ class Compiler:
             raise InvalidInput(f"SA entity {ent} is both displaceable and not", node=ent,
                                fix="give it one displaceable value")
         entity, displaceable = next(iter(ends))
+        sa = self._known.get(short_id(entity)) if isinstance(entity, URIRef) else None
+        if sa is not None and (entity, None, None) not in self._graph:
+            displaceable = sa.displaceable   # a map SA of a layer: its graph node holds nothing
         return displaceable, short_id(entity)
 
 
@@ -407,9 +460,10 @@ def _plain(term: Any) -> Any:
     return str(term)
 
 
-def compile_knowledge(graph: Graph, *, files: Sequence[str] = (), compiler: type[Compiler] | None = None
-                      ) -> Knowledge:
-    """Compile an application graph (normally from :func:`kgcop.knowledge.graph.load_application`) into
+def compile_knowledge(graph: Graph, *, maps: Sequence[MapLayer] = (), files: Sequence[str] = (),
+                      compiler: type[Compiler] | None = None) -> Knowledge:
+    """Compile an application graph (from :func:`kgcop.knowledge.graph.load_sources` with its map layers
+    ``maps``, or from :func:`kgcop.knowledge.graph.load_application`) into
     :class:`~kgcop.runtime.compiled.Knowledge`. Raises :class:`~kgcop.errors.InvalidInput` naming the node
     and the fix for an SB that cannot be compiled, a map SA with an unusable geometry, or inconsistent
     control knowledge. ``files`` are recorded as the knowledge's sources (for messages); ``compiler`` is
@@ -417,7 +471,7 @@ def compile_knowledge(graph: Graph, *, files: Sequence[str] = (), compiler: type
     from kgcop.knowledge.control import load_control_spec
     from kgcop.knowledge.graph import priority_order
 
-    c = (compiler or Compiler)(graph)
+    c = (compiler or Compiler)(graph, maps=maps)
     sas = tuple(c.map_sas())
     plans = {short_id(sb): c.compile(sb) for sb in c.sb_list()}
     control = load_control_spec(graph)
@@ -446,7 +500,7 @@ def add_behaviors(bm: BehaviorMap, graph: Graph) -> list[str]:
                            fix="compile the knowledge with kgcop.knowledge.compile_knowledge")
     subjects = set(graph.subjects())
     union = base + graph
-    c = Compiler(union)
+    c = Compiler(union, known_sas={sa.id: sa for sa in bm.store})
     removed = bm.removed_behaviors
     new_plans: dict[str, Plan] = {}
     for sb in c.sb_list():

@@ -47,7 +47,8 @@ import os
 import time
 from collections import defaultdict
 from collections.abc import Iterable
-from typing import Any
+from functools import lru_cache
+from typing import Any, NamedTuple
 
 import owlrl
 from rdflib import Graph, Literal, URIRef
@@ -56,9 +57,10 @@ from rdflib.namespace import RDF, RDFS
 
 from kgcop import resources
 from kgcop.errors import InvalidInput, KgcopError, UnreadableInput
-from kgcop.knowledge import checks, io
+from kgcop.knowledge import checks, io, maps
 from kgcop.knowledge.names import local_name
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL
+from kgcop.perf import paused_gc
 
 #: Deepest ``rdfs:subClassOf`` / ``rdfs:subPropertyOf`` chain inference accepts (the bundled ontology has 3):
 #: owlrl's closure of a chain of n classes costs about n³ rule applications (250 classes took 36 s).
@@ -111,14 +113,21 @@ def _is_meta(term: Any) -> bool:
 # ------------------------------------------------------------------------------------------------------
 
 def bundled_parts() -> list[tuple[str, Graph]]:
-    """The bundled knowledge as ``(file name, graph)``: the ontology, then control.ttl when it exists."""
+    """The bundled knowledge as ``(file name, graph)``: the ontology, then control.ttl when it exists.
+
+    Parsed once per process (the graphs are shared: read them, do not change them)."""
+    return list(_bundled_parts())
+
+
+@lru_cache(maxsize=1)
+def _bundled_parts() -> tuple[tuple[str, Graph], ...]:
     parts = [(str(resources.ontology_path()), io.load_bundled(resources.ontology_path()))]
     try:
         control = resources.control_path()
     except FileNotFoundError:
-        return parts
+        return tuple(parts)
     parts.append((str(control), io.load_bundled(control)))
-    return parts
+    return tuple(parts)
 
 
 def load_parts(paths: Iterable[str | os.PathLike[str]]) -> list[tuple[str, Graph]]:
@@ -143,8 +152,69 @@ def merge(parts: Iterable[tuple[str, Graph]]) -> Graph:
     return graph
 
 
+class Sources(NamedTuple):
+    """What :func:`load_sources` returns: the application graph (ontology, control knowledge, the RDF files,
+    closed under :func:`expand`) and the GeoJSON map layers read beside it, in file order."""
+
+    graph: Graph
+    layers: tuple[maps.MapLayer, ...]
+
+
+def read_parts(paths: Iterable[str | os.PathLike[str]], *, origin: tuple[float, float] | None = None,
+               keep_documents: bool = False) -> tuple[list[tuple[str, Graph]], list[maps.MapLayer]]:
+    """Each application file read on its own: RDF files (and GeoJSON maps that use JSON-LD in their
+    properties) as ``(file name, graph)``, GeoJSON maps as map layers (:func:`kgcop.knowledge.maps.read_geojson`,
+    ``origin`` = (lat, lon) for geographic ones). The layers' frames are checked to agree."""
+    parts: list[tuple[str, Graph]] = []
+    layers: list[maps.MapLayer] = []
+    with paused_gc():
+        for p in paths:
+            _read_one(p, parts, layers, origin, keep_documents)
+    maps.check_frames(layers)
+    return parts, layers
+
+
+def _read_one(p: str | os.PathLike[str], parts: list[tuple[str, Graph]], layers: list[maps.MapLayer],
+              origin: tuple[float, float] | None, keep_documents: bool) -> None:
+    name = str(p)
+    if os.path.splitext(name)[1].lower() in (".geojson", ".json"):
+        text, doc = io.read_json(p)
+        if maps.is_geojson(name, doc):
+            try:
+                layers.append(maps.read_geojson(name, origin=origin, text_doc=(text, doc),
+                                                keep_document=keep_documents))
+                return
+            except maps.NotAMapLayer:
+                parts.append((name, io.geojson_graph(doc, name)))
+                return
+    parts.append((name, io.load_file(p)))
+
+
+def load_sources(paths: Iterable[str | os.PathLike[str]], *, origin: tuple[float, float] | None = None,
+                 infer: bool = True) -> Sources:
+    """The application files ``paths`` as a graph and map layers: what :func:`kgcop.assembly.compile_sources`,
+    ``kgcop validate`` and every command read. GeoJSON maps become map layers (geometry straight into
+    shapely, no RDF: :mod:`kgcop.knowledge.maps`); everything else is loaded into the graph as by
+    :func:`load_application`. ``origin`` = (lat, lon) is the local origin of GeoJSON maps in geographic
+    coordinates. Compile the result with ``compile_knowledge(graph, maps=layers)``.
+    """
+    files = [str(p) for p in paths]
+    parts, layers = read_parts(files, origin=origin)
+    graph = merge(bundled_parts() + parts)
+    try:
+        if infer:
+            expand(graph)
+        checks.refuse(graph)
+    except KgcopError as exc:
+        raise exc.locate([name for name, _ in parts]) from None
+    return Sources(graph, tuple(layers))
+
+
 def load_application(paths: Iterable[str | os.PathLike[str]], *, infer: bool = True) -> Graph:
-    """Ontology + control knowledge + the application files ``paths``, closed under :func:`expand`.
+    """Ontology + control knowledge + the application files ``paths``, closed under :func:`expand`: one RDF
+    graph of everything, GeoJSON maps included (read through JSON-LD, so one map file holds at most
+    :data:`kgcop.knowledge.io.MAX_STATEMENTS` statements, and a bare ``SA_type`` name means the kgcop class of
+    that name), for SPARQL over all of it. The commands read files with :func:`load_sources` instead.
 
     Raises :class:`kgcop.errors.UnreadableInput` / :class:`kgcop.errors.UnsafeInput` for files that cannot
     be read safely (see :func:`kgcop.knowledge.io.load_file`).
@@ -480,6 +550,6 @@ def priority_order(graph: Graph) -> list[str]:
 
 
 __all__ = ["FALLBACK_PRIORITY", "INFERENCE_TIME_BUDGET", "MAX_CLASS_DEPTH", "MAX_DERIVED_TRIPLES",
-           "MAX_INFERENCE_STEPS", "MAX_SCHEMA_STATEMENTS", "InferenceTooLarge", "bundled_parts", "expand",
-           "load_application", "load_parts", "local_name", "merge", "priority_list", "priority_nodes",
-           "priority_order"]
+           "MAX_INFERENCE_STEPS", "MAX_SCHEMA_STATEMENTS", "InferenceTooLarge", "Sources", "bundled_parts", "expand",
+           "load_application", "load_parts", "load_sources", "local_name", "merge", "priority_list", "priority_nodes",
+           "priority_order", "read_parts"]

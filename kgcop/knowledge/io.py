@@ -60,6 +60,7 @@ from kgcop import resources
 from kgcop.errors import UnreadableInput, UnsafeInput
 from kgcop.knowledge.names import display
 from kgcop.knowledge.vocab import APP, GEO, OWL, SH
+from kgcop.perf import paused_gc
 from kgcop.runtime.values import MAX_WKT_NESTING, wkt_nesting
 
 #: Largest application file kgcop reads, in bytes (32 MiB). Larger files are refused unread.
@@ -340,14 +341,15 @@ def _list_keys() -> frozenset[str]:
 
 def _json_loads(text: str, name: str) -> Any:
     def no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
-        obj: dict[str, Any] = {}
-        for key, value in pairs:
-            if key in obj:
-                raise UnreadableInput(
-                    f"key {key!r} appears twice in one JSON object (the second would silently replace the first)",
-                    file=name, fix=f"merge the two {key!r} entries into one",
-                )
-            obj[key] = value
+        obj = dict(pairs)   # in C; only an object with a key given twice is looked at in Python
+        if len(obj) != len(pairs):
+            seen: set[str] = set()
+            for key, _ in pairs:
+                if key in seen:
+                    raise UnreadableInput(
+                        f"key {key!r} appears twice in one JSON object (the second would silently replace the "
+                        "first)", file=name, fix=f"merge the two {key!r} entries into one")
+                seen.add(key)
         return obj
 
     def number(lexical: str) -> float:
@@ -359,8 +361,12 @@ def _json_loads(text: str, name: str) -> Any:
                                   fix="write 0 if you mean zero, else a number of ordinary size (SI units)")
         return value
 
+    # The float hook (a Python call per number) is needed only where a number can underflow to 0: an
+    # exponent of three digits or a fraction that starts with hundreds of zeros; else the C parser's float.
+    parse_float = number if _MAY_UNDERFLOW.search(text) else float
     try:
-        return json.loads(text, object_pairs_hook=no_duplicates, parse_float=number)
+        with paused_gc():   # a map's JSON is hundreds of thousands of objects
+            return json.loads(text, object_pairs_hook=no_duplicates, parse_float=parse_float)
     except json.JSONDecodeError as exc:
         raise UnreadableInput(f"JSON syntax error: {exc.msg}", file=name, line=exc.lineno, column=exc.colno,
                               fix="fix the JSON syntax at that position") from None
@@ -460,6 +466,8 @@ _VALUE_KEYS = frozenset({"@value", "@language", "@type", "@direction", "@index",
 _LANGUAGE_TAG = re.compile(r"[A-Za-z]{1,8}(?:-[A-Za-z0-9]{1,8})*")
 _SURROGATES = re.compile("[\ud800-\udfff]")
 _NONZERO_MANTISSA = re.compile(r"^[^eE]*[1-9]")
+#: a JSON number that may be too small for a float (1e-400, 0.000...0001 with hundreds of zeros)
+_MAY_UNDERFLOW = re.compile(r"[eE]-\s*0*[1-9][0-9]{2}|\.0{250}")
 
 
 def _check_text(text: str, name: str, node: str | None) -> None:
@@ -717,13 +725,8 @@ def geojson_to_wkt(geometry: Any) -> str:
     raise ValueError(f"unsupported GeoJSON geometry type {gtype!r}")
 
 
-def _geojson_to_jsonld(doc: Any, name: str) -> dict[str, Any]:
-    """Translate a GeoJSON FeatureCollection into a JSON-LD document under the bundled context.
-
-    Each feature becomes ``{"@id": id, "@type": SA_type, "displaceable": ..., <annotations>,
-    "hasGeometry": {"asWKT": WKT}}``. A geometry kgcop cannot turn into WKT is kept verbatim as
-    ``geo:asGeoJSON`` so that ``kgcop validate`` reports it on the feature's node.
-    """
+def geojson_features(doc: Any, name: str) -> list[Any]:
+    """The ``features`` list of a GeoJSON FeatureCollection; UnreadableInput when ``doc`` is none."""
     if not isinstance(doc, dict) or doc.get("type") != "FeatureCollection":
         raise UnreadableInput("GeoJSON must be a FeatureCollection", file=name,
                               fix='write {"type": "FeatureCollection", "features": [...]}')
@@ -731,48 +734,76 @@ def _geojson_to_jsonld(doc: Any, name: str) -> dict[str, Any]:
     if not isinstance(features, list):
         raise UnreadableInput('GeoJSON FeatureCollection has no "features" list', file=name,
                               fix='add "features": [ ... ]')
+    return features
+
+
+def geojson_feature(i: int, feat: Any, name: str, seen: set[str]) -> tuple[str, dict[str, Any], str]:
+    """The checks every GeoJSON feature must pass, whichever way the map is read (these JSON-LD and
+    :mod:`kgcop.knowledge.maps`): ``(id, properties, SA_type)`` of feature number ``i``; ``seen`` collects
+    the ids. Raises UnreadableInput naming the feature (a Feature object with properties, an ``id`` string
+    that is a valid, unique name, an ``SA_type``, ``displaceable`` true or false)."""
+    where = f"feature #{i}"
+    if not isinstance(feat, dict) or feat.get("type") != "Feature":
+        raise UnreadableInput(f'{where} is not a GeoJSON Feature object', file=name,
+                              fix='give each feature "type": "Feature", "properties" and "geometry"')
+    props = feat.get("properties")
+    if not isinstance(props, dict):
+        raise UnreadableInput(f'{where} has no "properties" object', file=name,
+                              fix='add "properties": {"id": ..., "SA_type": ...}')
+    fid = props.get("id", feat.get("id"))
+    if not isinstance(fid, str) or not fid:
+        raise UnreadableInput(f'{where} has no "id" string in its properties', file=name,
+                              fix='add "id": "L1" (a name for the semantic annotation) to its properties')
+    where = f"feature #{i} ({fid})"
+    if _BAD_IRI_CHARS.search(fid):
+        raise UnreadableInput(f'{where}: id {fid!r} contains spaces, control characters or one of <>"{{}}|\\^`', file=name,
+                              node=fid, fix="use letters, digits, '_', '-' and '.' in ids, e.g. L1 or wall_3")
+    if fid in seen:
+        raise UnreadableInput(f'{where}: id {fid!r} is used by two features', file=name, node=fid,
+                              fix="give every feature its own id")
+    seen.add(fid)
+    sa_type = props.get("SA_type")
+    if not isinstance(sa_type, str) or not sa_type:
+        raise UnreadableInput(f'{where} has no "SA_type"', file=name, node=fid,
+                              fix='add "SA_type": "Lane" (or Wall, Pillar, Goal, ...) to its properties')
+    if "displaceable" in props and not isinstance(props["displaceable"], bool):
+        raise UnreadableInput(f'{where}: "displaceable" must be true or false', file=name, node=fid,
+                              fix='write "displaceable": true or "displaceable": false')
+    return fid, props, sa_type
+
+
+def geojson_property(i: int, fid: str, key: str, value: Any, name: str) -> None:
+    """Refuse a GeoJSON feature property that no reading of the map may keep: a JSON-LD keyword as key,
+    a null value (JSON-LD would drop it without a word)."""
+    if key.startswith("@"):
+        raise UnsafeInput(f'feature #{i} ({fid}): property key {key!r} is a JSON-LD keyword and is refused',
+                          file=name, node=fid, fix="rename the property")
+    if value is None:
+        raise UnreadableInput(f"feature #{i} ({fid}): property {key!r} is null, which would silently drop it",
+                              file=name, node=fid, fix=f"remove {key!r} or give it a value")
+
+
+def _geojson_to_jsonld(doc: Any, name: str) -> dict[str, Any]:
+    """Translate a GeoJSON FeatureCollection into a JSON-LD document under the bundled context.
+
+    Each feature becomes ``{"@id": id, "@type": SA_type, "displaceable": ..., <annotations>,
+    "hasGeometry": {"asWKT": WKT}}``. A geometry kgcop cannot turn into WKT is kept verbatim as
+    ``geo:asGeoJSON`` so that ``kgcop validate`` reports it on the feature's node. This is the RDF reading
+    of a GeoJSON map (:func:`load_file`); :mod:`kgcop.knowledge.maps` reads the same file straight into
+    geometry, with the same checks (:func:`geojson_feature`, :func:`geojson_property`).
+    """
+    features = geojson_features(doc, name)
     nodes: list[dict[str, Any]] = []
     seen: set[str] = set()
     for i, feat in enumerate(features):
-        where = f"feature #{i}"
-        if not isinstance(feat, dict) or feat.get("type") != "Feature":
-            raise UnreadableInput(f'{where} is not a GeoJSON Feature object', file=name,
-                                  fix='give each feature "type": "Feature", "properties" and "geometry"')
-        props = feat.get("properties")
-        if not isinstance(props, dict):
-            raise UnreadableInput(f'{where} has no "properties" object', file=name,
-                                  fix='add "properties": {"id": ..., "SA_type": ...}')
-        fid = props.get("id", feat.get("id"))
-        if not isinstance(fid, str) or not fid:
-            raise UnreadableInput(f'{where} has no "id" string in its properties', file=name,
-                                  fix='add "id": "L1" (a name for the semantic annotation) to its properties')
-        where = f"feature #{i} ({fid})"
-        if _BAD_IRI_CHARS.search(fid):
-            raise UnreadableInput(f'{where}: id {fid!r} contains spaces, control characters or one of <>"{{}}|\\^`', file=name,
-                                  node=fid, fix="use letters, digits, '_', '-' and '.' in ids, e.g. L1 or wall_3")
-        if fid in seen:
-            raise UnreadableInput(f'{where}: id {fid!r} is used by two features', file=name, node=fid,
-                                  fix="give every feature its own id")
-        seen.add(fid)
-        sa_type = props.get("SA_type")
-        if not isinstance(sa_type, str) or not sa_type:
-            raise UnreadableInput(f'{where} has no "SA_type"', file=name, node=fid,
-                                  fix='add "SA_type": "Lane" (or Wall, Pillar, Goal, ...) to its properties')
+        fid, props, sa_type = geojson_feature(i, feat, name, seen)
         node: dict[str, Any] = {"@id": fid, "@type": sa_type}
         if "displaceable" in props:
-            if not isinstance(props["displaceable"], bool):
-                raise UnreadableInput(f'{where}: "displaceable" must be true or false', file=name, node=fid,
-                                      fix='write "displaceable": true or "displaceable": false')
             node["displaceable"] = props["displaceable"]
         for key, value in props.items():
             if key in _GEOJSON_RESERVED:
                 continue
-            if key.startswith("@"):
-                raise UnsafeInput(f'{where}: property key {key!r} is a JSON-LD keyword and is refused', file=name,
-                                  node=fid, fix="rename the property")
-            if value is None:
-                raise UnreadableInput(f"{where}: property {key!r} is null, which would silently drop it",
-                                      file=name, node=fid, fix=f"remove {key!r} or give it a value")
+            geojson_property(i, fid, key, value, name)
             node[key] = value
         geometry = feat.get("geometry")
         try:
@@ -840,6 +871,27 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
                                 and "@context" not in doc):
             doc = _geojson_to_jsonld(doc, name)
         graph = _parse_jsonld(doc, name, base)
+    _check_loaded(graph, name)
+    return graph
+
+
+def geojson_graph(doc: Any, name: str, *, base: str = str(APP)) -> Graph:
+    """The RDF graph of a parsed GeoJSON FeatureCollection ``doc`` (file ``name``), read through JSON-LD
+    exactly as :func:`load_file` reads a ``.geojson`` file."""
+    graph = _parse_jsonld(_geojson_to_jsonld(doc, name), name, base)
+    _check_loaded(graph, name)
+    return graph
+
+
+def read_json(path: str | os.PathLike[str]) -> tuple[str, Any]:
+    """The text and the parsed JSON value of an application file, with the checks of :func:`load_file`
+    (size, encoding, XML, duplicate keys, numbers that underflow, nesting)."""
+    text = _read_text(Path(path))
+    return text, _json_loads(text, str(path))
+
+
+def _check_loaded(graph: Graph, name: str) -> None:
+    """The checks every parsed application graph passes (see the module docstring)."""
     _check_graph(graph, name)
     for s, p, o in graph:
         if isinstance(s, rdflib.Literal):
@@ -871,7 +923,6 @@ def load_file(path: str | os.PathLike[str], *, base: str = str(APP)) -> Graph:
         if o.ill_typed:
             raise UnreadableInput(f"value {str(o)!r} is not a valid {_short(o.datatype)}", file=name,
                                   node=_node_name(graph, s), fix=f"write a valid {_short(o.datatype)} or a plain string")
-    return graph
 
 
 #: Turtle tokens, scanned left to right: strings, IRIs and comments (skipped whole), and doubles written with
@@ -918,5 +969,21 @@ def load_bundled(path: str | os.PathLike[str]) -> Graph:
     return graph
 
 
-__all__ = ["FORMATS", "MAX_FILE_BYTES", "MAX_STATEMENTS", "MAX_WKT_NESTING", "geojson_to_wkt", "harden_sparql",
-           "load_bundled", "load_file", "normalise_newlines", "short", "wkt_nesting"]
+__all__ = [
+    "FORMATS",
+    "MAX_FILE_BYTES",
+    "MAX_STATEMENTS",
+    "MAX_WKT_NESTING",
+    "geojson_feature",
+    "geojson_features",
+    "geojson_graph",
+    "geojson_property",
+    "geojson_to_wkt",
+    "harden_sparql",
+    "load_bundled",
+    "load_file",
+    "normalise_newlines",
+    "read_json",
+    "short",
+    "wkt_nesting",
+]
