@@ -6,6 +6,7 @@ done, so that a long run does not end in a traceback because ``--out`` names a f
 """
 from __future__ import annotations
 
+import argparse
 import math
 import os
 import re
@@ -47,6 +48,31 @@ def pose(text: str) -> tuple[float, float, float]:
     return x, y, theta
 
 
+def origin(text: str) -> tuple[float, float]:
+    """``"LAT,LON"`` (degrees, WGS 84) as two floats: the local origin of maps in geographic coordinates.
+    Raises ValueError with the reason."""
+    parts = text.split(",")
+    if len(parts) != 2:
+        raise ValueError(f"{printable(text)!r} is not LAT,LON (two numbers: degrees of latitude, longitude)")
+    lat, lon = (number(p) for p in parts)
+    if abs(lat) > 90 or abs(lon) > 180:
+        raise ValueError(f"{printable(text)!r}: the latitude must lie within ±90 and the longitude within ±180 degrees")
+    return lat, lon
+
+
+def add_origin(parser: argparse.ArgumentParser) -> None:
+    """The ``--origin LAT,LON`` option of the commands that read maps."""
+    def parse(text: str) -> tuple[float, float]:
+        try:
+            return origin(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+    parser.add_argument("--origin", type=parse, metavar="LAT,LON",
+                        help="local origin (degrees) for GeoJSON maps in longitude/latitude (a crs such as CRS84 or "
+                             "EPSG:4326): their coordinates are projected into metres around it, x east, y north "
+                             "(overrides a map's own origin member; see docs/map-format.md)")
+
+
 def check_output_dir(path: Path, option: str) -> None:
     """Refuse an output folder that cannot be one (an existing file, under a file, not writable) before the
     work starts; the folder itself is created later."""
@@ -77,4 +103,4 @@ def check_output_file(path: Path, option: str) -> None:
     check_output_dir(p.parent if str(p.parent) else Path("."), option)
 
 
-__all__ = ["MAX_ANGLE", "check_output_dir", "check_output_file", "number", "pose"]
+__all__ = ["MAX_ANGLE", "add_origin", "check_output_dir", "check_output_file", "number", "origin", "pose"]

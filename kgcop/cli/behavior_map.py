@@ -55,6 +55,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--goal", metavar="ID", help="id of the Goal SA that is the current destination")
     parser.add_argument("--out", required=True, metavar="BM.geojson", help="where to write the behavior map")
     parser.add_argument("--png", metavar="BM.png", help="also draw the semantic map and the BAs into a PNG")
+    _args.add_origin(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            bm = build_behavior_map(files, robot_radius=args.robot_radius)
+            bm = build_behavior_map(files, robot_radius=args.robot_radius, origin=args.origin)
         except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
             raise exc.locate(files) from None
         if args.goal:

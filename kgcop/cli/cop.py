@@ -35,6 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--horizon", type=int, default=15, help="MPC horizon steps N (default 15)")
     parser.add_argument("--dt", type=float, default=0.1, help="MPC step in s (default 0.1)")
     parser.add_argument("--format", choices=("text", "json"), default="text", help="output format")
+    _args.add_origin(parser)
 
 
 def _pose(text: str) -> tuple[float, float, float]:
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                                "0.01 <= --dt <= 1 s (as in scenario files)")
     loop = assemble([*args.maps, *args.behaviors], RobotDescription(radius=args.radius, v_max=max(args.v_max, 1e-9),
                                                                     dt=args.dt),
-                    priority=args.priority, mpc=MPCSettings(horizon=args.horizon))
+                    priority=args.priority, mpc=MPCSettings(horizon=args.horizon), origin=args.origin)
     bm = loop.behavior_map
     if args.goal:
         set_goal(bm, args.goal)

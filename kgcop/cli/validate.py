@@ -10,6 +10,7 @@ import argparse
 import json
 import sys
 
+from kgcop.cli import _args
 from kgcop.errors import EXIT_INVALID, EXIT_OK, KgcopError
 
 
@@ -20,6 +21,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "validated together")
     parser.add_argument("--format", choices=("text", "json"), default="text",
                         help="report format (default: text)")
+    _args.add_origin(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -27,7 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.knowledge.validate import validate
 
     try:
-        report = validate(args.files)
+        report = validate(args.files, origin=getattr(args, "origin", None))
     except KgcopError as exc:
         if args.format != "json":
             raise  # the dispatcher prints the message and returns exc.exit_code

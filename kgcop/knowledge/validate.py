@@ -23,7 +23,7 @@ import os
 import re
 import warnings
 from collections import defaultdict
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from decimal import Decimal
 from functools import lru_cache
@@ -38,11 +38,12 @@ from rdflib import BNode, Graph, Literal, URIRef
 from rdflib.namespace import RDF, RDFS
 
 from kgcop import resources, units
-from kgcop.errors import InvalidInput, Problem, UnreadableInput
-from kgcop.knowledge import checks, io
+from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput
+from kgcop.knowledge import checks, io, maps
 from kgcop.knowledge import graph as kgraph
-from kgcop.knowledge.names import display
+from kgcop.knowledge.names import display, short_id
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
+from kgcop.runtime.compiled import TOWARD_DESTINATION
 
 _LIST_LIMIT = 10_000
 
@@ -66,6 +67,11 @@ _WORD = re.compile(r"[\w\-]+")
 #: example values per quantity kind, for "how to fix" hints
 _EXAMPLES = {"speed": '"1.5 m/s"', "angular_speed": '"30 deg/s"', "length": "0.5", "angle": '"60 deg"',
              "vector2": "[1, 0]"}
+
+#: the keys through which an SB file names an SA (a map SA of a GeoJSON map counts as one)
+_ARGUMENT_PATHS = frozenset({KG.execute_transformation_on, KG.first_argument, KG.second_argument})
+#: an SA id that is the local name of its IRI in the application namespace
+_SIMPLE_ID = re.compile(r"[^:/#?.][^:/#?]*")
 
 #: predicates whose kg: objects are checked (with a did-you-mean) by the SHACL shapes
 _SHAPE_CHECKED = frozenset({KG.execute_EB, KG.transformation_query, KG.filter_SQ, KG.intention_type,
@@ -333,10 +339,13 @@ def _did_you_mean(term: Any, known: Iterable[str]) -> str:
 class _Checker:
     """All checks of one validation run; each appends :class:`Problem` objects to ``problems``."""
 
-    def __init__(self, parts: list[tuple[str, Graph]], n_bundled: int, g: Graph):
+    def __init__(self, parts: list[tuple[str, Graph]], n_bundled: int, g: Graph,
+                 layers: Sequence[maps.MapLayer] = ()):
         self.parts = parts
         self.n_bundled = n_bundled
         self.g = g
+        self.layers = list(layers)
+        self.layer_ids = maps.layer_sa_ids(self.layers)
         self.where = _Where(parts, n_bundled, g)
         self.problems: list[Problem] = []
         self.known_kg = {kgraph.local_name(s) for s in self.where.bundled_subjects
@@ -358,6 +367,9 @@ class _Checker:
         for r in results.objects(None, SH.result):  # top-level results only, not nested sh:detail
             focus = results.value(r, SH.focusNode)
             value = results.value(r, SH.value)
+            if (isinstance(value, URIRef) and results.value(r, SH.resultPath) in _ARGUMENT_PATHS
+                    and short_id(value) in self.layer_ids):
+                continue   # a map SA of a GeoJSON map (a layer, not in this graph) named directly
             text = str(results.value(r, SH.resultMessage) or "does not conform to the kgcop shapes")
             message, _, fix = text.partition(" Fix: ")
             if value is not None and value != focus and not isinstance(value, BNode):
@@ -461,17 +473,8 @@ class _Checker:
             except _NotAList:
                 return "not a list of two numbers", hint, "error"
             nums = [i.toPython() for i in items if isinstance(i, Literal)]
-            if len(items) != 2 or len(nums) != 2 or not all(
-                    isinstance(n, (int, float, Decimal)) and not isinstance(n, bool) for n in nums):
-                return f"{len(items)} item(s) instead of two numbers", hint, "error"
-            if not all(_finite(n) for n in nums):
-                return "NaN or infinite component", hint, "error"
-            if nums[0] == 0 and nums[1] == 0:
-                return "the zero vector has no direction", hint, "error"
-            if math.hypot(float(nums[0]), float(nums[1])) < units.MIN_DIRECTION_NORM:
-                return (f"[{nums[0]}, {nums[1]}] is too short to have a direction (its length is below "
-                        f"{units.MIN_DIRECTION_NORM:g})"), hint, "error"
-            return None
+            err = vector_problem(len(items), nums)
+            return None if err is None else (err, hint, "error")
         if kind not in units.KINDS:
             return None  # unknown kind: the shapes report the parameter type itself
         if not isinstance(value, Literal):
@@ -636,6 +639,222 @@ class _Checker:
             if err:
                 self.add(s, f"direction: {err[0]}", err[1])
 
+    # -- GeoJSON map layers (read beside the graph: kgcop.knowledge.maps) ------------------------------------
+    def _layer_problem(self, layer: maps.MapLayer, i: int | None, message: str, fix: str = "", *,
+                       severity: str = "error", source: str = "map") -> None:
+        node = None if i is None else URIRef(str(APP) + layer.ids[i]) if _SIMPLE_ID.fullmatch(layer.ids[i]) \
+            else layer.ids[i]
+        if isinstance(node, URIRef):
+            self.problems.append(Problem(file=layer.file, node=layer.ids[i], message=message, fix=fix,
+                                         line=self.where.line(layer.file, node), severity=severity, source=source))
+        else:
+            self.problems.append(Problem(file=layer.file, node=node, message=message, fix=fix, severity=severity,
+                                         source=source))
+
+    def map_layers(self) -> None:
+        """The checks of GeoJSON maps: the map format's JSON Schema, geometry (as the RDF reading checks it),
+        classes against the vocabulary, displaceable values, directions, unknown keys, ids defined twice, and
+        the areas physical SAs and area-preserving SBs need."""
+        if not self.layers:
+            return
+        vocabulary = None
+        try:
+            from kgcop.knowledge.compiler import Compiler
+            vocabulary = Compiler(self.g).vocabulary
+        except KgcopError as exc:   # the graph's vocabulary itself is broken: reported by the other checks
+            self.add(None, f"the SA classes could not be read, so the maps' classes are not checked: "
+                           f"{exc.problem.message}", exc.problem.fix)
+        graph_sas = {short_id(s) for s in self.g.subjects(GEO.hasGeometry, None)}
+        defined: dict[str, str] = {}
+        sas: list[Any] = []
+        files: list[str] = []
+        classes: list[str] = []
+        self.layer_sas: dict[str, tuple[maps.MapLayer, int, Any]] = {}
+        for layer in self.layers:
+            if not len(layer):
+                self._layer_problem(layer, None, "the file holds no statements (only prefixes, comments, or an empty "
+                                                 "@graph or features list)", "check that you named the right file")
+                continue
+            geometry_bad = set(layer.geometry_problems)
+            direction_bad: set[int] = set()
+            for i, ann in enumerate(layer.annotations):
+                if "direction" in ann:
+                    items = ann["direction"]
+                    err = vector_problem(len(items), items)
+                    if err:
+                        direction_bad.add(i)
+                        self._layer_problem(layer, i, f"direction: {err}", 'write "direction": [1, 0] (two numbers, '
+                                                                          "map frame)")
+            self._schema(layer, geometry_bad, direction_bad)
+            self._unknown_keys(layer)
+            for i, sid in enumerate(layer.ids):
+                other = defined.get(sid)
+                if other is not None or sid in graph_sas:
+                    self._layer_problem(layer, i, "semantic annotation has more than one geometry (or two map files "
+                                                  f"define an SA with this id: {other or 'an RDF map'} and this one)",
+                                        "give every SA a unique id")
+                defined.setdefault(sid, layer.file)
+            if vocabulary is None:
+                for i, (message, fix) in sorted(layer.geometry_problems.items()):
+                    self._layer_problem(layer, i, message, fix, source="geometry")
+                continue
+            skip = direction_bad
+
+            def report(lay: maps.MapLayer, i: int, message: str, fix: str, severity: str = "error",
+                       skip: set[int] = skip) -> None:
+                if i in skip and message.startswith(f"map SA {lay.ids[i]}: direction"):
+                    return
+                self._layer_problem(lay, i, message, fix, severity=severity,
+                                    source="geometry" if i in lay.geometry_problems else "map")
+
+            start = len(classes)
+            got = maps.layer_sas(layer, vocabulary, report=report, resolved=classes)
+            sas.extend(got)
+            files.extend([layer.file] * len(got))
+            index = layer.index()
+            for sa, _cls in zip(got, classes[start:]):
+                self.layer_sas[sa.id] = (layer, index[sa.id], sa)
+        by_file = {layer.file: layer for layer in self.layers}
+        for f in checks.layer_areal_geometry(self.g, sas, files, classes):
+            if f.file is not None:
+                layer = by_file[f.file]
+                self._layer_problem(layer, layer.index()[short_id(f.node)], f.message, f.fix, source="structure")
+            else:
+                self.add(f.node, f.message, f.fix, source="structure")
+
+    def _schema(self, layer: maps.MapLayer, geometry_bad: set[int], direction_bad: set[int]) -> None:
+        """The map format's JSON Schema (kgcop/schemas/map.schema.json) on the parsed file; what the geometry
+        and direction checks already report for a feature is not repeated."""
+        if layer.document is None:
+            return
+        for i, path, message in maps.schema_errors(layer.document):
+            if i is not None and path[:1] == ("geometry",) and i in geometry_bad:
+                continue
+            if i is not None and path[:2] == ("properties", "direction") and i in direction_bad:
+                continue
+            where = ".".join(str(p) for p in path) or "the feature" if i is not None else \
+                ".".join(str(p) for p in path) or "the file"
+            message = message if len(message) <= 200 else message[:197] + "..."
+            self._layer_problem(layer, i, f"{where}: {message} (the map format's JSON Schema)",
+                                "see the map format: docs/map-format.md (schema: kgcop/schemas/map.schema.json)",
+                                source="schema")
+
+    def _unknown_keys(self, layer: maps.MapLayer) -> None:
+        """Property keys outside the map format and the kgcop vocabulary: one problem per key and file."""
+        users: dict[str, list[int]] = defaultdict(list)
+        for i, keys in layer.extra_keys.items():
+            for key in keys:
+                users[key].append(i)
+        for key in sorted(users):
+            feats = users[key]
+            more = f" (and {len(feats) - 1} more feature{'s' if len(feats) > 2 else ''})" if len(feats) > 1 else ""
+            self._layer_problem(layer, feats[0], f"unknown key {key!r} (not in the kgcop vocabulary"
+                                                 f"{_did_you_mean(KG[key], self.known_kg)}){more}",
+                                "correct the spelling; the map format's keys are id, SA_type, displaceable, direction "
+                                "and label (docs/map-format.md)")
+
+    # -- what the behaviors need from the map, said before the robot runs ----------------------------------
+    def usage(self) -> None:
+        """Answers at validate time to what would otherwise show only at run time: an SB that resolves
+        ``toward_destination`` on lanes without a ``direction`` (without a destination they get no area), and
+        goals drawn without an area (a robot cannot stop inside a point)."""
+        g = self.g
+        self.layer_sas = getattr(self, "layer_sas", {})
+        destination = checks.subclasses(g, [KG.Destination])
+        token = TOWARD_DESTINATION
+        for sb in sorted(set(g.subjects(KG.execute_EB, None)), key=str):
+            ae = _one(g, sb, KG.description_geometry_BA)
+            if ae is None:
+                continue
+            lists = [h for h in (_one(g, sb, KG.EB_parameter_value), _one(g, ae, KG.transformation_parameter_value),
+                                 _one(g, sb, KG.transformation_parameter_value)) if h is not None]
+            uses = False
+            for head in lists:
+                try:
+                    uses |= any(isinstance(v, Literal) and str(v) == token for v in read_list(g, head))
+                except _NotAList:
+                    continue
+            target = _one(g, ae, KG.execute_transformation_on)
+            if not uses or target is None:
+                continue
+            leaves = self._leaves(target)
+            if any(c in destination for leaf in leaves for c in g.objects(leaf, KG.SA_type)):
+                continue   # without a destination the filter yields nothing: no direction is needed then
+            end, seen = target, set()
+            while end not in seen and len(seen) <= checks.MAX_FILTER_DEPTH:
+                seen.add(end)
+                nxt = _one(g, end, KG.first_argument)
+                if nxt is None:
+                    break
+                end = nxt
+            missing = self._without_direction(end)
+            if missing:
+                shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
+                eb = g.value(_one(g, sb, KG.execute_EB) or KG.EB_drive, KG.EB_type) or "drive"
+                self.add(sb, f"{short(sb)} resolves {token!r} on {len(missing)} SA(s) without a direction ({shown}): "
+                             f"while no goal is the destination (kgcop behavior-map without --goal; a scenario before "
+                             f"its first goal) they get no {eb} area, so a robot there has no drive direction",
+                         'give each lane its driving direction ("direction": [1, 0] in its GeoJSON properties, '
+                         "kg:direction ( 1 0 ) in Turtle), or filter the SB on the destination "
+                         "(Contains(Lane, Destination))", severity="warning", source="usage")
+        self._goals_without_area()
+
+    def _leaves(self, target: Any) -> list[Any]:
+        out, stack, seen = [], [target], set()
+        while stack and len(seen) <= checks.MAX_FILTER_NODES:
+            node = stack.pop()
+            if node in seen:
+                continue
+            seen.add(node)
+            args = [o for p in (KG.first_argument, KG.second_argument) for o in self.g.objects(node, p)]
+            if args:
+                stack.extend(args)
+            else:
+                out.append(node)
+        return out
+
+    def _without_direction(self, end: Any) -> list[str]:
+        """Ids of the map SAs an SB whose first_argument chain ends at ``end`` is applied to that have no
+        direction annotation (layers and RDF maps)."""
+        g = self.g
+        if isinstance(end, URIRef) and short_id(end) in self.layer_sas:
+            layer, i, _ = self.layer_sas[short_id(end)]
+            return [] if "direction" in layer.annotations[i] else [layer.ids[i]]
+        if (end, GEO.hasGeometry, None) in g:
+            return [] if (end, KG.direction, None) in g else [short(end)]
+        classes = {str(c) for c in g.objects(end, KG.SA_type)}
+        if not classes:
+            return []
+        out = [sid for sid, (layer, i, sa) in self.layer_sas.items()
+               if sa.classes & classes and "direction" not in layer.annotations[i]]
+        wanted = checks.subclasses(g, [URIRef(c) for c in classes])
+        for sa in set(g.subjects(GEO.hasGeometry, None)):
+            if any(t in wanted for t in g.objects(sa, RDF.type)) and (sa, KG.direction, None) not in g:
+                out.append(short(sa))
+        return sorted(out)
+
+    def _goals_without_area(self) -> None:
+        """Goals drawn as points or lines: a warning (an error already when an area-preserving SB targets them)."""
+        reported = {(p.file, p.node) for p in self.problems if p.source == "structure"}
+        goal = str(KG.Goal)
+        fix = ("draw the goal as a polygon, the area the robot is to stop in (e.g. 1.5 m along the lane, the "
+               "lane's width)")
+
+        def message(sid: str, drawn: str) -> str:
+            return (f"goal {sid} is drawn as {drawn}, which has no area: a robot cannot stop inside it, so kgcop "
+                    "simulate never counts it reached and a stop SB that keeps the destination's area "
+                    "(SQ_EqualArea) yields nothing for it")
+
+        for sid, (layer, i, sa) in sorted(self.layer_sas.items()):
+            if goal in sa.classes and not checks._has_area(sa.geometry) and (layer.file, sid) not in reported:
+                self._layer_problem(layer, i, message(sid, checks._drawn_as(sa.geometry)), fix, severity="warning",
+                                    source="usage")
+        goals = checks.subclasses(self.g, [KG.Goal])
+        for node in sorted(checks._instances(self.g, goals), key=str):
+            geom = checks._geometry(self.g, node)
+            if geom is not None and not checks._has_area(geom):
+                self.add(node, message(short(node), checks._drawn_as(geom)), fix, severity="warning", source="usage")
+
     # -- priority between intentions ----------------------------------------------------------------------
     def priority(self) -> None:
         g = self.g
@@ -701,6 +920,22 @@ class _Checker:
                                   f"behaviors on this entity as {'continuous' if d.toPython() else 'non-continuous'}",
                              f"write displaceable: {str(default).lower()} unless you mean it",
                              severity="warning", file=name)
+
+
+def vector_problem(n_items: int, nums: Sequence[Any]) -> str | None:
+    """Why ``n_items`` list items whose values (the literals among them) are ``nums`` are not a direction
+    (two finite numbers, not too short); None when they are one."""
+    if n_items != 2 or len(nums) != 2 or not all(
+            isinstance(n, (int, float, Decimal)) and not isinstance(n, bool) for n in nums):
+        return f"{n_items} item(s) instead of two numbers"
+    if not all(_finite(n) for n in nums):
+        return "NaN or infinite component"
+    if nums[0] == 0 and nums[1] == 0:
+        return "the zero vector has no direction"
+    if math.hypot(float(nums[0]), float(nums[1])) < units.MIN_DIRECTION_NORM:
+        return (f"[{nums[0]}, {nums[1]}] is too short to have a direction (its length is below "
+                f"{units.MIN_DIRECTION_NORM:g})")
+    return None
 
 
 def _finite(n: Any) -> bool:
@@ -778,8 +1013,13 @@ def _sort_key(files: list[str]) -> Any:
     return key
 
 
-def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
+def validate(paths: Iterable[str | os.PathLike[str]], *, origin: tuple[float, float] | None = None) -> Report:
     """Validate application files together (maps, behaviors, priorities) and return a :class:`Report`.
+
+    RDF files (Turtle, JSON-LD: behaviors, priorities, RDF maps) are checked with the bundled SHACL shapes
+    and the Python checks below; GeoJSON maps are read as map layers (:mod:`kgcop.knowledge.maps`) and
+    checked against the map format's JSON Schema and with the same geometry, class and area checks, without
+    a detour through RDF. ``origin`` = (lat, lon) is the local origin for maps in geographic coordinates.
 
     Raises :class:`kgcop.errors.UnreadableInput` / :class:`kgcop.errors.UnsafeInput` when a file cannot be
     read, cannot be parsed (with line and column) or is refused by the safe loader.
@@ -794,13 +1034,14 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     if not files:
         raise UnreadableInput("no files to validate", fix="name at least one .ttl, .jsonld, .json or .geojson file")
     bundled = kgraph.bundled_parts()
-    parts = bundled + [(f, io.load_file(f)) for f in files]
+    app_parts, layers = kgraph.read_parts(files, origin=origin, keep_documents=True)
+    parts = bundled + app_parts
     g = kgraph.merge(parts)
     try:
         kgraph.expand(g)
     except kgraph.InferenceTooLarge as exc:
         raise exc.locate(files) from None
-    checker = _Checker(parts, len(bundled), g)
+    checker = _Checker(parts, len(bundled), g, layers)
     checker.empty_files()
     checker.unknown_terms()
     checker.shacl()
@@ -810,6 +1051,8 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     checker.structure()
     checker.geometry()
     checker.directions()
+    checker.map_layers()
+    checker.usage()
     checker.priority()
     checker.displaceable_defaults()
     unique: dict[tuple[Any, ...], Problem] = {}
@@ -820,8 +1063,9 @@ def validate(paths: Iterable[str | os.PathLike[str]]) -> Report:
     for _, part in parts[len(bundled):]:
         app_subjects.update(part.subjects(unique=True))
     n_sb = sum(1 for s in set(g.subjects(RDF.type, KG.SemanticBehavior)) if s in app_subjects)
-    n_sa = sum(1 for s in set(g.subjects(RDF.type, KG.SemanticAnnotation)) if s in app_subjects)
+    sa_nodes = {s for s in set(g.subjects(RDF.type, KG.SemanticAnnotation)) if s in app_subjects}
+    n_sa = len({short_id(s) for s in sa_nodes} | maps.layer_sa_ids(layers))
     return Report(files=files, problems=problems, semantic_behaviors=n_sb, semantic_annotations=n_sa)
 
 
-__all__ = ["MAX_COORDINATE", "Report", "check_wkt", "read_list", "short", "validate"]
+__all__ = ["MAX_COORDINATE", "Report", "check_wkt", "read_list", "short", "validate", "vector_problem"]
