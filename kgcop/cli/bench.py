@@ -1,4 +1,4 @@
-"""``kgcop bench [--quick] [--out FILE.json] [--sizes 100,1000,10000] [--scenarios exp1,...] [--max-ticks N]
+"""``kgcop bench [--quick] [--out FILE.json] [--sizes 100,1000,10000,100000] [--scenarios exp1,...] [--max-ticks N]
 [--sections ticks,scaling,mpc,sparql] [--markdown FILE.md]``.
 
 Runs the benchmark suite of :mod:`kgcop.tools.bench`, prints its tables and the targets (PASS / MISS / NOT RUN)
@@ -48,8 +48,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="short run (< 3 min): sizes 100,1000, fewer repeats, at most 200 ticks per scenario")
     p.add_argument("--out", type=Path, help="write the JSON report to this file")
     p.add_argument("--markdown", type=Path, help="also write the tables as Markdown to this file")
-    p.add_argument("--sizes", type=_sizes, help="static SAs of the synthetic warehouses (default 100,1000,10000; "
-                                                "quick: 100,1000)")
+    p.add_argument("--sizes", type=_sizes, help="static SAs of the synthetic warehouses (default "
+                                                "100,1000,10000,100000; quick: 100,1000)")
     p.add_argument("--scenarios", type=_list,
                    help="paper scenarios to run: names of bundled scenarios or their prefixes (exp1,exp4) or "
                         "YAML paths (default: every bundled exp*.yaml)")

@@ -70,6 +70,8 @@ STAGES = (("behavior_map", "behavior map"), ("monitor", "monitors"), ("cop", "CO
           ("mpc_solve", "MPC solver"), ("tick", "whole tick"))
 #: the size the scaling targets refer to (static SAs)
 TARGET_SIZE = 10_000
+#: the big size of the scaling targets (static SAs; in the full run, not in --quick)
+BIG_SIZE = 100_000
 #: displaceable SAs moved in the per-tick update benchmark
 N_HUMANS = 5
 N_LASER_POINTS = 40
@@ -88,7 +90,7 @@ class BenchConfig:
 
     quick: bool = False
     #: static SAs of the synthetic warehouses
-    sizes: tuple[int, ...] = (100, 1000, 10_000)
+    sizes: tuple[int, ...] = (100, 1000, 10_000, 100_000)
     #: scenario files of section 1 (None: every bundled ``exp*.yaml``)
     scenarios: tuple[Path, ...] | None = None
     #: at most this many ticks per paper scenario and per MPC recording scene (None: as written)
@@ -260,7 +262,13 @@ class Target:
 
 TARGETS = (
     Target("paper_tick_p95", "whole tick p95 <= 10 ms on each paper scenario", 10.0, "ms", "<="),
-    Target("warehouse_tick_p95", "whole tick p95 <= 20 ms with 10,000 static SAs", 20.0, "ms", "<="),
+    Target("warehouse_tick_p95", "whole tick p95 <= 20 ms with 10,000 and 100,000 static SAs", 20.0, "ms", "<="),
+    Target("pipeline_floor_ratio", "validate + read, compile, build and generate the behavior map <= 5x the floor "
+           "(read the map, shapely geometry, STRtree, a buffer per geometry), in one process, at 10,000 and "
+           "100,000 static SAs", 5.0, "x", "<="),
+    Target("command_floor_ratio", "kgcop validate and kgcop behavior-map, each as a process, <= 5x the floor as a "
+           "process, at 10,000 and 100,000 static SAs", 5.0, "x", "<="),
+    Target("regeneration_big", "full regeneration <= 1 s with 100,000 static SAs", 1000.0, "ms", "<="),
     Target("update_speedup", "per-tick update >= 50x faster than full regeneration at 10,000 static SAs",
            50.0, "x", ">="),
     Target("mpc_speedup", "MPC solve median >= 5x faster than the rebuild-Opti-and-solve baseline", 5.0, "x",
@@ -293,12 +301,29 @@ def evaluate_targets(sections: dict[str, Any]) -> list[dict[str, Any]]:
     else:
         out.append(_verdict(t, None, "paper scenarios", "section 'ticks' was not run"))
     scaling = sections.get("scaling")
-    row = next((r for r in (scaling or {}).get("sizes", []) if r["static_sas"] == TARGET_SIZE), None)
-    why = "section 'scaling' was not run" if not scaling else f"size {TARGET_SIZE} was not in --sizes"
-    out.append(_verdict(_TARGET["warehouse_tick_p95"], None if row is None else row["whole_tick_ms"]["p95"],
-                        f"{TARGET_SIZE} static SAs", why))
+    rows = {r["static_sas"]: r for r in (scaling or {}).get("sizes", [])}
+
+    def why(size: int) -> str:
+        return "section 'scaling' was not run" if not scaling else f"size {size} was not in --sizes"
+    row, big = rows.get(TARGET_SIZE), rows.get(BIG_SIZE)
+    for size, r in ((TARGET_SIZE, row), (BIG_SIZE, big)):
+        out.append(_verdict(_TARGET["warehouse_tick_p95"], None if r is None else r["whole_tick_ms"]["p95"],
+                            f"{size} static SAs", why(size)))
     out.append(_verdict(_TARGET["update_speedup"], None if row is None else row["ratio_regen_over_update"],
-                        f"{TARGET_SIZE} static SAs, median full regeneration / median per-tick update", why))
+                        f"{TARGET_SIZE} static SAs, median full regeneration / median per-tick update", why(TARGET_SIZE)))
+    for size, r in ((TARGET_SIZE, row), (BIG_SIZE, big)):
+        out.append(_verdict(_TARGET["pipeline_floor_ratio"], None if r is None else r["ratio_pipeline_over_floor"],
+                            f"{size} static SAs, median (validate + behavior map) / median floor, interleaved",
+                            why(size)))
+    for size, r in ((TARGET_SIZE, row), (BIG_SIZE, big)):
+        pr = None if r is None else r.get("processes")
+        worst = None if pr is None or None in (pr["ratio_validate"], pr["ratio_behavior_map"]) else \
+            max(pr["ratio_validate"], pr["ratio_behavior_map"])
+        out.append(_verdict(_TARGET["command_floor_ratio"], worst,
+                            f"{size} static SAs, the slower command's median wall time / the floor process's",
+                            why(size)))
+    out.append(_verdict(_TARGET["regeneration_big"], None if big is None else big["regen_ms"]["median"],
+                        f"{BIG_SIZE} static SAs, median", why(BIG_SIZE)))
     mpc = sections.get("mpc")
     t = _TARGET["mpc_speedup"]
     if mpc:
@@ -338,10 +363,12 @@ def scenario_ticks(path: Path, *, max_ticks: int | None, warmup: int, solver: st
 
 
 # ============================================================================ (2) scaling, synthetic maps
-def _recording_behavior_map(graph: Any, **kwargs: Any) -> tuple[Any, list[tuple[str, dict[str, Any]]]]:
-    """A BehaviorMap built from ``graph`` (knowledge compiled, then the map) and the (query name, bindings)
-    of every SPARQL query the compilation ran."""
+def _recording_behavior_map(sources: Any, **kwargs: Any) -> tuple[Any, list[tuple[str, dict[str, Any]]]]:
+    """A BehaviorMap built from ``sources`` (the graph and map layers of :func:`kgcop.knowledge.graph.load_sources`,
+    or an RDF graph; knowledge compiled, then the map) and the (query name, bindings) of every SPARQL query the
+    compilation ran."""
     from kgcop.knowledge.compiler import Compiler, compile_knowledge
+    from kgcop.knowledge.graph import Sources
     from kgcop.runtime.behavior_map import BehaviorMap
 
     calls: list[tuple[str, dict[str, Any]]] = []
@@ -351,7 +378,11 @@ def _recording_behavior_map(graph: Any, **kwargs: Any) -> tuple[Any, list[tuple[
             calls.append((name, dict(bindings)))
             return super()._query(name, **bindings)
 
-    return BehaviorMap(compile_knowledge(graph, compiler=_Recording), **kwargs), calls
+    if isinstance(sources, Sources):
+        knowledge = compile_knowledge(sources.graph, maps=sources.layers, compiler=_Recording)
+    else:
+        knowledge = compile_knowledge(sources, compiler=_Recording)
+    return BehaviorMap(knowledge, **kwargs), calls
 
 
 def _write_warehouse(n: int, seed: int, folder: Path) -> tuple[dict[str, Any], list[Path]]:
@@ -446,44 +477,154 @@ def _drive(wh: dict[str, Any], paths: list[Path], folder: Path, ticks: int, warm
             "fallbacks": result.summary.get("solver", {}).get("fallbacks")}
 
 
+#: The floor: a Python process that reads the map and builds every shapely geometry, an STRtree and a
+#: buffer per geometry (issue 16). Run in this process (interleaved with kgcop's pipeline) and as a process.
+FLOOR_SCRIPT = """
+import json, sys
+import shapely
+from shapely.geometry import shape
+with open(sys.argv[1], encoding="utf-8") as fh:
+    doc = json.load(fh)
+geoms = [shape(f["geometry"]) for f in doc["features"]]
+tree = shapely.STRtree(geoms)
+buffers = [g.buffer(0.3) for g in geoms]
+"""
+
+
+def floor(map_path: Path) -> int:
+    """The floor work (:data:`FLOOR_SCRIPT`) on ``map_path`` in this process; the number of geometries."""
+    import shapely
+    from shapely.geometry import shape
+    with open(map_path, encoding="utf-8") as fh:
+        doc = json.load(fh)
+    geoms = [shape(f["geometry"]) for f in doc["features"]]
+    shapely.STRtree(geoms)
+    [g.buffer(0.3) for g in geoms]
+    return len(geoms)
+
+
+#: Runs a script or ``-m module`` with arguments and, at exit, writes the process's peak resident memory
+#: (VmHWM of /proc/self/status: this process image's own, which ru_maxrss is not after fork and exec from a
+#: large parent) to the file named first.
+_MEASURED = """
+import atexit, runpy, sys
+out, argv = sys.argv[1], sys.argv[2:]
+def report():
+    try:
+        with open("/proc/self/status") as fh:
+            peak = next((line.split()[1] for line in fh if line.startswith("VmHWM:")), "")
+    except OSError:
+        peak = ""
+    with open(out, "w") as fh:
+        fh.write(peak)
+atexit.register(report)
+if argv[0] == "-m":
+    sys.argv = [argv[1], *argv[2:]]
+    runpy.run_module(argv[1], run_name="__main__", alter_sys=True)
+else:
+    sys.argv = argv
+    runpy.run_path(argv[0], run_name="__main__")
+"""
+
+
+def _process(args: list[str], folder: Path) -> dict[str, Any]:
+    """Run ``python args`` (with this kgcop on the path) and return its wall time (s), peak resident memory
+    (MiB, VmHWM of the process; None without /proc) and exit code."""
+    import subprocess
+
+    import kgcop
+    env = dict(os.environ)
+    root = str(Path(kgcop.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    peak_file = folder / "peak.txt"
+    peak_file.write_text("")
+    t0 = time.perf_counter()
+    code = subprocess.call([sys.executable, "-c", _MEASURED, str(peak_file), *args], stdout=subprocess.DEVNULL,
+                           stderr=subprocess.DEVNULL, env=env)
+    wall = time.perf_counter() - t0
+    text = peak_file.read_text().strip()
+    return {"wall_s": wall, "peak_rss_mib": int(text) / 1024 if text.isdigit() else None, "exit_code": code}
+
+
+def _processes(paths: list[Path], folder: Path, goal: str, reps: int) -> dict[str, Any]:
+    """The floor as a process against ``kgcop validate`` and ``kgcop behavior-map`` as processes (each from
+    a cold start: interpreter, imports, bundled files, then the work), interleaved ``reps`` times."""
+    script = folder / "floor.py"
+    script.write_text(FLOOR_SCRIPT, encoding="utf-8")
+    files = [str(p) for p in paths]
+    runs: dict[str, list[dict[str, Any]]] = {"floor": [], "validate": [], "behavior_map": []}
+    for _ in range(reps):
+        runs["floor"].append(_process([str(script), files[0]], folder))
+        runs["validate"].append(_process(["-m", "kgcop", "validate", *files], folder))
+        runs["behavior_map"].append(_process(["-m", "kgcop", "behavior-map", "--map", files[0], "--behaviors",
+                                              *files[1:], "--goal", goal, "--out", str(folder / "bm.geojson")],
+                                             folder))
+    out: dict[str, Any] = {}
+    for k, rs in runs.items():
+        peaks = [r["peak_rss_mib"] for r in rs if r["peak_rss_mib"] is not None]
+        out[k] = {"wall_s": summarize(r["wall_s"] for r in rs), "peak_rss_mib": max(peaks) if peaks else None,
+                  "exit_codes": sorted({r["exit_code"] for r in rs})}
+    f = out["floor"]["wall_s"]["median"]
+    v, b = out["validate"]["wall_s"]["median"], out["behavior_map"]["wall_s"]["median"]
+    out["ratio_validate"] = _ratio(v, f)
+    out["ratio_behavior_map"] = _ratio(b, f)
+    out["ratio_both"] = _ratio(None if v is None or b is None else v + b, f)
+    return out
+
+
 def scaling_size(n: int, cfg: BenchConfig, folder: Path, log: Log = _quiet,
                  sparql: bool = False) -> tuple[dict[str, Any], dict[str, Any] | None]:
-    """Section 2 for one warehouse size; with ``sparql`` also section 4 on its graph (while it is loaded).
+    """Section 2 for one warehouse size; with ``sparql`` also section 4 on its RDF graph (sizes the RDF
+    reading accepts).
+
+    Against the floor (:func:`floor`, measured in the same run, interleaved): the pipeline of ``kgcop
+    validate`` and ``kgcop behavior-map`` in this process (validate the files; read, compile and build the
+    behavior map, generate it), and the two commands as processes against the floor as a process.
 
     Memory: ``peak_rss_delta_mib`` is the process's ``ru_maxrss`` after load, validation, construction,
     regenerations and update ticks minus the resident size just before this size started. Sizes run in
     increasing order, so this size's high-water mark is normally its own; ``peak_is_new`` says whether the
-    high-water mark rose during this size at all (if not, the figure is an upper bound).
+    high-water mark rose during this size at all (if not, the figure is an upper bound). The processes' peaks
+    (``processes``) are each process's own.
     """
-    from kgcop.knowledge.graph import load_application
+    from kgcop.assembly import build_behavior_map
+    from kgcop.knowledge.graph import load_application, load_sources
+    from kgcop.knowledge.io import MAX_STATEMENTS
     from kgcop.knowledge.validate import validate
     from kgcop.tools.synthetic import first_goal_and_start
 
     gc.collect()
     rss0, maxrss0 = _rss_mib(), _maxrss_mib()
     wh, paths = _write_warehouse(n, cfg.seed, folder)
+    goal, start = first_goal_and_start(wh)
     reps = max(1, cfg.heavy_repeats)
+    floor_t: list[float] = []
     load_t: list[float] = []
-    graph: Any = None
-    for _ in range(reps):
-        graph = None
+    val_t: list[float] = []
+    bm_t: list[float] = []
+    sources: Any = None
+    report: Any = None
+    for _ in range(reps):   # interleaved, so that the ratio sees the same machine load
         gc.collect()
-        dt, graph = _time(partial(load_application, paths))
+        dt, _ = _time(partial(floor, paths[0]))
+        floor_t.append(dt)
+        sources = None
+        gc.collect()
+        dt, sources = _time(partial(load_sources, paths))
         load_t.append(dt)
-    log(f"  {n} static SAs: loaded {len(graph)} triples in {load_t[-1]:.2f} s")
-    val_t, report = [], None
-    for _ in range(reps):
         dt, report = _time(partial(validate, paths))
         val_t.append(dt)
+        gc.collect()
+        dt, _ = _time(lambda: build_behavior_map(paths, goal=goal).generate())
+        bm_t.append(dt)
+    log(f"  {n} static SAs: floor {min(floor_t):.2f} s; validate {min(val_t):.2f} s; load {min(load_t):.2f} s; "
+        f"behavior map (read, compile, build, generate) {min(bm_t):.2f} s")
     build_t, bm, calls = [], None, []
     for _ in range(reps):
         bm = None
         gc.collect()
-        dt, (bm, calls) = _time(partial(_recording_behavior_map, graph))
+        dt, (bm, calls) = _time(partial(_recording_behavior_map, sources))
         build_t.append(dt)
-    log(f"  {n} static SAs: validated in {val_t[-1]:.2f} s, BehaviorMap built in {build_t[-1]:.2f} s "
-        f"({len(calls)} SPARQL queries)")
-    goal, start = first_goal_and_start(wh)
     bm.set_destination(goal)
     regen, ticks, inside = _update_vs_regen(bm, start, cfg.regen_repeats, cfg.update_ticks)
     n_bas = len(bm.bas)
@@ -491,12 +632,19 @@ def scaling_size(n: int, cfg: BenchConfig, folder: Path, log: Log = _quiet,
     ms = [t * 1e3 for t in regen], [t * 1e3 for t in ticks]
     regen_s, tick_s = summarize(ms[0]), summarize(ms[1])
     build_s = summarize(t * 1e3 for t in build_t)
+    floor_s, val_s, bm_s = summarize(floor_t), summarize(val_t), summarize(bm_t)
+    pipeline_s = summarize(a + b for a, b in zip(val_t, bm_t))
     row: dict[str, Any] = {
-        "static_sas": len(wh["features"]), "triples": len(graph), "behavior_areas": n_bas,
+        "static_sas": len(wh["features"]), "vertices": sum(len(r) for f in wh["features"]
+                                                           for r in f["geometry"]["coordinates"]),
+        "map_bytes": paths[0].stat().st_size, "behavior_areas": n_bas,
         "continuous_bas": sum(1 for b in bm.bas if b.remove_at_every_loop),
         "sparql_queries_at_build": len(calls), "validation_conforms": bool(report.conforms),
-        "load_s": summarize(load_t), "validate_s": summarize(val_t),
-        "load_validate_s": summarize(a + b for a, b in zip(load_t, val_t)),
+        "floor_s": floor_s, "load_s": summarize(load_t), "validate_s": val_s, "behavior_map_s": bm_s,
+        "load_validate_s": summarize(a + b for a, b in zip(load_t, val_t)), "pipeline_s": pipeline_s,
+        "ratio_pipeline_over_floor": _ratio(pipeline_s["median"], floor_s["median"]),
+        "ratio_validate_over_floor": _ratio(val_s["median"], floor_s["median"]),
+        "ratio_behavior_map_over_floor": _ratio(bm_s["median"], floor_s["median"]),
         "build_ms": build_s, "regen_ms": regen_s, "update_ms": tick_s,
         "regenerations_inside_ticks": inside,
         "reevaluated_sbs_per_tick": bm.stats["last_tick_reevaluated_sbs"],
@@ -507,15 +655,22 @@ def scaling_size(n: int, cfg: BenchConfig, folder: Path, log: Log = _quiet,
         "peak_rss_delta_mib": None if rss0 is None else maxrss1 - rss0,
         "peak_rss_mib": maxrss1, "rss_before_mib": rss0, "peak_is_new": maxrss1 > maxrss0,
     }
-    log(f"  {n} static SAs: regeneration {regen_s['median']:.1f} ms, update {tick_s['median']:.2f} ms "
-        f"(x{row['ratio_regen_over_update'] or float('nan'):.0f})")
+    log(f"  {n} static SAs: pipeline / floor x{row['ratio_pipeline_over_floor'] or float('nan'):.2f}; regeneration "
+        f"{regen_s['median']:.1f} ms, update {tick_s['median']:.2f} ms (x{row['ratio_regen_over_update'] or float('nan'):.0f})")
     sparql_row = None
-    if sparql:
-        sparql_row = sparql_compare(f"warehouse {row['static_sas']}", graph, calls, cfg.sparql_repeats)
+    if sparql and 5 * row["static_sas"] < MAX_STATEMENTS:   # the RDF reading of the map (statement bound)
+        graph = load_application(paths)
+        _, rdf_calls = _recording_behavior_map(graph)
+        sparql_row = sparql_compare(f"warehouse {row['static_sas']}", graph, rdf_calls, cfg.sparql_repeats)
         log(f"  {n} static SAs: SPARQL replay, rdflib/pyoxigraph x{sparql_row['ratios'].get('pyoxigraph') or 0:.0f}"
             f"{'' if sparql_row['equal'] else '  RESULTS DIFFER'}")
-    del bm, graph, calls
+        del graph
+    del bm, sources, calls
     gc.collect()
+    row["processes"] = _processes(paths, folder, goal, reps)
+    pr = row["processes"]
+    log(f"  {n} static SAs: processes: floor {pr['floor']['wall_s']['median']:.2f} s, validate x"
+        f"{pr['ratio_validate'] or float('nan'):.2f}, behavior-map x{pr['ratio_behavior_map'] or float('nan'):.2f}")
     row["whole_tick"] = _drive(wh, paths, folder, cfg.drive_ticks, cfg.warmup_ticks)
     row["whole_tick_ms"] = row["whole_tick"]["stages"]["tick"]
     log(f"  {n} static SAs: whole tick median {row['whole_tick_ms']['median']:.1f} ms, "
@@ -927,7 +1082,7 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
                     row, srow = scaling_size(n, cfg, Path(d), log, sparql="sparql" in cfg.sections)
                     rows.append(row)
                 else:
-                    srow = _sparql_only(n, cfg, Path(d))
+                    srow = _sparql_only(n, cfg, Path(d)) if 5 * n < _max_statements() else None
                 if srow is not None:
                     sparql_rows.append(srow)
         if "scaling" in cfg.sections:
@@ -977,6 +1132,11 @@ def _warm_scaling(folder: Path) -> None:
     _, paths = _write_warehouse(20, 0, sub)
     build_behavior_map(paths).generate()
     validate(paths)
+
+
+def _max_statements() -> int:
+    from kgcop.knowledge.io import MAX_STATEMENTS
+    return MAX_STATEMENTS
 
 
 def _sparql_only(n: int, cfg: BenchConfig, folder: Path) -> dict[str, Any]:
@@ -1079,27 +1239,57 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
                 f"{q} x{v['calls']} {_f(v.get('rdflib'))} -> {_f(v.get('pyoxigraph'))}" for q, v in worst) + ".")
         out.append(("(2) SPARQL engines, Algorithm 1-2 queries, median / p95", head, rows, notes))
     if "scaling" in sec:
-        head = ["static SAs", "BAs", "load + validate, s", "build (SPARQL), ms", "full regeneration, ms",
-                "per-tick update, ms", "regen / update", "whole tick, ms", "peak RSS delta, MiB"]
+        head = ["static SAs", "BAs", "floor, s", "validate, s", "behavior map, s", "(validate + map) / floor",
+                "build (compile), ms", "full regeneration, ms", "per-tick update, ms", "regen / update",
+                "whole tick, ms", "peak RSS delta, MiB"]
         rows = []
         for r in sec["scaling"]["sizes"]:
-            target = r["static_sas"] == TARGET_SIZE
-            ratio = _x(r["ratio_regen_over_update"]) + (f" {_status(targets, 'update_speedup')}" if target else "")
-            tick = _mp(r["whole_tick_ms"]) + (f" {_status(targets, 'warehouse_tick_p95')}" if target else "")
-            rows.append([str(r["static_sas"]), str(r["behavior_areas"]), _mp(r["load_validate_s"]),
-                         _mp(r["build_ms"], 0), _mp(r["regen_ms"]), _mp(r["update_ms"]), ratio, tick,
-                         "–" if r["peak_rss_delta_mib"] is None else f"{r['peak_rss_delta_mib']:.0f}"])
+            size = r["static_sas"]
+            marked = size in (TARGET_SIZE, BIG_SIZE)
+            where = f"{size} static SAs"
+            ratio = _x(r["ratio_regen_over_update"]) + (f" {_status(targets, 'update_speedup')}"
+                                                        if size == TARGET_SIZE else "")
+            tick = _mp(r["whole_tick_ms"]) + (f" {_status(targets, 'warehouse_tick_p95', where)}" if marked else "")
+            regen = _mp(r["regen_ms"]) + (f" {_status(targets, 'regeneration_big')}" if size == BIG_SIZE else "")
+            pipe = _x(r.get("ratio_pipeline_over_floor")) + (
+                f" {_status(targets, 'pipeline_floor_ratio', where)}" if marked else "")
+            rows.append([str(size), str(r["behavior_areas"]), _mp(r.get("floor_s")), _mp(r["validate_s"]),
+                         _mp(r.get("behavior_map_s")), pipe, _mp(r["build_ms"], 0), regen, _mp(r["update_ms"]),
+                         ratio, tick, "–" if r["peak_rss_delta_mib"] is None else f"{r['peak_rss_delta_mib']:.0f}"])
         notes = [(f"Synthetic warehouses, {sec['scaling']['moving']} moving in the per-tick update "
-                 "(full regeneration and updates alternate in one process). Whole tick: ControlLoop ticks of a "
+                 "(full regeneration and updates alternate in one process). Floor: read the map, build every "
+                 "shapely geometry, an STRtree and a buffer per geometry, measured interleaved with validate "
+                 "(kgcop.knowledge.validate.validate) and the behavior map (build_behavior_map: read, compile, "
+                 "build, generate), in one process. Whole tick: ControlLoop ticks of a "
                  "closed-loop run, robot driving 3.5 m past a pillar to a goal, a person walking on the next lane. "
-                 "Targets at "
-                 f"{TARGET_SIZE} static SAs: whole tick p95 <= 20 ms, regen / update >= 50x."),
+                 f"Targets: whole tick p95 <= 20 ms at {TARGET_SIZE} and {BIG_SIZE} static SAs, regen / update "
+                 f">= 50x at {TARGET_SIZE}, (validate + map) / floor <= 5x at both, regeneration <= 1 s at "
+                 f"{BIG_SIZE}."),
                  "Peak memory: " + sec["scaling"]["memory_method"] + "."]
         for g in sec["scaling"]["growth"]:
             notes.append(f"Growth {g['from']} -> {g['to']} static SAs (t ~ n^k): build k={_f(g['build_exponent'])}, "
                          f"regeneration k={_f(g['regen_exponent'])}, update k={_f(g['update_exponent'])}, "
                          f"whole tick k={_f(g['whole_tick_exponent'])}.")
         out.append(("(3) Scaling on synthetic warehouse maps, median / p95", head, rows, notes))
+        head = ["static SAs", "map, MB", "floor process, s", "kgcop validate, s", "kgcop behavior-map, s",
+                "validate / floor", "behavior-map / floor", "peak RSS floor / validate / behavior-map, MiB"]
+        rows = []
+        for r in sec["scaling"]["sizes"]:
+            pr = r.get("processes")
+            if not pr:
+                continue
+            size = r["static_sas"]
+            mark = f" {_status(targets, 'command_floor_ratio', f'{size} static SAs')}" \
+                if size in (TARGET_SIZE, BIG_SIZE) else ""
+            rows.append([str(size), f"{r['map_bytes'] / 1e6:.1f}", _mp(pr["floor"]["wall_s"]),
+                         _mp(pr["validate"]["wall_s"]), _mp(pr["behavior_map"]["wall_s"]),
+                         _x(pr["ratio_validate"]), _x(pr["ratio_behavior_map"]) + mark,
+                         " / ".join("–" if pr[k]["peak_rss_mib"] is None else f"{pr[k]['peak_rss_mib']:.0f}"
+                                    for k in ("floor", "validate", "behavior_map"))])
+        out.append(("(3a) The commands as processes against the floor as a process (cold start), median / p95",
+                    head, rows, [("Each a fresh Python process: interpreter, imports and bundled files included; "
+                                  "kgcop behavior-map writes the BAs as GeoJSON. Peak RSS: VmHWM of the process "
+                                  "(/proc/<pid>/status at exit).")]))
         head = ["static SAs"] + [label for _, label in STAGES] + ["goal reached", "fallbacks"]
         rows = [[str(r["static_sas"])] + [_mp(r["whole_tick"]["stages"][k]) for k, _ in STAGES] +
                 ["yes" if r["whole_tick"]["goal_reached"] else "no", str(r["whole_tick"]["fallbacks"])]
