@@ -95,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        out.write_text(_feature_lines(doc), encoding="utf-8")
         if args.png:
             from kgcop.plot import save_behavior_map_png
             title = ", ".join(Path(m).name for m in args.maps) + f": {len(bas)} behavior areas"
@@ -110,6 +110,15 @@ def run(args: argparse.Namespace) -> int:
     summary = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "none"
     print(printable(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else "")))
     return 0
+
+
+def _feature_lines(doc: dict) -> str:
+    """The FeatureCollection as JSON with one feature per line: readable and diffable like an indented file,
+    and written by the C encoder (``indent`` makes json use its pure-Python encoder: 5 s for 12,000 BAs)."""
+    head = {k: v for k, v in doc.items() if k != "features"}
+    lines = [json.dumps(f) for f in doc["features"]]
+    body = "[\n" + ",\n".join(lines) + "\n]" if lines else "[]"
+    return json.dumps(head)[:-1] + (", " if head else "") + f'"features": {body}' + "}\n"
 
 
 def set_goal(bm: object, goal: str) -> None:
