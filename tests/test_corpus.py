@@ -158,6 +158,10 @@ GENERATORS: dict[str, Callable[[Path], None]] = {
         for k in range(5000)) + "]\n"),
     "events_2000": lambda p: p.write_text(_scenario_base() + "events:\n" + "".join(
         f"  - {{at: {0.01 * i:.2f}, set_goal: G1}}\n" for i in range(2000))),
+    "geojson_feature_20001_positions": lambda p: p.write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"id": "P1", "SA_type": "Pillar"}, "geometry": {"type": "Polygon",
+         "coordinates": [[[round(__import__("math").cos(k / 3183.0), 6), round(__import__("math").sin(k / 3183.0), 6)]
+                          for k in range(20_000)] + [[1.0, 0.0]]]}}]})),
     "inference_wide_hierarchy": lambda p: p.write_text(
         TTL_HEAD + "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
         + "".join(f":C{i} rdfs:subClassOf kg:Wall .\n" for i in range(60_000))),

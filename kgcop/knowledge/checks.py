@@ -53,6 +53,8 @@ class Finding:
     message: str
     fix: str
     file: str | None = None
+    #: the id of the map SA the finding is about (its geometry), when the node is another one (an SB)
+    subject: str | None = None
 
 
 # ------------------------------------------------------------------------------------------------------
@@ -169,7 +171,7 @@ def areal_geometry(g: Graph) -> list[Finding]:
             out.append(Finding(
                 sb, f"{short(sb)} executes {short(tsq)} on {short(sa)}, drawn as {_drawn_as(geom)}, which has no "
                     f"area: {short(sb)} would yield no behavior area for it",
-                f"draw {short(sa)} as a polygon, or give it an area with SQ_BufferArea"))
+                f"draw {short(sa)} as a polygon, or give it an area with SQ_BufferArea", subject=short(sa)))
     return out
 
 
@@ -225,7 +227,7 @@ def layer_areal_geometry(g: Graph, sas: Sequence[Any], files: Sequence[str],
             out.append(Finding(
                 sb, f"{short(sb)} executes {short(tsq)} on {sa.id}, drawn as {_drawn_as(sa.geometry)}, which has no "
                     f"area: {short(sb)} would yield no behavior area for it",
-                f"draw {sa.id} as a polygon, or give it an area with SQ_BufferArea"))
+                f"draw {sa.id} as a polygon, or give it an area with SQ_BufferArea", subject=sa.id))
     return out
 
 

@@ -598,8 +598,10 @@ class _Checker:
 
     # -- structure the loaders refuse: geometry without area, filtered-SA expressions beyond the bounds -----
     def structure(self) -> None:
+        self.no_area: set[str] = set()   # map SAs already reported for having no area
         for f in checks.areal_geometry(self.g) + checks.filter_expressions(self.g):
             self.add(f.node, f.message, f.fix, source="structure")
+            self.no_area.add(f.subject or short(f.node))
 
     # -- geometry ----------------------------------------------------------------------------------------
     def geometry(self) -> None:
@@ -716,6 +718,7 @@ class _Checker:
                 self.layer_sas[sa.id] = (layer, index[sa.id], sa)
         by_file = {layer.file: layer for layer in self.layers}
         for f in checks.layer_areal_geometry(self.g, sas, files, classes):
+            self.no_area.add(f.subject or short_id(f.node))
             if f.file is not None:
                 layer = by_file[f.file]
                 self._layer_problem(layer, layer.index()[short_id(f.node)], f.message, f.fix, source="structure")
@@ -835,7 +838,7 @@ class _Checker:
 
     def _goals_without_area(self) -> None:
         """Goals drawn as points or lines: a warning (an error already when an area-preserving SB targets them)."""
-        reported = {(p.file, p.node) for p in self.problems if p.source == "structure"}
+        reported = getattr(self, "no_area", set())
         goal = str(KG.Goal)
         fix = ("draw the goal as a polygon, the area the robot is to stop in (e.g. 1.5 m along the lane, the "
                "lane's width)")
@@ -846,13 +849,13 @@ class _Checker:
                     "(SQ_EqualArea) yields nothing for it")
 
         for sid, (layer, i, sa) in sorted(self.layer_sas.items()):
-            if goal in sa.classes and not checks._has_area(sa.geometry) and (layer.file, sid) not in reported:
+            if goal in sa.classes and not checks._has_area(sa.geometry) and sid not in reported:
                 self._layer_problem(layer, i, message(sid, checks._drawn_as(sa.geometry)), fix, severity="warning",
                                     source="usage")
         goals = checks.subclasses(self.g, [KG.Goal])
         for node in sorted(checks._instances(self.g, goals), key=str):
             geom = checks._geometry(self.g, node)
-            if geom is not None and not checks._has_area(geom):
+            if geom is not None and not checks._has_area(geom) and short(node) not in reported:
                 self.add(node, message(short(node), checks._drawn_as(geom)), fix, severity="warning", source="usage")
 
     # -- priority between intentions ----------------------------------------------------------------------

@@ -1673,3 +1673,34 @@ cases:
     words: ["line 5, column", "the number 1e-400 is too small to be represented"]
     covers: [underflow, malformed-turtle]
     what: "a plain Turtle double 1e-400 (the same text in a label on the line above is not taken for it)"
+  - file: geometry/geojson_crs84_without_origin.geojson
+    run: validate
+    exit: 2
+    words: ["node crs", "longitude and latitude in degrees", "the degrees would be used as metres", "--origin LAT,LON"]
+    covers: [careless]
+    what: "a map in longitude/latitude (QGIS's CRS84) without a local origin: its degrees were used as metres"
+  - file: geometry/geojson_web_mercator_without_origin.geojson
+    run: validate
+    exit: 2
+    words: ["node crs", "EPSG::3857", "scale at the map is 1.52, not 1"]
+    covers: [careless]
+    what: "a map in Web Mercator, whose 'metres' are 1/cos(latitude) too large, without a local origin"
+  - file: geometry/geojson_crs_link.geojson
+    run: validate
+    exit: 2
+    words: ["node crs", "links to a CRS definition elsewhere", "never fetches"]
+    covers: [careless]
+    what: "a crs member of type link (GeoJSON 2008), which would need a fetch"
+  - file: geometry/geojson_unknown_class_typo.geojson
+    run: validate
+    exit: 1
+    words: ["node W1", "unknown class 'Wal'; did you mean Wall?"]
+    covers: [careless]
+    what: "a misspelt SA_type"
+  - file: geometry/geojson_feature_20001_positions.geojson
+    run: validate
+    exit: 2
+    words: ["feature #0 (P1) has 20001 positions, more than the 20000"]
+    covers: [careless]
+    what: "one feature with a traced outline of 20,001 positions (the per-feature bound of a map)"
+    generate: geojson_feature_20001_positions
