@@ -61,7 +61,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Build the behavior map and write it; returns the exit code."""
     from kgcop.assembly import build_behavior_map
-    from kgcop.runtime.behavior_map import bas_to_geojson
 
     files = [*args.maps, *args.behaviors]
     _args.check_output_file(Path(args.out), "--out")
@@ -89,13 +88,12 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(printable(f"kgcop behavior-map: warning: {note}"), file=sys.stderr)
 
-    doc = bas_to_geojson(bas)
-    doc = {"type": "FeatureCollection", "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
-           "destination": bm.destination, "features": doc["features"]}
+    head = {"type": "FeatureCollection", "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
+            "destination": bm.destination}
     out = Path(args.out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(_feature_lines(doc), encoding="utf-8")
+        _write_feature_lines(out, head, bas)
         if args.png:
             from kgcop.plot import save_behavior_map_png
             title = ", ".join(Path(m).name for m in args.maps) + f": {len(bas)} behavior areas"
@@ -112,13 +110,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _feature_lines(doc: dict) -> str:
-    """The FeatureCollection as JSON with one feature per line: readable and diffable like an indented file,
-    and written by the C encoder (``indent`` makes json use its pure-Python encoder: 5 s for 12,000 BAs)."""
-    head = {k: v for k, v in doc.items() if k != "features"}
-    lines = [json.dumps(f) for f in doc["features"]]
-    body = "[\n" + ",\n".join(lines) + "\n]" if lines else "[]"
-    return json.dumps(head)[:-1] + (", " if head else "") + f'"features": {body}' + "}\n"
+def _write_feature_lines(path: Path, head: dict, bas: list) -> None:
+    """Write the BAs as a GeoJSON FeatureCollection with one feature per line (:func:`bas_to_geojson`'s
+    features), streamed: readable and diffable like an indented file, written by the C encoder (``indent``
+    makes json use its pure-Python encoder: 5 s for 12,000 BAs) and never held whole in memory."""
+    from kgcop.perf import paused_gc
+    from kgcop.runtime.behavior_map import bas_to_geojson
+
+    with path.open("w", encoding="utf-8") as fh, paused_gc():
+        fh.write(json.dumps(head)[:-1] + (", " if head else "") + '"features": [')
+        for k in range(0, len(bas), 1000):
+            for j, feature in enumerate(bas_to_geojson(bas[k:k + 1000])["features"]):
+                fh.write(("\n" if k + j == 0 else ",\n") + json.dumps(feature))
+        fh.write("\n]}\n" if bas else "]}\n")
 
 
 def set_goal(bm: object, goal: str) -> None:

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
@@ -128,6 +129,23 @@ def _read_ring(ba: BehaviorArea) -> None:
     xy = shapely.get_coordinates(ba._polygon.exterior)[:-1]   # type: ignore[union-attr]
     ba.__dict__["_cx"] = tuple(xy[:, 0].tolist())
     ba.__dict__["_cy"] = tuple(xy[:, 1].tolist())
+
+
+def read_rings(bas: Sequence[BehaviorArea]) -> None:
+    """Fill in, in one array operation, the coordinates of the BAs among ``bas`` that have not read their
+    ring yet (before writing many BAs out: one ``get_coordinates`` call instead of one per BA)."""
+    todo = [ba for ba in bas if ba.__dict__.get("_cx") is None and ba._polygon is not None]
+    if not todo:
+        return
+    xy, index = shapely.get_coordinates(shapely.get_exterior_ring([ba._polygon for ba in todo]), return_index=True)
+    ends = np.searchsorted(index, np.arange(1, len(todo) + 1)).tolist()
+    xs, ys = tuple(xy[:, 0].tolist()), tuple(xy[:, 1].tolist())
+    start = 0
+    for ba, end in zip(todo, ends):
+        d = ba.__dict__
+        d["_cx"] = xs[start:end - 1]
+        d["_cy"] = ys[start:end - 1]
+        start = end
 
 
 def _get_x(self: BehaviorArea) -> tuple[float, ...]:

@@ -38,7 +38,7 @@ from shapely.geometry.base import BaseGeometry
 from kgcop.errors import InvalidInput
 from kgcop.perf import paused_gc
 from kgcop.runtime import spatial
-from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_area import BehaviorArea, read_rings
 from kgcop.runtime.compiled import (
     APP,
     KG,
@@ -127,7 +127,6 @@ class BehaviorMap:
         #: per lane resolved for ``toward_destination``: (destination id, unit axis, extent of the
         #: destination along it (min, max), sign chosen); survives regenerations (hysteresis)
         self._direction_refs: dict[str, tuple[str, tuple[float, float], float, float, float]] = {}
-        self._bas_cache: list[BehaviorArea] | None = None
         #: per continuous SB, the change counters of its inputs when its BAs were last made
         self._continuous_inputs: dict[str, tuple[Any, ...]] = {}
         #: STRtree over the BAs of non-continuous SBs, for bas_near(): (the dict it indexes, tree, entries)
@@ -218,7 +217,6 @@ class BehaviorMap:
             raise InvalidInput(f"SA {sa_id} is not displaceable", node=sa_id,
                                fix="change non-displaceable SAs with update_sa (it regenerates the map)")
         self.store.update(sa_id, check_geometry(geometry, sa_id))
-        self._bas_cache = None
 
     def add_displaceable(self, sa_id: str, sa_class: str, geometry: BaseGeometry,
                          annotations: Mapping[str, Any] | None = None) -> None:
@@ -236,7 +234,6 @@ class BehaviorMap:
         # A static leaf that now gets a moving member can no longer be cached: regenerate once.
         if (self._static_leaf_classes & sa.classes) or sa_id in self._static_leaf_ids:
             self._full_dirty = True
-        self._bas_cache = None
 
     def remove_displaceable(self, sa_id: str) -> None:
         """Remove a displaceable SA (a human that left, laser points that are gone)."""
@@ -247,7 +244,6 @@ class BehaviorMap:
         self.store.remove(sa_id)
         if sa_id == self.robot_id:
             self.robot_id = None
-        self._bas_cache = None
 
     def update_sa(self, sa_id: str, geometry: BaseGeometry | str | None = None,
                   annotations: Mapping[str, Any] | None = None) -> None:
@@ -269,7 +265,6 @@ class BehaviorMap:
                 self.store.touch(sa_id)
         else:
             self.store.replace(sa_id, geometry=geom, annotations=dict(annotations or {}))
-        self._bas_cache = None
 
     def add_sa(self, sa_id: str, sa_class: str, geometry: BaseGeometry | str,
                annotations: Mapping[str, Any] | None = None, *, displaceable: bool | None = None) -> None:
@@ -289,7 +284,6 @@ class BehaviorMap:
             return
         geom = parse_wkt(geometry, sa_id) if isinstance(geometry, str) else check_geometry(geometry, sa_id)
         self.store.add(spatial.SA(sa_id, classes, geom, False, dict(annotations or {})))
-        self._bas_cache = None
 
     def remove_sa(self, sa_id: str) -> None:
         """Remove any SA; removing a non-displaceable one regenerates the map."""
@@ -297,7 +291,6 @@ class BehaviorMap:
         self.store.remove(sa_id)
         if sa_id == self.robot_id:
             self.robot_id = None
-        self._bas_cache = None
 
     def set_destination(self, goal_id: str) -> None:
         """Make Goal SA ``goal_id`` the current destination: ``kg:Destination`` moves to it from the goal(s)
@@ -316,7 +309,6 @@ class BehaviorMap:
         if goal_id not in current:
             self.store.replace(goal_id, classes=sa.classes | self._closure(dest))
         self._direction_cache.clear()
-        self._bas_cache = None
 
     @property
     def destination(self) -> str | None:
@@ -346,7 +338,6 @@ class BehaviorMap:
         sa = self.store.get(self.robot_id)
         sa.annotations["theta"] = float(theta)
         self.store.update(self.robot_id, disc)
-        self._bas_cache = None
 
     def _sa(self, sa_id: str) -> spatial.SA:
         try:
@@ -378,7 +369,6 @@ class BehaviorMap:
             self._injected_counter += 1
             area.id = f"injected/{self._injected_counter}"
         self._injected[area.id] = area
-        self._bas_cache = None
         return area.id
 
     def check_injection(self, ba: Mapping[str, Any], lifetime: float | None = None, now: float | None = None, *,
@@ -475,7 +465,6 @@ class BehaviorMap:
         if self._injected.pop(ba_id, None) is None:
             raise InvalidInput(f"no injected BA with id {ba_id!r}", node=ba_id,
                                fix=f"injected BAs: {', '.join(self._injected) or 'none'}")
-        self._bas_cache = None
 
     # -- Algorithm 2 --------------------------------------------------------------------------------------
     def generate(self) -> list[BehaviorArea]:
@@ -497,8 +486,6 @@ class BehaviorMap:
                 if b.remove_at_every_loop or (b.expires_at is not None and now >= b.expires_at)]
         for k in gone:
             del self._injected[k]
-        if gone:
-            self._bas_cache = None
         if self._direction_passed():
             self._full_dirty = True
         self._ensure_current()
@@ -537,14 +524,14 @@ class BehaviorMap:
     def bas(self) -> list[BehaviorArea]:
         """All current BAs: per SB in id order, then the injected ones. Brought up to date first."""
         self._ensure_current()
-        if self._bas_cache is None:
-            out: list[BehaviorArea] = []
-            for sid in sorted(self._plans):
-                out.extend(self._static_bas.get(sid, ()))
-                out.extend(self._continuous_bas.get(sid, ()))
-            out.extend(self._injected.values())
-            self._bas_cache = out
-        return list(self._bas_cache)
+        # built afresh on every read: one copy of the references, as returning a copy of a cached list
+        # would be, and no second one on a tick whose continuous BAs changed (100,000 SAs: 118,000 BAs)
+        out: list[BehaviorArea] = []
+        for sid in sorted(self._plans):
+            out.extend(self._static_bas.get(sid, ()))
+            out.extend(self._continuous_bas.get(sid, ()))
+        out.extend(self._injected.values())
+        return out
 
     def bas_near(self, geometry: BaseGeometry) -> list[BehaviorArea]:
         """The current BAs whose polygon intersects ``geometry`` (m, map frame), in :attr:`bas` order.
@@ -613,7 +600,6 @@ class BehaviorMap:
         self._full_dirty = False
         self._seen_static = self.store.static_version
         self._seen_dynamic = self.store.dynamic_version
-        self._bas_cache = None
         self.stats["regenerations"] += 1
 
     def _reevaluate_continuous(self) -> None:
@@ -633,7 +619,6 @@ class BehaviorMap:
                 self._continuous_inputs[sid] = inputs
                 n += 1
         self._seen_dynamic = self.store.dynamic_version
-        self._bas_cache = None
         self.stats["continuous_evaluations"] += n
         self.stats["last_tick_reevaluated_sbs"] = n
 
@@ -854,13 +839,17 @@ def _dot(a: Sequence[float], b: Sequence[float]) -> float:
 def bas_to_geojson(bas: Iterable[BehaviorArea]) -> dict[str, Any]:
     """A GeoJSON FeatureCollection with one Feature per BA: the BA polygon (closed ring, m, map frame) and
     its fields as properties (the paper's BA fields, ``semantic_behavior``, ``source_sas``, ``id``)."""
+    bas = list(bas)
     features = []
-    for ba in bas:
-        ring = [[x, y] for x, y in zip(ba.coordinates_x, ba.coordinates_y)]
-        ring.append(ring[0])
-        features.append({"type": "Feature", "id": ba.id,
-                         "geometry": {"type": "Polygon", "coordinates": [ring]},
-                         "properties": ba.to_dict()})
+    with paused_gc():   # millions of small lists for a large map
+        read_rings(bas)
+        for ba in bas:
+            xs, ys = ba.coordinates_x, ba.coordinates_y
+            ring = list(map(list, zip(xs, ys)))
+            ring.append([xs[0], ys[0]])
+            features.append({"type": "Feature", "id": ba.id,
+                             "geometry": {"type": "Polygon", "coordinates": [ring]},
+                             "properties": ba.to_dict()})
     return {"type": "FeatureCollection", "features": features}
 
 
