@@ -43,6 +43,7 @@ from kgcop.knowledge import checks, io, maps
 from kgcop.knowledge import graph as kgraph
 from kgcop.knowledge.names import display, short_id
 from kgcop.knowledge.vocab import APP, GEO, KG, OWL, SH
+from kgcop.perf import paused_gc
 from kgcop.runtime.compiled import TOWARD_DESTINATION
 
 _LIST_LIMIT = 10_000
@@ -848,8 +849,10 @@ class _Checker:
                     "simulate never counts it reached and a stop SB that keeps the destination's area "
                     "(SQ_EqualArea) yields nothing for it")
 
-        for sid, (layer, i, sa) in sorted(self.layer_sas.items()):
-            if goal in sa.classes and not checks._has_area(sa.geometry) and sid not in reported:
+        goals = sorted(sid for sid, (_, _, sa) in self.layer_sas.items() if goal in sa.classes)
+        for sid in goals:
+            layer, i, sa = self.layer_sas[sid]
+            if not checks._has_area(sa.geometry) and sid not in reported:
                 self._layer_problem(layer, i, message(sid, checks._drawn_as(sa.geometry)), fix, severity="warning",
                                     source="usage")
         goals = checks.subclasses(self.g, [KG.Goal])
@@ -1044,7 +1047,14 @@ def validate(paths: Iterable[str | os.PathLike[str]], *, origin: tuple[float, fl
         kgraph.expand(g)
     except kgraph.InferenceTooLarge as exc:
         raise exc.locate(files) from None
-    checker = _Checker(parts, len(bundled), g, layers)
+    with paused_gc():   # a large map is hundreds of thousands of objects; see kgcop.perf
+        return _validate(files, parts, len(bundled), g, layers)
+
+
+def _validate(files: list[str], parts: list[tuple[str, Graph]], n_bundled: int, g: Graph,
+              layers: Sequence[maps.MapLayer]) -> Report:
+    bundled = parts[:n_bundled]
+    checker = _Checker(parts, n_bundled, g, layers)
     checker.empty_files()
     checker.unknown_terms()
     checker.shacl()
