@@ -31,7 +31,8 @@ What is read, and what is checked (the format: ``docs/map-format.md``, ``kgcop/s
   ...}}`` as QGIS/GDAL write it, or the name as a string) naming a geographic CRS (CRS84, EPSG:4326, ...)
   needs a local origin (the ``origin`` member ``{"lat": ..., "lon": ...}`` or ``--origin LAT,LON``); the
   coordinates are then projected with pyproj into the local metric frame of that origin (azimuthal
-  equidistant: x east, y north, metres). A projected CRS whose axes are metres and whose scale at the map is
+  equidistant on the map's own datum: x east, y north, metres; a projection only, no datum shift and no
+  grid files; PROJ's network access is switched off). A projected CRS whose axes are metres and whose scale at the map is
   within 1 % of true (UTM, national grids) is taken as it is; one that is not (EPSG:3857 Web Mercator: 1.5×
   at 49° N) is treated like a geographic one. No ``crs``: the map is in kgcop's local metric frame.
 
@@ -345,8 +346,9 @@ def _frame_spec(doc: Mapping[str, Any], name: str, origin: tuple[float, float] |
     if len(declared) > 2000 or io._BAD_IRI_CHARS.sub("", declared.replace(" ", "")) != declared.replace(" ", ""):
         raise UnreadableInput(f"the crs name {declared[:80]!r} is not a CRS name", file=name, node="crs",
                               fix='write e.g. "urn:ogc:def:crs:EPSG::25832" or "EPSG:25832"')
-    from pyproj import CRS
+    from pyproj import CRS, network
     from pyproj.exceptions import CRSError
+    network.set_network_enabled(active=False)   # PROJ never fetches grids or definitions for kgcop
     try:
         crs = CRS.from_user_input(declared)
     except CRSError as exc:
@@ -383,9 +385,16 @@ def _transformer(spec: _FrameSpec) -> Any:
 
 @lru_cache(maxsize=8)
 def _local_transformer(crs_wkt: str, lat: float, lon: float) -> Any:
+    """From the CRS ``crs_wkt`` into the local frame at (lat, lon): an azimuthal equidistant projection on the
+    map's own geodetic datum, so the transformation is a projection only (no datum shift, no grid files)."""
     from pyproj import CRS, Transformer
-    local = CRS.from_proj4(f"+proj=aeqd +lat_0={lat!r} +lon_0={lon!r} +datum=WGS84 +units=m +no_defs")
-    return Transformer.from_crs(CRS.from_wkt(crs_wkt), local, always_xy=True)
+    from pyproj.crs import ProjectedCRS
+    from pyproj.crs.coordinate_operation import AzimuthalEquidistantConversion
+    src = CRS.from_wkt(crs_wkt)
+    local = ProjectedCRS(conversion=AzimuthalEquidistantConversion(latitude_natural_origin=lat,
+                                                                   longitude_natural_origin=lon),
+                         geodetic_crs=src.geodetic_crs)
+    return Transformer.from_crs(src, local, always_xy=True)
 
 
 def local_frame_transformer(crs: str, origin: tuple[float, float]) -> Any:
