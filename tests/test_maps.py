@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import pytest
@@ -423,15 +424,99 @@ def test_unknown_keys_are_reported_once_per_key(tmp_path):
     assert p.message == "unknown key 'colour' (not in the kgcop vocabulary) (and 49 more features)" and p.node == "W0"
 
 
-def test_the_map_format_document_exists_and_its_example_conforms(tmp_path):
-    doc = (Path(__file__).parents[1] / "docs" / "map-format.md").read_text(encoding="utf-8")
+MAP_FORMAT = Path(__file__).parents[1] / "docs" / "map-format.md"
+#: a fenced block of docs/map-format.md with the marker before it: (marker, language, text)
+_DOC_BLOCK = re.compile(r"(?:<!-- (?P<marker>[^>]*?) -->\s*)?```(?P<lang>\w+)\n(?P<text>.*?)```", re.DOTALL)
+
+
+def _doc_blocks() -> list[tuple[str, str, str]]:
+    text = MAP_FORMAT.read_text(encoding="utf-8")
+    return [(m["marker"] or "", m["lang"], m["text"]) for m in _DOC_BLOCK.finditer(text)]
+
+
+def _doc_examples(tmp_path: Path) -> dict[str, list[Path]]:
+    """The examples of docs/map-format.md written into tmp_path/<example>/<file>, by example name."""
+    out: dict[str, list[Path]] = {}
+    for marker, _, text in _doc_blocks():
+        if marker.startswith("example: "):
+            name, file = marker.split()[1:]
+            folder = tmp_path / name
+            folder.mkdir(exist_ok=True)
+            (folder / file).write_text(text, encoding="utf-8")
+            out.setdefault(name, []).append(folder / file)
+    return out
+
+
+def test_the_map_format_document_covers_the_format():
+    doc = MAP_FORMAT.read_text(encoding="utf-8")
     for word in ("SA_type", "displaceable", "direction", "label", "crs", "origin", "--origin", "map.schema.json",
-                 "EPSG:3857", "MAX_MAP_FEATURES"):
+                 "EPSG:3857", "MAX_MAP_FEATURES", "MAX_MAP_VERTICES", "MAX_FEATURE_VERTICES"):
         assert word in doc, word
-    example = doc.split("```json", 1)[1].split("```", 1)[0]
-    m = tmp_path / "example.geojson"
-    m.write_text(example)
-    assert validate([m]).conforms
+    for key in maps.map_schema()["definitions"]["properties"]["properties"]:
+        assert f"| `{key}` |" in doc, key                      # every property of the schema has its row
+    for key in maps.map_schema()["properties"]:
+        assert f"| `{key}` |" in doc, key                      # and every member of the FeatureCollection
+    blocks = _doc_blocks()
+    for marker, lang, text in blocks:                          # every file-like block is a tested example
+        if lang in ("json", "turtle"):
+            assert marker.startswith("example: ") or marker == "fragment", text[:80]
+        if marker == "fragment" and lang == "json":
+            json.loads("{" + text + "}")
+    examples = {m.split()[1] for m, _, _ in blocks if m.startswith("example: ")}
+    assert {"two-lanes", "own-class", "geographic", "utm", "rdf"} <= examples
+    commands = [m.split()[1] for m, _, _ in blocks if m.startswith("command: ")]
+    assert commands and set(commands) <= examples
+
+
+def test_the_examples_of_the_map_format_load(tmp_path, monkeypatch):
+    examples = _doc_examples(tmp_path)
+    for name, files in examples.items():
+        report = validate(files)
+        assert report.conforms and not report.errors, (name, [p.message for p in report.errors])
+        assert compile_sources(files).sas, name
+
+    two_lanes = compile_sources(examples["two-lanes"])
+    by_id = {s.id: s for s in two_lanes.sas}
+    assert set(by_id) == {"W_south", "L1", "P1", "G1"}
+    assert KG + "Wall" in by_id["W_south"].classes and not by_id["W_south"].displaceable
+    assert by_id["L1"].annotations == {"direction": (1.0, 0.0), "label": "main aisle, eastbound"}
+
+    crate = compile_sources(examples["own-class"]).sas[0]          # own class, by inference a pillar
+    assert crate.id == "crate_1" and KG + "Pillar" in crate.classes and not crate.displaceable
+    assert any(c.endswith("/Obstacle") for c in crate.classes)
+    (lane, goal) = sorted(compile_sources(examples["geographic"]).sas, key=lambda s: s.id, reverse=True)
+    assert lane.id == "L1" and lane.geometry.bounds == pytest.approx((0, 0, 19.75, 2.56), abs=0.01)
+    assert lane.geometry.buffer(0.001).contains(goal.geometry)      # parallels are curves: to 0.04 mm
+    (utm_lane,) = compile_sources(examples["utm"]).sas
+    assert utm_lane.geometry.bounds == pytest.approx((456391.25, 5428394.11, 456411.0, 5428396.67))
+    rdf = {s.id: s for s in compile_sources(examples["rdf"]).sas}   # the Turtle map: the same SAs
+    assert set(rdf) == {"W_south", "L1", "G1"}
+    for sid, sa in rdf.items():
+        assert sa.classes == by_id[sid].classes and sa.annotations == by_id[sid].annotations, sid
+        assert shapely.equals_exact(sa.geometry, by_id[sid].geometry, 0.0), sid
+
+    # what the page says about the geographic example without its origin, and with --origin instead
+    (lonlat,) = examples["geographic"]
+    doc = json.loads(lonlat.read_text())
+    del doc["origin"]
+    bare = lonlat.with_name("bare.geojson")
+    bare.write_text(json.dumps(doc))
+    assert main(["validate", str(bare)]) == 2
+    assert main(["validate", "--origin", "49.0069,8.4037", str(bare)]) == 0
+
+    # the page's commands, run in the example's folder with the bundled data
+    text = MAP_FORMAT.read_text(encoding="utf-8")
+    monkeypatch.chdir(tmp_path / "two-lanes")
+    (tmp_path / "two-lanes" / "data").symlink_to(DATA, target_is_directory=True)
+    for marker, _, block in _doc_blocks():
+        if marker.startswith("command: "):
+            for line in block.replace("\\\n", " ").splitlines():
+                argv = line.split()
+                assert argv[0] == "kgcop"
+                assert main(argv[1:]) == 0, line
+    features = json.loads((tmp_path / "two-lanes" / "bm.geojson").read_text())["features"]
+    assert f"a behavior map of {len(features)} behavior areas" in " ".join(text.split())
+    assert {f["properties"]["EB_type"] for f in features} == {"stop", "drive", "avoid", "no_enter"}
 
 
 # ------------------------------------------------------------------------------------------------------
