@@ -36,6 +36,7 @@ KIND_NAMES: dict[str, str] = {
 _NUMBER = r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?"   # ASCII numerals only, not "٣" or "４０"
 _VALUE_RE = re.compile(rf"^\s*(?P<num>{_NUMBER})\s*(?P<unit>\S.*?)?\s*$")
 _NONZERO_MANTISSA = re.compile(r"^[^eE]*[1-9]")
+_DECIMAL_COMMA_RE = re.compile(r"^\s*[+-]?[0-9]+,[0-9]+")
 
 
 def si_unit(kind: str) -> str:
@@ -86,12 +87,24 @@ def to_si(value: Any, kind: str) -> float:
             fix=f"write a number in {si_unit(kind)} or a string \"<number> <unit>\" with a unit in: {accepted}",
         )
     if isinstance(value, str):
-        m = _VALUE_RE.match(value)
-        foreign = next((c for c in value if c.isdigit() and not c.isascii()), None)
+        foreign = next((c for c in value if c.isdecimal() and not c.isascii()), None)
         if foreign is not None:   # Python's float() would read "٣" as 3 and "４０" as 40
             raise InvalidInput(
                 f"{value!r} has the digit {foreign!r} (U+{ord(foreign):04X}), which is not an ASCII digit",
                 fix=f"write the number with the digits 0-9, e.g. \"1.5 {si_unit(kind)}\"")
+        if not value.isascii():
+            odd = "".join(dict.fromkeys(c for c in value if not c.isascii()))
+            raise InvalidInput(
+                f"{value!r} is not {KIND_NAMES[kind]}: it contains the non-ASCII character(s) {odd!r}",
+                fix=f"write the number with the digits 0-9 and a point and the unit in ASCII, "
+                    f"e.g. \"1.5 {si_unit(kind)}\"; accepted units: {accepted}",
+            )
+        if _DECIMAL_COMMA_RE.match(value):
+            raise InvalidInput(
+                f"{value!r} is not {KIND_NAMES[kind]}: it has a decimal comma",
+                fix=f"write a decimal point, e.g. \"{value.strip().replace(',', '.', 1)}\"",
+            )
+        m = _VALUE_RE.match(value)
         if not m:
             raise InvalidInput(
                 f"{value!r} is not {KIND_NAMES[kind]}: expected \"<number> <unit>\"",

@@ -101,3 +101,17 @@ def test_only_ascii_numerals_are_numbers(value):
     """Issue 13: Python's float() reads Arabic-Indic "٣" as 3 and fullwidth "４０" as 40."""
     with pytest.raises(InvalidInput, match="which is not an ASCII digit"):
         to_si(value, "speed")
+
+
+@pytest.mark.parametrize(("bad", "words"), [
+    ("\u0664\u0660 deg/s", "not an ASCII digit"),      # Arabic-Indic digits: float() would read 40
+    ("\uff14\uff10 deg/s", "not an ASCII digit"),      # full-width digits
+    ("40\u00a0deg/s", "non-ASCII"),           # a no-break space
+    ("40 deg\u00b2", "non-ASCII"),
+    ("1,5 deg/s", "decimal comma"),
+])
+def test_ascii_only_and_no_decimal_comma(bad, words):
+    with pytest.raises(InvalidInput, match=words) as e:
+        to_si(bad, "angular_speed")
+    assert "rad/s, deg/s" in e.value.problem.fix or "decimal point" in e.value.problem.fix or \
+        "digits 0-9" in e.value.problem.fix
