@@ -144,15 +144,52 @@ def declared_crs(path: str | Path) -> str | None:
     return name
 
 
+def frame_crs(frame: Any) -> MapCRS | None:
+    """The CRS of a local frame that the map loader projected geographic coordinates into (``frame``: the
+    :class:`kgcop.knowledge.maps.Frame` of the compiled knowledge, with an ``origin``): its WKT, named
+    ``kgcop local frame: metres east/north of LAT, LON``, so that QGIS places the outputs where the map
+    is. None for any other frame."""
+    if frame is None or getattr(frame, "origin", None) is None:
+        return None
+    from kgcop.knowledge.maps import local_frame_crs
+    crs = local_frame_crs(frame)
+    return MapCRS(name=crs.to_wkt(), label=f"{crs.name} (projected from {frame.declared})",
+                  source=", ".join(frame.files) or "the map")
+
+
+def centre_of(geometries: Iterable[Any]) -> tuple[float, float] | None:
+    """The centre of the bounding box of ``geometries`` (shapely; empty ones skipped), where a CRS's scale
+    is checked; None when there is none."""
+    import numpy as np
+    import shapely
+
+    geoms = np.array(list(geometries), dtype=object)
+    b = shapely.bounds(geoms) if len(geoms) else np.empty((0, 4))
+    b = b[np.isfinite(b).all(axis=1)]          # empty geometries have NaN bounds
+    if not len(b):
+        return None
+    return float(b[:, 0].min() + b[:, 2].max()) / 2, float(b[:, 1].min() + b[:, 3].max()) / 2
+
+
 def resolve_crs(user: str | None, map_files: Iterable[str | Path], *,
-                at: tuple[float, float] | None = None) -> MapCRS | None:
+                at: tuple[float, float] | None = None, frame: Any = None,
+                stored: MapCRS | None = None) -> MapCRS | None:
     """The CRS of a run's outputs: ``user`` (``--crs``) and the ``crs`` members the GeoJSON maps declare
     must agree; None when neither names one (a local map frame in metres). ``at``: a point of the map
-    (its centre), where the scale is checked. A map that declares a geographic CRS is refused here, as
-    its coordinates would be degrees."""
+    (its centre), where the scale is checked. ``frame``: the frame the map loader read the GeoJSON map
+    layers into (``Knowledge.frame``); the files it lists are not read again, and a frame projected around
+    an origin (a geographic map read with ``--origin``) is the local CRS of :func:`frame_crs`. A map
+    file that declares a geographic CRS and is not such a layer is refused here, as its coordinates would
+    be degrees. ``stored``: the CRS a database keeps with its map (``kgcop map push``), for maps read from it.
+    """
     given = check_crs(user, at=at) if user is not None else None
-    found: MapCRS | None = None
+    found: MapCRS | None = stored or frame_crs(frame)
+    layers = {str(f) for f in getattr(frame, "files", ())}
+    if frame is not None and frame.kind == "crs" and frame.declared:
+        found = check_crs(frame.declared, source=frame.files[0] if frame.files else "the map", at=at)
     for f in map_files:
+        if str(f) in layers:
+            continue
         name = declared_crs(f)
         if name is None:
             continue
@@ -173,4 +210,4 @@ def _same(a: MapCRS, b: MapCRS) -> bool:
     return bool(pyproj.CRS.from_user_input(a.name).equals(pyproj.CRS.from_user_input(b.name)))
 
 
-__all__ = ["MAX_SCALE_ERROR", "MapCRS", "check_crs", "declared_crs", "resolve_crs"]
+__all__ = ["MAX_SCALE_ERROR", "MapCRS", "centre_of", "check_crs", "declared_crs", "frame_crs", "resolve_crs"]

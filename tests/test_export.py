@@ -247,14 +247,15 @@ def test_projected_crs_is_checked_and_written(world, tmp_path, capsys):
     assert main(["behavior-map", "--map", str(declared), "--behaviors", sb, "--crs", "EPSG:25832",
                  "--out", str(bm)]) == 1
     assert "differs from the CRS" in capsys.readouterr().err
-    # Web Mercator's "metres" are 1/cos(latitude) long: refused where the map is (49 deg N)
+    # Web Mercator's "metres" are 1/cos(latitude) long: the map loader refuses the file where the map is
+    # (49 deg N) unless an origin is given to project it into true metres (docs/map-format.md)
     doc["crs"] = {"type": "name", "properties": {"name": "EPSG:3857"}}
     for f in doc["features"]:
         f["geometry"]["coordinates"] = [[[x + 936000.0, y + 6274000.0] for x, y in ring]
                                         for ring in f["geometry"]["coordinates"]]
     declared.write_text(json.dumps(doc))
-    assert main(["behavior-map", "--map", str(declared), "--behaviors", sb, "--out", str(bm)]) == 1
-    assert "not true to scale" in capsys.readouterr().err
+    assert main(["behavior-map", "--map", str(declared), "--behaviors", sb, "--out", str(bm)]) == 2
+    assert "its scale at the map is 1.52, not 1" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------------------ VDA 5050

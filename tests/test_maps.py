@@ -322,6 +322,72 @@ def test_origin_option_on_the_commands(tmp_path, capsys):
     assert "latitude must lie within" in capsys.readouterr().err
 
 
+def test_outputs_name_the_local_frame_of_a_projected_geographic_map(tmp_path, capsys):
+    """behavior-map and export write the frame a geographic map was projected into as their crs: a point
+    of the output taken back through that CRS lands on the longitude/latitude it came from."""
+    from pyproj import CRS, Transformer
+    p, ring = _degrees_map(tmp_path, crs=CRS84)
+    b = tmp_path / "b.ttl"
+    b.write_text(DRIVE_ALL_LANES)
+    out = tmp_path / "bm.geojson"
+    assert main(["behavior-map", "--map", str(p), "--behaviors", str(b), "--origin", "49.0069,8.4037",
+                 "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["frame"].startswith("kgcop local frame: metres east/north of 49.0069, 8.4037")
+    crs = CRS.from_user_input(doc["crs"]["properties"]["name"])
+    assert crs.is_projected and "Azimuthal Equidistant" in crs.coordinate_operation.method_name
+    (ba,) = doc["features"]                                  # the drive area: the lane itself
+    back = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
+    lon_lat = sorted(back.transform(x, y) for x, y in ba["geometry"]["coordinates"][0][:-1])
+    for got, want in zip(lon_lat, sorted(map(tuple, ring[:-1])), strict=True):
+        assert got == pytest.approx(want, abs=1e-9)
+    # --crs that contradicts the frame is an error of the option; a plain map has no crs member
+    assert main(["behavior-map", "--map", str(p), "--behaviors", str(b), "--origin", "49.0069,8.4037",
+                 "--crs", "EPSG:25832", "--out", str(out)]) == 1
+    assert "--crs EPSG:25832" in capsys.readouterr().err
+    plain = _write_map(tmp_path / "plain.geojson", [_feature("L1", "Lane", _rect(0, 0, 10, 2.5), direction=[1, 0])])
+    assert main(["behavior-map", "--map", str(plain), "--behaviors", str(b), "--out", str(out)]) == 0
+    assert "crs" not in json.loads(out.read_text())
+    # the exports read the same maps (--origin) and name the same frame
+    zones = tmp_path / "zones.json"
+    assert main(["export", "vda5050", "--map", str(p), "--behaviors", str(b), "--origin", "49.0069,8.4037",
+                 "--out", str(zones), "--report", str(tmp_path / "report.json")]) == 0
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert CRS.from_user_input(report["crs"]).equals(crs) and report["frame"] == doc["frame"]
+
+
+def test_a_geographic_map_read_through_json_ld_is_refused(tmp_path):
+    """Properties that use JSON-LD send a file through the RDF reading, which cannot project: degrees refused
+    there even with an origin, instead of being taken as metres."""
+    ring = [[8.4037, 49.0069], [8.4040, 49.0069], [8.4040, 49.0071], [8.4037, 49.0071], [8.4037, 49.0069]]
+    feats = [_feature("L1", "Lane", {"type": "Polygon", "coordinates": [ring]},
+                      **{"https://example.org/tag": "x"})]
+    m = _write_map(tmp_path / "m.geojson", feats, crs=CRS84, origin={"lat": 49.0069, "lon": 8.4037})
+    with pytest.raises(UnreadableInput, match="read through JSON-LD .* cannot project them") as info:
+        load_sources([m])
+    assert info.value.problem.node == "crs" and "docs/map-format.md" in info.value.problem.fix
+    metric = _write_map(tmp_path / "n.geojson", [_feature("L1", "Lane", _rect(0, 0, 4, 2),
+                                                          **{"https://example.org/tag": "x"})])
+    graph, layers = load_sources([metric])            # the same file in metres: read through JSON-LD, as before
+    assert layers == () and compile_knowledge(graph).sas[0].id == "L1"
+
+
+def test_a_map_whose_crs_is_written_as_wkt(tmp_path):
+    """kgcop import lanelet2 (and GDAL, for CRSs without a code) write the crs as WKT: a map layer reads it."""
+    from pyproj import CRS
+    wkt = CRS.from_user_input("+proj=ortho +lat_0=49.0069 +lon_0=8.4037 +datum=WGS84 +units=m +type=crs").to_wkt()
+    m = _write_map(tmp_path / "m.geojson", [_feature("L1", "Lane", _rect(0, 0, 10, 2.5))],
+                   crs={"type": "name", "properties": {"name": wkt}})
+    _, (layer,) = load_sources([m])
+    assert layer.frame.kind == "crs" and layer.frame.declared == wkt
+    assert shapely.get_coordinates(layer.geometries[0]).max() == 10.0      # metres, taken as they are
+    assert validate([m]).conforms
+    bad = _write_map(tmp_path / "bad.geojson", [_feature("L1", "Lane", _rect(0, 0, 10, 2.5))],
+                     crs={"type": "name", "properties": {"name": wkt.replace("[", "[\x01", 1)}})
+    with pytest.raises(UnreadableInput, match="is not a CRS name"):
+        load_sources([bad])
+
+
 # ------------------------------------------------------------------------------------------------------
 # Own classes, ambiguity
 # ------------------------------------------------------------------------------------------------------

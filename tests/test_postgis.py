@@ -237,6 +237,47 @@ def test_behavior_map_from_the_database_equals_the_files(paper_db, tmp_path, cap
     assert "postgresql://" in d["name"]
 
 
+def test_a_geographic_map_keeps_its_frame_in_the_database(pg_url, tmp_path, capsys):
+    """A GeoJSON map layer in longitude/latitude is pushed in the local frame of --origin; the database keeps
+    that frame, and behavior-map --db writes the same behavior map, crs member included, as from the file."""
+    ring = [[8.4037, 49.0069], [8.4040, 49.0069], [8.4040, 49.0071], [8.4037, 49.0071], [8.4037, 49.0069]]
+    deg = tmp_path / "deg.geojson"
+    deg.write_text(json.dumps({"type": "FeatureCollection", "crs": "urn:ogc:def:crs:OGC:1.3:CRS84", "features": [
+        {"type": "Feature", "properties": {"id": "L1", "SA_type": "Lane", "direction": [1, 0]},
+         "geometry": {"type": "Polygon", "coordinates": [ring]}}]}))
+    sbs = tmp_path / "drive.ttl"
+    sbs.write_text("""@prefix kg: <https://w3id.org/kgcop#> . @prefix : <https://w3id.org/kgcop/app/> .
+:SA_lane a kg:SemanticAnnotation ; kg:SA_type kg:Lane ; kg:displaceable false .
+:SB_drive kg:execute_EB kg:EB_drive ; kg:intention_type kg:Progress ;
+    kg:EB_parameter_value ( "0.5 m/s" "30 deg/s" "toward_destination" ) ;
+    kg:description_geometry_BA [ kg:transformation_query kg:SQ_EqualArea ; kg:execute_transformation_on :SA_lane ] .
+""")
+    assert main(["map", "push", str(deg), "--db", pg_url]) == 2          # degrees without an origin: refused
+    assert "longitude and latitude in degrees" in capsys.readouterr().err
+    assert main(["map", "push", str(deg), "--db", pg_url, "--origin", "49.0069,8.4037"]) == 0
+    common = ["--behaviors", str(sbs), "--out"]
+    assert main(["behavior-map", "--map", str(deg), "--origin", "49.0069,8.4037", *common,
+                 str(tmp_path / "f.geojson")]) == 0
+    assert main(["behavior-map", "--db", pg_url, *common, str(tmp_path / "d.geojson")]) == 0
+    f, d = (json.loads((tmp_path / n).read_text()) for n in ("f.geojson", "d.geojson"))
+    assert f["features"] == d["features"] and len(f["features"]) == 1
+    assert f["crs"] == d["crs"] and d["frame"].startswith("kgcop local frame: metres east/north of 49.0069")
+    capsys.readouterr()
+    # --origin belongs to the push; appending a map in another frame is refused
+    assert main(["behavior-map", "--db", pg_url, "--origin", "49.0069,8.4037", *common,
+                 str(tmp_path / "x.geojson")]) == 1
+    assert "give --origin to kgcop map push" in capsys.readouterr().err
+    plain = tmp_path / "plain.geojson"
+    plain.write_text(json.dumps({"type": "FeatureCollection", "features": [
+        {"type": "Feature", "properties": {"id": "L2", "SA_type": "Lane"},
+         "geometry": {"type": "Polygon", "coordinates": [[[0, 0], [5, 0], [5, 2], [0, 2], [0, 0]]]}}]}))
+    assert main(["map", "push", str(plain), "--db", pg_url, "--append"]) == 1
+    assert "kgcop's local map frame (no CRS)" in capsys.readouterr().err
+    assert main(["map", "push", str(plain), "--db", pg_url]) == 0       # replacing the map: its frame too
+    assert main(["behavior-map", "--db", pg_url, *common, str(tmp_path / "p.geojson")]) == 0
+    assert "crs" not in json.loads((tmp_path / "p.geojson").read_text())
+
+
 def test_bad_input_to_the_database_path_gets_the_errors_of_files(pg_url, tmp_path, capsys):
     bad = tmp_path / "bad.geojson"
     bad.write_text('{"type": "FeatureCollection", "features": [{"type": "Feature", "properties": {"id": "W1", '

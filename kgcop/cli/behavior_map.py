@@ -47,13 +47,17 @@ def _radius(text: str) -> float:
     return r
 
 
-def _crs_members(args: argparse.Namespace, bm: object) -> dict:
-    """The output's ``crs`` member (GeoJSON 2008, as GDAL / QGIS read it) and a ``frame`` note (issue 17)."""
-    from kgcop.crs import resolve_crs
-    sas = [sa.geometry.bounds for sa in bm.store if not sa.displaceable and not sa.geometry.is_empty]  # type: ignore[attr-defined]
-    at = None if not sas else ((min(b[0] for b in sas) + max(b[2] for b in sas)) / 2,
-                               (min(b[1] for b in sas) + max(b[3] for b in sas)) / 2)
-    crs = resolve_crs(getattr(args, "crs", None), args.maps or (), at=at)
+def _crs_members(args: argparse.Namespace, bm: object, db: object = None) -> dict:
+    """The output's ``crs`` member (GeoJSON 2008, as GDAL / QGIS read it) and a ``frame`` note: ``--crs``,
+    the CRS the maps declare or were projected into (``--origin``), or the one the database keeps."""
+    from kgcop.crs import MapCRS, centre_of, resolve_crs
+    at = centre_of(sa.geometry for sa in bm.store if not sa.displaceable)  # type: ignore[attr-defined]
+    stored = None
+    if db is not None:
+        kept = db.map_crs()  # type: ignore[attr-defined]
+        stored = None if kept is None else MapCRS(name=kept[0], label=kept[1], source=db.where("meta"))  # type: ignore[attr-defined]
+    crs = resolve_crs(getattr(args, "crs", None), args.maps or (), at=at,
+                      frame=bm.knowledge.frame, stored=stored)  # type: ignore[attr-defined]
     if crs is None:
         return {"frame": "the map frame of the semantic map (metres, no CRS given)"}
     return {"crs": crs.geojson_member(), "frame": crs.label}
@@ -124,10 +128,15 @@ def run(args: argparse.Namespace) -> int:
 
     if args.db:
         from kgcop.store.db import redact
-        db.close()
+        try:
+            crs_members = _crs_members(args, bm, db)
+        finally:
+            db.close()
+    else:
+        crs_members = _crs_members(args, bm)
     source = redact(args.db) if args.db else ", ".join(Path(m).name for m in args.maps)
     head = {"type": "FeatureCollection", "name": "behavior map of " + source, "destination": bm.destination,
-            **_crs_members(args, bm)}
+            **crs_members}
     out = Path(args.out)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

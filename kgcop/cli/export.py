@@ -13,8 +13,10 @@ checked against the schema shipped with kgcop (``--report FILE`` for the per-BA 
 The export is a snapshot of the behavior map for ``--goal`` and ``--robot``; what has no equivalent in
 the target (directions and priorities in Nav2, stop areas, rotational limits ...) is listed on stdout and
 in the report. Coordinates are the map's; ``--crs`` names the projected CRS they are in (checked against
-the map's own GeoJSON ``crs`` member) and is written into the outputs. Exit 0 when written, 1 for input
-that is wrong, 2 for input that cannot be read.
+the map's own GeoJSON ``crs`` member) and is written into the outputs; a map in longitude/latitude is read
+with ``--origin LAT,LON`` (or its ``origin`` member, ``docs/map-format.md``) into the local frame around that
+origin, which the outputs then name. Exit 0 when written, 1 for input that is wrong, 2 for input that
+cannot be read.
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ import math
 import sys
 from pathlib import Path
 
+from kgcop.cli import _args
 from kgcop.cli.behavior_map import _pose, _radius
 
 
@@ -74,6 +77,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="priority between intentions, highest first (default: the knowledge's)")
     p.add_argument("--crs", metavar="CRS",
                    help="projected CRS (metres) the map coordinates are in, e.g. EPSG:25832; written into the output")
+    _args.add_origin(p)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -113,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
 
     robot = RobotDescription(radius=args.robot_radius, v_max=args.v_max)
     snap = take_snapshot(args.maps, args.behaviors, goal=args.goal, robot_pose=args.robot, robot=robot,
-                         priority=args.priority, crs=args.crs)
+                         priority=args.priority, crs=args.crs, origin=args.origin)
     for note in snap.warnings:
         print(f"kgcop export: warning: {note}", file=sys.stderr)
     if args.format == "nav2":

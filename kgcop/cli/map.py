@@ -1,13 +1,15 @@
 """``kgcop map``: the shared semantic map in a PostgreSQL/PostGIS database (``docs/postgis.md``).
 
-    kgcop map push MAP... --db URL [--append] [--name NAME]
+    kgcop map push MAP... --db URL [--append] [--name NAME] [--origin LAT,LON]
     kgcop map inject --db URL BA.json [--lifetime S] [--id ID] [--behaviors FILE...]
     kgcop map remove --db URL BA_ID
     kgcop map info --db URL
 
 ``push`` loads the map files exactly as ``kgcop behavior-map --map`` does (same checks, same messages),
 creates the kgcop schema if the database has none, and replaces the map's SAs (rows the robots write and
-injected BAs stay; ``--append`` adds and updates without removing). ``inject`` stores a behavior area in the
+injected BAs stay; ``--append`` adds and updates without removing). The CRS the maps are in (a projected
+``crs`` taken as it is, or the local frame a geographic map is projected into around ``--origin``) is kept
+with the map, and ``kgcop behavior-map --db`` names it in its output. ``inject`` stores a behavior area in the
 paper's structure (``EB_type``, ``EB_parameter_type``, ``EB_parameter_value``, ``intention_type``,
 ``coordinates_x``, ``coordinates_y``, optional ``remove_at_every_loop``, ``id``, ``lifetime`` in s), or a
 list of them, checked as a scenario's injected BA is; every robot on the map receives it through
@@ -25,6 +27,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from kgcop.cli import _args
 from kgcop.errors import InvalidInput, KgcopError, UnreadableInput
 
 #: largest BA file read (bytes)
@@ -55,6 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     _db_argument(p)
     p.add_argument("--append", action="store_true", help="add and update SAs, remove none")
     p.add_argument("--name", help="a name for the map (kept in kgcop.meta)")
+    _args.add_origin(p)
     p = sub.add_parser("inject", help="inject behavior area(s) for every robot on the map",
                        description="Store behavior area(s) in the paper's structure; every robot on the map "
                                    "receives them within milliseconds (LISTEN/NOTIFY).")
@@ -81,19 +85,28 @@ def _push(args: argparse.Namespace) -> int:
     from kgcop.store.postgis import PostGISMap
 
     files = [str(m) for m in args.maps]
-    knowledge = compile_sources(files)      # errors name the file, as for behavior-map --map
+    knowledge = compile_sources(files, origin=args.origin)   # errors name the file, as for behavior-map --map
     if not knowledge.sas:
         raise InvalidInput("the map files hold no semantic annotation (no feature with an SA class and a geometry)",
                            file=files[0], fix="name GeoJSON/Turtle map files")
+    crs = _map_crs(knowledge, files)
     with PostGISMap(args.db, purpose="kgcop-map-push") as db:
         report = db.push(knowledge.sas, knowledge.vocabulary, append=args.append,
-                         name=args.name or ", ".join(Path(f).name for f in files))
+                         name=args.name or ", ".join(Path(f).name for f in files),
+                         crs=None if crs is None else (crs.name, crs.label))
         counts = db.counts()
     removed = f", {report.removed} removed" if report.removed else ""
     print(f"pushed {report.written} SAs ({report.classes} classes{removed}) to {db.shown} in "
           f"{report.seconds:.2f} s; the database holds {counts['map']} map SAs, {counts['sa'] - counts['map']} "
           f"written by robots, {counts['behavior_areas']} injected BAs")
     return 0
+
+
+def _map_crs(knowledge: Any, files: list[str]) -> Any:
+    """The CRS the pushed map's coordinates are in (:func:`kgcop.crs.resolve_crs` on the maps read), or None."""
+    from kgcop.crs import centre_of, resolve_crs
+    at = centre_of(sa.geometry for sa in knowledge.sas if not sa.displaceable)
+    return resolve_crs(None, files, at=at, frame=knowledge.frame)
 
 
 def _read_bas(path: Path) -> list[dict[str, Any]]:

@@ -178,18 +178,21 @@ class Snapshot:
 
 def take_snapshot(maps: Sequence[str | Path], behaviors: Sequence[str | Path], *, goal: str | None = None,
                   robot_pose: tuple[float, float, float] | None = None, robot: RobotDescription | None = None,
-                  priority: str | Sequence[str] | None = None, crs: str | None = None) -> Snapshot:
+                  priority: str | Sequence[str] | None = None, crs: str | None = None,
+                  origin: tuple[float, float] | None = None) -> Snapshot:
     """Build the behavior map of ``maps`` + ``behaviors`` with ``goal`` the destination and the robot at
     ``robot_pose`` (x, y, θ; m, rad; None: no robot SA), for ``robot`` (its radius is the footprint).
     ``priority``: intentions highest first (default: the knowledge's). ``crs``: the projected CRS the
     maps are in (checked against the maps' own ``crs`` members, see :func:`kgcop.crs.resolve_crs`).
-    Errors name the file that holds the offending node."""
+    ``origin`` = (lat, lon): the local origin for GeoJSON maps in geographic coordinates (the outputs are
+    then in the local frame around it, and name that frame as their CRS). Errors name the file that holds
+    the offending node."""
     robot = robot or RobotDescription()
     files = [str(m) for m in maps] + [str(b) for b in behaviors]
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            knowledge = compile_sources(files)
+            knowledge = compile_sources(files, origin=origin)
             bm = build_behavior_map(knowledge, robot_radius=robot.radius, goal=goal)
             if robot_pose is not None:
                 bm.set_robot_pose(*robot_pose)
@@ -207,7 +210,7 @@ def take_snapshot(maps: Sequence[str | Path], behaviors: Sequence[str | Path], *
                     crs=None, maps=tuple(str(m) for m in maps), behaviors=tuple(str(b) for b in behaviors),
                     robot_pose=robot_pose, warnings=notes)
     x0, y0, x1, y1 = snap.bounds()
-    snap.crs = resolve_crs(crs, snap.maps, at=((x0 + x1) / 2, (y0 + y1) / 2))
+    snap.crs = resolve_crs(crs, snap.maps, at=((x0 + x1) / 2, (y0 + y1) / 2), frame=knowledge.frame)
     return snap
 
 

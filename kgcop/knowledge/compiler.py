@@ -33,7 +33,7 @@ from rdflib.plugins.sparql.sparql import Query
 from kgcop import resources
 from kgcop.errors import InvalidInput
 from kgcop.knowledge import checks
-from kgcop.knowledge.maps import MapLayer, layer_sas
+from kgcop.knowledge.maps import MapLayer, common_frame, layer_sas
 from kgcop.knowledge.names import short_id
 from kgcop.knowledge.vocab import KG
 from kgcop.perf import paused_gc
@@ -482,7 +482,8 @@ def compile_knowledge(graph: Graph, *, maps: Sequence[MapLayer] = (), files: Seq
                                                  f"{', '.join(sorted(control.controls))}")
     priority = tuple(priority_order(graph))
     return Knowledge(vocabulary=c.vocabulary, sas=sas, plans=plans, control=control, priority=priority,
-                     files=tuple(str(f) for f in files), source=graph, stats=dict(c.stats))
+                     files=tuple(str(f) for f in files), source=graph, stats=dict(c.stats),
+                     frame=common_frame(maps))
 
 
 def add_behaviors(bm: BehaviorMap, graph: Graph) -> list[str]:
@@ -513,6 +514,6 @@ def add_behaviors(bm: BehaviorMap, graph: Graph) -> list[str]:
     k = bm.knowledge
     knowledge = Knowledge(vocabulary=c.vocabulary, sas=k.sas + tuple(new_sas), plans={**k.plans, **new_plans},
                           control=k.control, priority=k.priority, files=k.files, source=union,
-                          stats={key: k.stats.get(key, 0) + v for key, v in c.stats.items()})
+                          stats={key: k.stats.get(key, 0) + v for key, v in c.stats.items()}, frame=k.frame)
     bm.extend(knowledge, plans=new_plans, sas=new_sas)
     return sorted(new_plans)

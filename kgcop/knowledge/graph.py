@@ -185,7 +185,8 @@ def _read_one(p: str | os.PathLike[str], parts: list[tuple[str, Graph]], layers:
                 layers.append(maps.read_geojson(name, origin=origin, text_doc=(text, doc),
                                                 keep_document=keep_documents))
                 return
-            except maps.NotAMapLayer:
+            except maps.NotAMapLayer as exc:
+                maps.check_rdf_reading_frame(doc, name, exc.reason, origin)
                 parts.append((name, io.geojson_graph(doc, name)))
                 return
     parts.append((name, io.load_file(p)))

@@ -95,6 +95,8 @@ class Frame:
     crs: str | None = None
     #: what the file's ``crs`` member named (None: none)
     declared: str | None = None
+    #: the map files in this frame (set on the frame of several layers: :func:`common_frame`)
+    files: tuple[str, ...] = ()
 
     def describe(self) -> str:
         if self.kind == "crs":
@@ -333,6 +335,20 @@ def _crs_name(member: Any, name: str) -> str:
                               "(as QGIS writes it), or leave it out for coordinates in metres in the map frame")
 
 
+#: a CRS written as WKT (what ``kgcop import lanelet2`` and GDAL write for a CRS without an authority code)
+_WKT_CRS = re.compile(r"(PROJCRS|PROJCS|GEOGCRS|GEOGCS|GEODCRS|COMPOUNDCRS|COMPD_CS|BOUNDCRS)\[")
+
+
+def _crs_text_ok(declared: str) -> bool:
+    """Whether a ``crs`` name is one kgcop hands to PROJ: a name, URN or PROJ string of at most 2000
+    characters, none of them a control character or one an IRI may not hold (spaces aside), or a WKT
+    definition of at most 20,000 characters without control characters."""
+    if _WKT_CRS.match(declared):
+        return len(declared) <= 20_000 and not re.search(r"[\x00-\x08\x0b-\x1f\x7f]", declared)
+    plain = declared.replace(" ", "")
+    return len(declared) <= 2000 and io._BAD_IRI_CHARS.sub("", plain) == plain
+
+
 def _frame_spec(doc: Mapping[str, Any], name: str, origin: tuple[float, float] | None) -> _FrameSpec:
     spec = _FrameSpec()
     file_origin = doc.get("origin")
@@ -343,7 +359,7 @@ def _frame_spec(doc: Mapping[str, Any], name: str, origin: tuple[float, float] |
     if "crs" not in doc:
         return spec
     declared = _crs_name(doc["crs"], name)
-    if len(declared) > 2000 or io._BAD_IRI_CHARS.sub("", declared.replace(" ", "")) != declared.replace(" ", ""):
+    if not _crs_text_ok(declared):
         raise UnreadableInput(f"the crs name {declared[:80]!r} is not a CRS name", file=name, node="crs",
                               fix='write e.g. "urn:ogc:def:crs:EPSG::25832" or "EPSG:25832"')
     from pyproj import CRS, network
@@ -376,6 +392,22 @@ def _frame_spec(doc: Mapping[str, Any], name: str, origin: tuple[float, float] |
                               fix="reproject the map into a metric CRS (e.g. UTM) or into longitude/latitude "
                                   "(EPSG:4326, then give --origin)")
     return spec
+
+
+def check_rdf_reading_frame(doc: Mapping[str, Any], name: str, reason: str,
+                            origin: tuple[float, float] | None = None) -> None:
+    """A GeoJSON file that is read through JSON-LD (:class:`NotAMapLayer`, ``reason``) keeps its coordinates
+    as written: refuse it when its ``crs`` says they are degrees, which that reading cannot project."""
+    if "crs" not in doc:
+        return
+    spec = _frame_spec(doc, name, origin)      # refuses degrees without an origin, unknown CRSs, feet
+    if spec.geographic:
+        raise UnreadableInput(
+            f"the map's coordinates are longitude and latitude (crs {spec.declared}), but it is read through "
+            f"JSON-LD ({reason}), which takes coordinates as metres and cannot project them", file=name,
+            node="crs", fix="write the properties in the map format (docs/map-format.md: id, SA_type, "
+                            "displaceable, direction, label and plain keys), so that kgcop projects the map, "
+                            "or reproject it into a metric CRS")
 
 
 def _transformer(spec: _FrameSpec) -> Any:
@@ -794,6 +826,38 @@ def check_frames(layers: Sequence[MapLayer]) -> None:
                 fix="reproject the maps into one CRS, or give the geographic ones one --origin")
 
 
+def common_frame(layers: Sequence[MapLayer]) -> Frame | None:
+    """The frame all ``layers`` are in (they agree: :func:`check_frames`), with their files; None without
+    layers. The most telling frame wins: one projected around an origin, else a projected CRS, else kgcop's
+    local frame."""
+    if not layers:
+        return None
+    frames = [layer.frame for layer in layers]
+    best = next((f for f in frames if f.origin is not None), None) or \
+        next((f for f in frames if f.kind == "crs"), frames[0])
+    return Frame(kind=best.kind, origin=best.origin, crs=best.crs, declared=best.declared,
+                 files=tuple(layer.file for layer in layers))
+
+
+def local_frame_crs(frame: Frame) -> Any:
+    """The pyproj CRS of a frame projected around an origin (azimuthal equidistant on the datum of the CRS
+    the map declared, x east, y north, metres): what the coordinates of such a map are in once read, for
+    outputs that name their CRS. None for a frame without an origin."""
+    if frame.origin is None:
+        return None
+    from pyproj import CRS
+    from pyproj.crs import ProjectedCRS
+    from pyproj.crs.coordinate_operation import AzimuthalEquidistantConversion
+    lat, lon = frame.origin
+    src = CRS.from_user_input(frame.declared) if frame.declared else CRS.from_epsg(4326)
+    if src.is_compound:
+        src = src.sub_crs_list[0]
+    return ProjectedCRS(conversion=AzimuthalEquidistantConversion(latitude_natural_origin=lat,
+                                                                  longitude_natural_origin=lon),
+                        geodetic_crs=src.geodetic_crs,
+                        name=f"kgcop local frame: metres east/north of {lat:g}, {lon:g} (azimuthal equidistant)")
+
+
 # ------------------------------------------------------------------------------------------------------
 # Layers -> SAs (with the compiled vocabulary)
 # ------------------------------------------------------------------------------------------------------
@@ -995,6 +1059,6 @@ def schema_errors(doc: Any, limit: int = 200) -> list[tuple[int | None, tuple[An
 
 
 __all__ = ["ANNOTATION_KEYS", "MAX_FEATURE_VERTICES", "MAX_MAP_FEATURES", "MAX_MAP_VERTICES", "MAX_SCALE_ERROR",
-           "Frame", "MapLayer", "NotAMapLayer", "check_frames", "class_problem", "diagnose", "geojson_fix",
-           "is_geojson", "layer_sa_ids", "layer_sas", "local_frame_transformer", "map_schema", "parse_origin",
-           "read_geojson", "resolve_class", "schema_errors"]
+           "Frame", "MapLayer", "NotAMapLayer", "check_frames", "check_rdf_reading_frame", "class_problem",
+           "common_frame", "diagnose", "geojson_fix", "is_geojson", "layer_sa_ids", "layer_sas", "local_frame_crs",
+           "local_frame_transformer", "map_schema", "parse_origin", "read_geojson", "resolve_class", "schema_errors"]

@@ -856,10 +856,11 @@ class _Checker:
                 self._layer_problem(layer, i, message(sid, checks._drawn_as(sa.geometry)), fix, severity="warning",
                                     source="usage")
         goals = checks.subclasses(self.g, [KG.Goal])
-        for node in sorted(checks._instances(self.g, goals), key=str):
-            geom = checks._geometry(self.g, node)
-            if geom is not None and not checks._has_area(geom) and short(node) not in reported:
-                self.add(node, message(short(node), checks._drawn_as(geom)), fix, severity="warning", source="usage")
+        arealess = checks._arealess(self.g)     # map SAs of the graph whose geometry parses and has no area
+        for node in sorted(arealess, key=str):
+            if short(node) not in reported and any(t in goals for t in self.g.objects(node, RDF.type)):
+                self.add(node, message(short(node), checks._drawn_as(arealess[node])), fix, severity="warning",
+                         source="usage")
 
     # -- priority between intentions ----------------------------------------------------------------------
     def priority(self) -> None:

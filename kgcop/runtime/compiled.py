@@ -204,6 +204,9 @@ class Knowledge:
     source: Any = field(default=None, repr=False, compare=False)
     #: what compiling cost: ``sparql_queries`` run, ``compiled_sbs``
     stats: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
+    #: the frame the GeoJSON map layers' coordinates were read into (a :class:`kgcop.knowledge.maps.Frame`,
+    #: opaque to the runtime, for outputs that name their CRS); None when no map layer was read
+    frame: Any = field(default=None, repr=False, compare=False)
 
     @property
     def intentions(self) -> tuple[str, ...]:

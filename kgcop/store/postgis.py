@@ -236,16 +236,27 @@ class PostGISMap:
 
     # -- pushing a map -------------------------------------------------------------------------------------
     def push(self, sas: Iterable[SA], vocabulary: Vocabulary, *, append: bool = False,
-             name: str | None = None) -> PushReport:
+             name: str | None = None, crs: tuple[str, str] | None = None) -> PushReport:
         """Write the SAs of a map and its class hierarchy in one transaction.
 
         Without ``append`` the pushed SAs replace the map (every row whose ``owner`` is NULL); rows written by
         robots and injected BAs stay. With ``append`` the SAs are added or updated and nothing is removed.
+        ``crs`` = (name, label) is the CRS the coordinates are in (:class:`kgcop.crs.MapCRS`; None: kgcop's
+        local map frame), kept in ``kgcop.meta`` (``crs``, ``crs_label``) for the outputs of the robots that
+        read the map; appending in another CRS than the stored map's is refused.
         """
         from psycopg.types.json import Jsonb
 
         t0 = time.perf_counter()
         self.ensure_schema()
+        if append:
+            stored = self.map_crs()
+            if (stored[0] if stored else None) != (crs[0] if crs else None):
+                def say(c: tuple[str, str] | None) -> str:
+                    return c[1] if c else "kgcop's local map frame (no CRS)"
+                raise InvalidInput(f"the map files are in {say(crs)}, but the map in the database is in "
+                                   f"{say(stored)}", file=self.where("meta"), node="crs",
+                                   fix="push the files without --append (replacing the map), or reproject them")
         sas = list(sas)
         used = set().union(*(sa.classes for sa in sas)) if sas else set()
         classes = {c: vocabulary.closure(c) for c in (*vocabulary.classes, *used)}
@@ -281,7 +292,10 @@ class PostGISMap:
                 "updated_at = clock_timestamp()")
             from kgcop import __version__
             meta = {"pushed_at": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-                    "pushed_by": f"kgcop {__version__}", **({"map_name": name} if name else {})}
+                    "pushed_by": f"kgcop {__version__}", **({"map_name": name} if name else {}),
+                    **({"crs": crs[0], "crs_label": crs[1]} if crs else {})}
+            if crs is None:
+                self.execute("delete from kgcop.meta where key in ('crs', 'crs_label')")
             with self.conn.cursor() as cur:
                 cur.executemany("insert into kgcop.meta (key, value) values (%s, %s) "
                                 "on conflict (key) do update set value = excluded.value", list(meta.items()))
@@ -291,6 +305,14 @@ class PostGISMap:
                           seconds=time.perf_counter() - t0)
 
     # -- reading the map -----------------------------------------------------------------------------------
+    def map_crs(self) -> tuple[str, str] | None:
+        """(name, label) of the CRS the map was pushed in (``kgcop.meta``), or None: kgcop's local map frame."""
+        self.require_schema()
+        with self.guarded("reading the map's CRS"):
+            rows = dict(self.execute("select key, value from kgcop.meta where key in ('crs', 'crs_label')")
+                        .fetchall())
+        return (rows["crs"], rows.get("crs_label") or rows["crs"]) if rows.get("crs") else None
+
     def load_classes(self) -> dict[str, tuple[frozenset[str], bool | None]]:
         """The class table: IRI -> (the class and its superclasses, displaceable default or None)."""
         self.require_schema()
