@@ -77,8 +77,9 @@ class FaultySolver:
 
 
 class FlakyMap:
-    """Wraps the behavior map; while ``failing``, ``tick`` raises; with a ``clock`` and ``slow`` > 0 it
-    takes ``slow`` s on that clock (a perception flood, a map update that takes long)."""
+    """Wraps the behavior map; while ``failing``, ``update`` (the control loop's per-tick call) raises;
+    with a ``clock`` and ``slow`` > 0 it takes ``slow`` s on that clock (a perception flood, a map update
+    that takes long)."""
 
     def __init__(self, bm: Any, clock: FakeClock | None = None):
         self._bm = bm
@@ -89,12 +90,12 @@ class FlakyMap:
     def __getattr__(self, name: str) -> Any:
         return getattr(self._bm, name)
 
-    def tick(self, now: float | None = None) -> Any:
+    def update(self, now: float | None = None) -> None:
         if self.failing:
             raise RuntimeError("injected behavior map failure")
         if self.clock is not None:
             self.clock.t += self.slow
-        return self._bm.tick(now)
+        self._bm.update(now)
 
 
 class Rig:

@@ -509,6 +509,13 @@ class BehaviorMap:
         non-displaceable SAs changed; otherwise, if a displaceable SA changed, drops the BAs of continuous
         SBs and regenerates only those. Returns :attr:`bas`.
         """
+        self.update(now)
+        return self.bas
+
+    def update(self, now: float | None = None) -> None:
+        """:meth:`tick` without building the list of all BAs: for a caller that reads the BAs near the
+        robot (:meth:`bas_near`), as the control loop does, so that a tick's cost does not grow with the map
+        (the list of 118,000 BAs of a 100,000-SA map takes 3 ms to build)."""
         now = time.monotonic() if now is None else float(now)
         self.stats["ticks"] += 1
         self.stats["last_tick_reevaluated_sbs"] = 0
@@ -519,7 +526,6 @@ class BehaviorMap:
         if self._direction_passed():
             self._full_dirty = True
         self._ensure_current()
-        return self.bas
 
     def _direction_passed(self) -> bool:
         """Whether the robot has passed the destination along a lane whose ``toward_destination``

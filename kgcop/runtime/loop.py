@@ -198,7 +198,7 @@ class ControlLoop:
                 self.behavior_map.set_robot_pose(state.x, state.y, state.theta, self.radius)
                 t1 = time.perf_counter()
                 doubt = self._apply_perception(perception, state, now, diag)
-                self.behavior_map.tick(now)
+                self.behavior_map.update(now)   # the BAs near the robot below, not the whole list
                 # only the BAs the robot can reach within the horizon: the monitors select among these
                 # (a superset of every monitor's selection), so the cost does not grow with the map
                 regions = self.controller.monitor_regions(state.x, state.y)

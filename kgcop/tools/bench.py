@@ -10,7 +10,7 @@ Four sections, each a plain dict in the JSON report (format :data:`FORMAT`):
    SAs: load (:func:`kgcop.knowledge.graph.load_application`) and validation (:func:`kgcop.knowledge.validate.validate`),
    building the :class:`~kgcop.runtime.behavior_map.BehaviorMap` (all SPARQL, Algorithms 1-2 graph side), a full
    regeneration (:meth:`BehaviorMap.generate`, Algorithm 2 for every SB) against a per-tick update with
-   only displaceable SAs moving (:meth:`BehaviorMap.tick`), run alternately in the same process; the whole
+   only displaceable SAs moving (:meth:`BehaviorMap.update`, as the control loop calls it), run alternately in the same process; the whole
    :class:`~kgcop.runtime.loop.ControlLoop` tick with the robot driving on the map (a closed-loop run); peak memory.
 3. ``mpc`` — the MPC on the same recorded COPs: the default (:meth:`kgcop.runtime.mpc.MPC.solve`, built once
    per structure, warm started) against the baseline that rebuilds a ``casadi.Opti`` problem and calls
@@ -437,7 +437,7 @@ def _update_vs_regen(bm: Any, start: tuple[float, float, float], rounds: int, ti
             for i, g in enumerate(human_geoms):
                 bm.update_displaceable(f"bench_human_{i}", g)
             bm.update_displaceable("bench_laser", laser_geom)
-            bm.tick(now=0.1 * k)
+            bm.update(now=0.1 * k)    # what the control loop calls (it reads bas_near, not the list)
             if r:
                 tick_times.append(time.perf_counter() - t0)
             k += 1
