@@ -87,7 +87,7 @@ def measure(n: int, repeats: int, folder: Path) -> dict:
     x, y, th = start
     for k in range(60):
         pose = (x + 0.01 * (k % 30), y, th)
-        w, c, _ = _timed(lambda p=pose: (bm.set_robot_pose(*p), bm.tick()))
+        w, c, _ = _timed(lambda p=pose: (bm.set_robot_pose(*p), bm.update()))
         if k >= 10:
             times["update"].append((w, c))
     stats = {}
