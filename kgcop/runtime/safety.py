@@ -44,10 +44,11 @@ from kgcop.runtime.state import STOP, Command
 @dataclass(frozen=True)
 class MonitorRegions:
     """The regions the monitors test BAs against (shapely polygons, map frame, m): ``footprint`` is the
-    ``SA_robot`` region, ``lookahead`` the ``LookAheadRegion``."""
+    ``SA_robot`` region, ``lookahead`` the ``LookAheadRegion``, ``proximity`` the ``ProximityRegion``."""
 
     footprint: Polygon
     lookahead: Polygon
+    proximity: Polygon | None = None
 
 
 @dataclass(frozen=True)
@@ -182,7 +183,8 @@ class Controller:
         what it can reach within the horizon at the platform's top speed (``LookAheadRegion``)."""
         ms = self.settings.mpc
         v_max = (limits or self.settings.robot).v_max
-        return MonitorRegions(robot_footprint(x, y, ms.radius), lookahead_region(x, y, v_max, ms.horizon, ms.dt, ms.radius))
+        return MonitorRegions(robot_footprint(x, y, ms.radius), lookahead_region(x, y, v_max, ms.horizon, ms.dt, ms.radius),
+                              robot_footprint(x, y, ms.radius + ms.monitor_proximity))
 
     def reset(self) -> None:
         """Forget the previous command, warm start and stop latch."""
@@ -196,7 +198,7 @@ class Controller:
     def step(self, state: Any, behavior_areas: Iterable[BehaviorArea], priority: Sequence[str] | None = None,
              limits: RobotLimits | None = None, now: float = 0.0,
              force_stop: str | None = None, started: float | None = None,
-             regions: MonitorRegions | None = None) -> tuple[Command, dict[str, Any]]:
+             regions: MonitorRegions | None = None, guidance: Any = None) -> tuple[Command, dict[str, Any]]:
         """One control tick at time ``now`` (s).
 
         ``state``: an object with ``x, y, theta`` (other attributes are ignored; the safe stop decelerates
@@ -207,7 +209,8 @@ class Controller:
         ``started``: when the caller's tick began, on :attr:`clock` (default: now); the deadline
         (``time_budget``) counts from there, so that work done before the step (perception, the map
         update) spends the same budget. ``regions``: the monitor regions at ``state`` if the caller computed
-        them already (:meth:`monitor_regions`; the control loop does, once per tick).
+        them already (:meth:`monitor_regions`; the control loop does, once per tick). ``guidance``: the
+        guidance field for the MPC's CostToGo objective (:mod:`kgcop.runtime.navigation`), or None.
 
         Returns the command and plain-value diagnostics: ``relevant_bas``, ``function_ids``,
         ``objectives``, ``constraints``, ``solver_status``, ``fallback`` (None or the reason),
@@ -260,7 +263,7 @@ class Controller:
             if regions is None:
                 regions = self.monitor_regions(float(pose[0]), float(pose[1]), robot)
             footprint = regions.footprint
-            relevant = self.spec.monitor(bas, footprint, regions.lookahead)
+            relevant = self.spec.monitor(bas, footprint, regions.lookahead, regions.proximity)
             relevant = self._apply_latch(bas, relevant, footprint)
         except Exception as exc:  # noqa: BLE001 - any failure ends in a safe stop
             timings["monitor"] = (self.clock() - t0) * 1e3
@@ -299,7 +302,7 @@ class Controller:
         prev = self.last_command
         u_prev = [prev.v, prev.omega] if ms.model == "unicycle" else [prev.v, prev.vy, prev.omega]
         try:
-            res = self.mpc.solve(pose, cop, robot, u_prev)
+            res = self.mpc.solve(pose, cop, robot, u_prev, **({"guidance": guidance} if guidance is not None else {}))
         except Exception as exc:  # noqa: BLE001
             timings["mpc"] = (self.clock() - t0) * 1e3
             self.mpc.reset()
