@@ -30,13 +30,15 @@ import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
+import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from kgcop.errors import InvalidInput
+from kgcop.perf import paused_gc
 from kgcop.runtime import spatial
-from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_area import BehaviorArea, read_rings
 from kgcop.runtime.compiled import (
     AGAINST_LANE_DIRECTION,
     APP,
@@ -61,6 +63,8 @@ __all__ = ["DEFAULT_ROBOT_ID", "BehaviorMap", "BehaviorMapWarning", "FilterEvalu
 DEFAULT_ROBOT_ID = "robot"
 #: default robot footprint radius (m).
 DEFAULT_ROBOT_RADIUS = 0.3
+#: an SB evaluated on at least this many SAs has its TSQ applied in array operations (same BAs)
+_BATCH = 16
 
 _KG = KG
 _APP = APP
@@ -131,8 +135,9 @@ class BehaviorMap:
             "last_tick_reevaluated_sbs": 0,
         }
         self.store = spatial.SpatialStore()
-        for sa in knowledge.sas:
-            self.store.add(_copy_sa(sa))
+        with paused_gc():
+            for sa in knowledge.sas:
+                self.store.add(_copy_sa(sa))
         self._plans: dict[str, Plan] = dict(knowledge.plans)
         self._removed_sbs: set[str] = set()
         self._check_leaf_references()
@@ -157,7 +162,6 @@ class BehaviorMap:
         #: per lane resolved for ``toward_destination``: (destination id, unit axis, extent of the
         #: destination along it (min, max), sign chosen); survives regenerations (hysteresis)
         self._direction_refs: dict[str, tuple[str, tuple[float, float], float, float, float]] = {}
-        self._bas_cache: list[BehaviorArea] | None = None
         #: per continuous SB, the change counters of its inputs when its BAs were last made
         self._continuous_inputs: dict[str, tuple[Any, ...]] = {}
         #: STRtree over the BAs of non-continuous SBs, for bas_near(): (the dict it indexes, tree, entries)
@@ -272,7 +276,6 @@ class BehaviorMap:
             raise InvalidInput(f"SA {sa_id} is not displaceable", node=sa_id,
                                fix="change non-displaceable SAs with update_sa (it regenerates the map)")
         self.store.update(sa_id, check_geometry(geometry, sa_id))
-        self._bas_cache = None
 
     def add_displaceable(self, sa_id: str, sa_class: str, geometry: BaseGeometry,
                          annotations: Mapping[str, Any] | None = None) -> None:
@@ -290,7 +293,6 @@ class BehaviorMap:
         # A static leaf that now gets a moving member can no longer be cached: regenerate once.
         if (self._static_leaf_classes & sa.classes) or sa_id in self._static_leaf_ids:
             self._full_dirty = True
-        self._bas_cache = None
 
     def remove_displaceable(self, sa_id: str) -> None:
         """Remove a displaceable SA (a human that left, laser points that are gone)."""
@@ -301,7 +303,6 @@ class BehaviorMap:
         self.store.remove(sa_id)
         if sa_id == self.robot_id:
             self.robot_id = None
-        self._bas_cache = None
 
     def update_sa(self, sa_id: str, geometry: BaseGeometry | str | None = None,
                   annotations: Mapping[str, Any] | None = None) -> None:
@@ -323,7 +324,6 @@ class BehaviorMap:
                 self.store.touch(sa_id)
         else:
             self.store.replace(sa_id, geometry=geom, annotations=dict(annotations or {}))
-        self._bas_cache = None
 
     def add_sa(self, sa_id: str, sa_class: str, geometry: BaseGeometry | str,
                annotations: Mapping[str, Any] | None = None, *, displaceable: bool | None = None) -> None:
@@ -343,7 +343,6 @@ class BehaviorMap:
             return
         geom = parse_wkt(geometry, sa_id) if isinstance(geometry, str) else check_geometry(geometry, sa_id)
         self.store.add(spatial.SA(sa_id, classes, geom, False, dict(annotations or {})))
-        self._bas_cache = None
 
     def remove_sa(self, sa_id: str) -> None:
         """Remove any SA; removing a non-displaceable one regenerates the map."""
@@ -351,7 +350,6 @@ class BehaviorMap:
         self.store.remove(sa_id)
         if sa_id == self.robot_id:
             self.robot_id = None
-        self._bas_cache = None
 
     def set_destination(self, goal_id: str) -> None:
         """Make Goal SA ``goal_id`` the current destination: ``kg:Destination`` moves to it from the goal(s)
@@ -370,7 +368,6 @@ class BehaviorMap:
         if goal_id not in current:
             self.store.replace(goal_id, classes=sa.classes | self._closure(dest))
         self._direction_cache.clear()
-        self._bas_cache = None
 
     @property
     def destination(self) -> str | None:
@@ -400,7 +397,6 @@ class BehaviorMap:
         sa = self.store.get(self.robot_id)
         sa.annotations["theta"] = float(theta)
         self.store.update(self.robot_id, disc)
-        self._bas_cache = None
 
     def _sa(self, sa_id: str) -> spatial.SA:
         try:
@@ -432,7 +428,6 @@ class BehaviorMap:
             self._injected_counter += 1
             area.id = f"injected/{self._injected_counter}"
         self._injected[area.id] = area
-        self._bas_cache = None
         return area.id
 
     def check_injection(self, ba: Mapping[str, Any], lifetime: float | None = None, now: float | None = None, *,
@@ -536,7 +531,6 @@ class BehaviorMap:
         if self._injected.pop(ba_id, None) is None:
             raise InvalidInput(f"no injected BA with id {ba_id!r}", node=ba_id,
                                fix=f"injected BAs: {', '.join(self._injected) or 'none'}")
-        self._bas_cache = None
 
     # -- Algorithm 2 --------------------------------------------------------------------------------------
     def generate(self) -> list[BehaviorArea]:
@@ -551,6 +545,13 @@ class BehaviorMap:
         non-displaceable SAs changed; otherwise, if a displaceable SA changed, drops the BAs of continuous
         SBs and regenerates only those. Returns :attr:`bas`.
         """
+        self.update(now)
+        return self.bas
+
+    def update(self, now: float | None = None) -> None:
+        """:meth:`tick` without building the list of all BAs: for a caller that reads the BAs near the
+        robot (:meth:`bas_near`), as the control loop does, so that a tick's cost does not grow with the map
+        (the list of 118,000 BAs of a 100,000-SA map takes 3 ms to build)."""
         now = time.monotonic() if now is None else float(now)
         self.stats["ticks"] += 1
         self.stats["last_tick_reevaluated_sbs"] = 0
@@ -558,12 +559,9 @@ class BehaviorMap:
                 if b.remove_at_every_loop or (b.expires_at is not None and now >= b.expires_at)]
         for k in gone:
             del self._injected[k]
-        if gone:
-            self._bas_cache = None
         if self._direction_passed():
             self._full_dirty = True
         self._ensure_current()
-        return self.bas
 
     def _direction_passed(self) -> bool:
         """Whether the robot has passed the destination along a lane whose ``toward_destination``
@@ -598,14 +596,14 @@ class BehaviorMap:
     def bas(self) -> list[BehaviorArea]:
         """All current BAs: per SB in id order, then the injected ones. Brought up to date first."""
         self._ensure_current()
-        if self._bas_cache is None:
-            out: list[BehaviorArea] = []
-            for sid in sorted(self._plans):
-                out.extend(self._static_bas.get(sid, ()))
-                out.extend(self._continuous_bas.get(sid, ()))
-            out.extend(self._injected.values())
-            self._bas_cache = out
-        return list(self._bas_cache)
+        # built afresh on every read: one copy of the references, as returning a copy of a cached list
+        # would be, and no second one on a tick whose continuous BAs changed (100,000 SAs: 118,000 BAs)
+        out: list[BehaviorArea] = []
+        for sid in sorted(self._plans):
+            out.extend(self._static_bas.get(sid, ()))
+            out.extend(self._continuous_bas.get(sid, ()))
+        out.extend(self._injected.values())
+        return out
 
     def bas_near(self, geometry: BaseGeometry) -> list[BehaviorArea]:
         """The current BAs whose polygon intersects ``geometry`` (m, map frame), in :attr:`bas` order.
@@ -646,6 +644,10 @@ class BehaviorMap:
 
     def _regenerate(self) -> None:
         """Algorithm 2 lines 2-6 and 13-38 for every SB: clear all BAs and generate them again."""
+        with paused_gc():
+            self._regenerate_all()
+
+    def _regenerate_all(self) -> None:
         self._node_static.clear()
         self._static_values.clear()
         self._direction_cache.clear()
@@ -678,7 +680,6 @@ class BehaviorMap:
         self._full_dirty = False
         self._seen_static = self.store.static_version
         self._seen_dynamic = self.store.dynamic_version
-        self._bas_cache = None
         self.stats["regenerations"] += 1
 
     def _reevaluate_continuous(self) -> None:
@@ -698,7 +699,6 @@ class BehaviorMap:
                 self._continuous_inputs[sid] = inputs
                 n += 1
         self._seen_dynamic = self.store.dynamic_version
-        self._bas_cache = None
         self.stats["continuous_evaluations"] += n
         self.stats["last_tick_reevaluated_sbs"] = n
 
@@ -767,10 +767,14 @@ class BehaviorMap:
         sas = self._eval(plan.tree)
         if not sas:
             return []
-        toward = self._robot_xy() if spatial.TSQS[plan.tsq].needs_robot else None
-        areas = None
+        areas = None   # the TSQ evaluated elsewhere (PostGIS) at a full regeneration, if the evaluator does
         if self.evaluator is not None and self._regenerating and self._node_static.get(id(plan.tree), False):
             areas = self.evaluator.transform(plan, sas, self)
+        if areas is None and len(sas) >= _BATCH and not plan.has_tokens and not spatial.TSQS[plan.tsq].needs_robot:
+            batch = self._evaluate_batch(plan, sas)
+            if batch is not None:
+                return batch
+        toward = self._robot_xy() if spatial.TSQS[plan.tsq].needs_robot else None
         out: list[BehaviorArea] = []
         for i, sa in enumerate(sas):
             tparams, ebvalues = plan.tsq_parameters, plan.eb_parameter_value
@@ -793,6 +797,41 @@ class BehaviorMap:
                     intention_type=plan.intention, remove_at_every_loop=plan.continuous,
                     semantic_behavior=plan.sb, source_sas=(sa.id,)))
         return out
+
+    def _evaluate_batch(self, plan: Plan, sas: spatial.SASet) -> list[BehaviorArea] | None:
+        """:meth:`_evaluate` for an SB whose TSQ needs neither the robot nor a token, on many SAs at once: the
+        TSQ and the decomposition into simple polygons in array operations
+        (:func:`kgcop.runtime.spatial.apply_tsq_many`), the rings of all BAs read and checked in one go. The
+        same BAs (ids, order, coordinates) as one SA at a time; None when something needs the one-by-one path
+        to report it (a GEOS error, a non-finite vertex)."""
+        checked: list[bool] = []
+        try:
+            pieces, owner = spatial.apply_tsq_many(plan.tsq, sas.geoms, plan.tsq_parameters, checked=checked)
+        except (shapely.errors.GEOSException, ValueError, FloatingPointError, OverflowError):
+            return None
+        if not pieces:
+            return []
+        rest = [j for j, ok in enumerate(checked) if not ok]
+        if rest:   # pieces of the one-by-one decomposition: check their rings here
+            xy, index = shapely.get_coordinates(np.asarray([pieces[j] for j in rest], dtype=object),
+                                                return_index=True)   # no holes: the exterior rings
+            if not np.isfinite(xy).all() or (np.bincount(index, minlength=len(rest)) < 4).any():
+                return None   # let the one-by-one path say what is wrong
+        own = np.asarray(owner)
+        first = np.r_[True, own[1:] != own[:-1]]
+        ids_of = sas.ids
+        sids = [ids_of[o] for o in owner]
+        prefix = plan.sb + "/"
+        if first.all():   # one piece per SA, the usual case
+            ids = [f"{prefix}{sid}/0" for sid in sids]
+        else:
+            run_start = np.maximum.accumulate(np.where(first, np.arange(len(own)), 0))
+            ks = (np.arange(len(own)) - run_start).tolist()
+            ids = [f"{prefix}{sid}/{k}" for sid, k in zip(sids, ks)]
+        fields = {"EB_type": plan.eb_type, "EB_parameter_type": plan.eb_parameter_type,
+                  "EB_parameter_value": plan.eb_parameter_value, "intention_type": plan.intention,
+                  "remove_at_every_loop": plan.continuous, "semantic_behavior": plan.sb}
+        return BehaviorArea.many_checked(fields, ids, pieces, list(zip(sids)))
 
     def _resolve_tokens(self, plan: Plan, sa: spatial.SA) -> tuple[tuple[Any, ...], tuple[Any, ...]] | None:
         """``plan``'s TSQ and EB parameters with every :class:`Token` resolved for SA ``sa``, or None (and a
@@ -974,13 +1013,17 @@ def _dot(a: Sequence[float], b: Sequence[float]) -> float:
 def bas_to_geojson(bas: Iterable[BehaviorArea]) -> dict[str, Any]:
     """A GeoJSON FeatureCollection with one Feature per BA: the BA polygon (closed ring, m, map frame) and
     its fields as properties (the paper's BA fields, ``semantic_behavior``, ``source_sas``, ``id``)."""
+    bas = list(bas)
     features = []
-    for ba in bas:
-        ring = [[x, y] for x, y in zip(ba.coordinates_x, ba.coordinates_y)]
-        ring.append(ring[0])
-        features.append({"type": "Feature", "id": ba.id,
-                         "geometry": {"type": "Polygon", "coordinates": [ring]},
-                         "properties": ba.to_dict()})
+    with paused_gc():   # millions of small lists for a large map
+        read_rings(bas)
+        for ba in bas:
+            xs, ys = ba.coordinates_x, ba.coordinates_y
+            ring = list(map(list, zip(xs, ys)))
+            ring.append([xs[0], ys[0]])
+            features.append({"type": "Feature", "id": ba.id,
+                             "geometry": {"type": "Polygon", "coordinates": [ring]},
+                             "properties": ba.to_dict()})
     return {"type": "FeatureCollection", "features": features}
 
 

@@ -214,7 +214,7 @@ class ControlLoop:
                     diag.navigation = self.navigator.update(self.behavior_map, state.x, state.y, now,
                                                             self.priority)
                     diag.timings["navigation"] = (time.perf_counter() - t2) * 1e3
-                self.behavior_map.tick(now)
+                self.behavior_map.update(now)   # the BAs near the robot below, not the whole list
                 # only the BAs the robot can reach within the horizon: the monitors select among these
                 # (a superset of every monitor's selection), so the cost does not grow with the map
                 regions = self.controller.monitor_regions(state.x, state.y)
