@@ -314,6 +314,7 @@ class Navigator:
         for k, leg in enumerate(route.legs[:-1]):
             wid = f"{WAYPOINT_PREFIX}{leg.lane}|{leg.next_lane}#{k}"
             target = leg.target if leg.target.geom_type == "Polygon" else leg.target.convex_hull
+            target = self._approach(target, leg.lane, leg.next_lane)
             # 1 cm inside the portal's part on this lane: a lane must *contain* its waypoint (SB2's
             # Contains(lane, destination)) also where rounding puts a vertex on the wrong side of its border
             inner = target.buffer(-0.01, quad_segs=2, join_style="mitre")
@@ -323,6 +324,26 @@ class Navigator:
             self._waypoints.append(wid)
         self._static_key = None
         self._apply_leg(bm)
+
+    def _approach(self, target: Any, lane_id: str, next_id: str | None) -> Any:
+        """Where a leg's waypoint goes: the part of this lane *outside* the next one, within ``radius -
+        advance_overlap`` of it (a centre there puts the footprint on the next lane, which ends the leg) — so that only this lane contains the leg's destination and the SBs
+        that act on "the lane that contains the destination" (Table 1's SB2 drive area, SB8's border) act
+        on this lane alone until the leg ends (in the overlap both lanes would, and SB8's border of one
+        lane would lie across the other). ``target`` itself when that part is empty (lanes that only touch:
+        their portal's part on this lane is already outside the next)."""
+        graph = self._graph
+        if graph is None or next_id is None or lane_id not in graph.lanes or next_id not in graph.lanes:
+            return target
+        here, there = graph.lanes[lane_id].polygon, graph.lanes[next_id].polygon
+        if target.intersection(there).area < 1e-4:
+            return target
+        depth = max(self.radius - self.settings.advance_overlap, 0.02)
+        part = here.difference(there).intersection(there.buffer(depth, quad_segs=4))
+        polys = [g for g in getattr(part, "geoms", [part]) if g.geom_type == "Polygon" and g.area > 1e-4]
+        if not polys:
+            return target
+        return max(polys, key=lambda g: g.area)
 
     def _apply_leg(self, bm: Any) -> None:
         route = self.state.route
@@ -348,7 +369,8 @@ class Navigator:
             wid = self._waypoints[k] if k < len(self._waypoints) else None
             # the leg ends once the footprint overlaps the next lane, or once the centre is in the leg's
             # waypoint (a waypoint smaller than the footprint, at lanes that only touch, is reached so)
-            at_waypoint = wid is not None and wid in bm.store and bm.store.get(wid).geometry.covers(centre)
+            at_waypoint = wid is not None and wid in bm.store and bm.store.get(wid).geometry.covers(centre) \
+                and (nxt is None or nxt not in graph.lanes or graph.lanes[nxt].polygon.intersects(centre.buffer(self.radius)))
             if not at_waypoint and (nxt is None or nxt not in graph.lanes
                                     or not graph.lanes[nxt].polygon.intersects(disc)):
                 break
