@@ -330,16 +330,15 @@ class Navigator:
         advance_overlap`` of it (a centre there puts the footprint on the next lane, which ends the leg) — so that only this lane contains the leg's destination and the SBs
         that act on "the lane that contains the destination" (Table 1's SB2 drive area, SB8's border) act
         on this lane alone until the leg ends (in the overlap both lanes would, and SB8's border of one
-        lane would lie across the other). ``target`` itself when that part is empty (lanes that only touch:
-        their portal's part on this lane is already outside the next)."""
+        lane would lie across the other); near the portal (``target``). ``target`` itself when that part
+        is empty."""
         graph = self._graph
         if graph is None or next_id is None or lane_id not in graph.lanes or next_id not in graph.lanes:
             return target
         here, there = graph.lanes[lane_id].polygon, graph.lanes[next_id].polygon
-        if target.intersection(there).area < 1e-4:
-            return target
         depth = max(self.radius - self.settings.advance_overlap, 0.02)
-        part = here.difference(there).intersection(there.buffer(depth, quad_segs=4))
+        part = here.difference(there).intersection(there.buffer(depth, quad_segs=4)) \
+            .intersection(target.buffer(depth + self.radius, quad_segs=4))
         polys = [g for g in getattr(part, "geoms", [part]) if g.geom_type == "Polygon" and g.area > 1e-4]
         if not polys:
             return target
