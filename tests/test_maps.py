@@ -159,6 +159,56 @@ def test_regeneration_in_array_operations_gives_the_same_bas(tmp_path, monkeypat
         assert shapely.equals_exact(a.polygon, b.polygon, 0.0)
 
 
+def test_lane_relative_directions_in_array_operations(tmp_path, monkeypatch):
+    """An SB with "against_lane_direction" on many pillars: resolved per pillar (pillars on two lanes go by the
+    larger overlap, pillars on no lane get no BA and one warning each), grouped by direction and evaluated in
+    array operations: the same BAs and the same warnings as one SA at a time."""
+    import warnings
+    feats = [_feature("L_east", "Lane", _rect(0, 0, 40, 3), direction=[1, 0]),
+             _feature("L_west", "Lane", _rect(0, 3, 40, 6), direction=[-1, 0])]
+    for i in range(10):
+        feats.append(_feature(f"P_e{i}", "Pillar", _rect(2 + 3 * i, 1, 2.5 + 3 * i, 1.5)))
+        feats.append(_feature(f"P_w{i}", "Pillar", _rect(2 + 3 * i, 4, 2.5 + 3 * i, 4.5)))
+    for i in range(3):   # across both lanes, more on the west one; and off every lane
+        feats.append(_feature(f"P_x{i}", "Pillar", _rect(5 + 9 * i, 2.8, 5.5 + 9 * i, 3.5)))
+        feats.append(_feature(f"P_off{i}", "Pillar", _rect(5 + 9 * i, 8, 5.5 + 9 * i, 8.5)))
+    m = _write_map(tmp_path / "m.geojson", feats)
+    b = tmp_path / "b.ttl"
+    b.write_text("""@prefix kg: <https://w3id.org/kgcop#> .
+@prefix : <https://w3id.org/kgcop/app/> .
+:SA_pillar a kg:SemanticAnnotation ; kg:SA_type kg:Pillar ; kg:displaceable false .
+:SB_front kg:execute_EB kg:EB_avoid ; kg:intention_type kg:Safety ; kg:EB_parameter_value ( 0.3 0.5 ) ;
+    kg:description_geometry_BA [ kg:transformation_query kg:SQ_AreaInDirection ;
+        kg:execute_transformation_on :SA_pillar ; kg:transformation_parameter_value ( "against_lane_direction" 1.0 0.6 ) ] .
+""")
+    knowledge = compile_sources([m, b])
+
+    def run():
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            bas = bm_module.BehaviorMap(knowledge).generate()
+        return bas, sorted(str(w.message) for w in caught)
+
+    calls: list = []
+    grouped = bm_module.BehaviorMap._evaluate_token_batch
+    monkeypatch.setattr(bm_module.BehaviorMap, "_evaluate_token_batch",
+                        lambda self, plan, sas: calls.append(grouped(self, plan, sas)) or calls[-1])
+    batch, batch_warnings = run()
+    assert len(calls) == 1 and calls[0][0] is not None      # the array path ran, no fallback
+    monkeypatch.setattr(bm_module, "_BATCH", 10 ** 9)   # one SA at a time
+    single, single_warnings = run()
+    assert [a.id for a in batch] == [b.id for b in single] and len(batch) == 23
+    for a, b in zip(batch, single):
+        assert a.to_dict() == b.to_dict(), a.id
+    assert batch_warnings == single_warnings and len(batch_warnings) == 3
+    assert all("P_off" in w for w in batch_warnings)
+    east = next(a for a in batch if a.id == "SB_front/P_e0/0").polygon.bounds
+    west = next(a for a in batch if a.id == "SB_front/P_w0/0").polygon.bounds
+    assert east[2] <= 2.0 + 1e-9 and west[0] >= 2.5 - 1e-9    # in front of the pillar, against each lane
+    across = next(a for a in batch if a.id == "SB_front/P_x0/0").polygon.bounds
+    assert across[0] >= 5.5 - 1e-9                             # on both lanes: the western one has more
+
+
 def test_batch_bas_read_their_ring_when_asked():
     from kgcop.runtime.behavior_area import BehaviorArea
     poly = shapely.Polygon([(0, 0), (2, 0), (2, 1), (0, 1)])

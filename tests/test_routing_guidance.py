@@ -95,3 +95,42 @@ def test_keep_halfplanes_contain_the_area():
     assert np.any(n @ np.array([2.0, 3.0]) > c)
     assert math.isclose(float(np.max(n @ np.array([2.0, 2.25]) - c)), 0.0, abs_tol=1e-9)
     assert Point(2, 1).within(area)
+
+
+def test_the_field_reads_only_the_behavior_areas_that_reach_its_grid(tmp_path, monkeypatch):
+    """On a big map the navigator hands the field only the BAs near its grid (the behavior map's index),
+    not every BA of the map: the field is the same as from all BAs, and its inputs do not grow with the map."""
+    import kgcop
+    from kgcop.runtime.guidance import field_extent
+    from kgcop.runtime.navigation import Navigator
+    from kgcop.tools.synthetic import WAREHOUSE_BEHAVIORS_TTL, first_goal_and_start, make_warehouse
+
+    b = tmp_path / "wh.ttl"
+    b.write_text(WAREHOUSE_BEHAVIORS_TTL)
+    original = Navigator._inputs
+    counts = []
+    for n in (300, 3000):
+        wh = make_warehouse(n, seed=1)
+        m = tmp_path / f"wh{n}.geojson"
+        m.write_text(json.dumps(wh))
+        goal, (x, y, th) = first_goal_and_start(wh)
+        loop = kgcop.assemble([str(m), str(b)], kgcop.RobotDescription(radius=0.3), goal=goal, wall_clock=False)
+        loop.tick(kgcop.RobotState(x=x, y=y, theta=th, stamp=0.0),
+                  kgcop.Perception(stamp=0.0, scan=np.empty((0, 2))), now=0.0)
+        nav, bm = loop.navigator, loop.behavior_map
+        extents = []
+        monkeypatch.setattr(Navigator, "_inputs", lambda self, bm_, now, extent=None, seen=extents:
+                            seen.append(extent) or original(self, bm_, now, extent))
+        nav._refresh_field(bm, nav._lane_graph(bm), x, y, 0.0, force=True)     # as on every tick
+        monkeypatch.undo()
+        assert extents and all(e is not None for e in extents)
+        restricted = nav.field.V.copy()
+        monkeypatch.setattr(Navigator, "_inputs", lambda self, bm_, now, extent=None: original(self, bm_, now))
+        nav._refresh_field(bm, nav._lane_graph(bm), x, y, 0.0, force=True)     # from every BA of the map
+        monkeypatch.undo()
+        assert np.array_equal(nav.field.V, restricted), n
+        region = nav._region(nav._lane_graph(bm), bm)[0]
+        extent = field_extent(region, nav.settings.cell, nav.settings.max_cells).buffer(nav._reach())
+        counts.append((len(bm.bas_near(extent)), len(bm.bas)))
+    (near_small, all_small), (near_big, all_big) = counts
+    assert all_big > 5 * all_small and near_big <= 2 * near_small and near_big < all_big / 10, counts

@@ -588,6 +588,11 @@ class BehaviorMap:
         return self.stats["regenerations"]
 
     @property
+    def injected_bas(self) -> list[BehaviorArea]:
+        """The injected BAs the map holds now (the end of :attr:`bas`), in the order they were injected."""
+        return list(self._injected.values())
+
+    @property
     def injected_ids(self) -> frozenset[str]:
         """The ids of the injected BAs the map holds now (expired ones are dropped at :meth:`tick`)."""
         return frozenset(self._injected)
@@ -770,8 +775,12 @@ class BehaviorMap:
         areas = None   # the TSQ evaluated elsewhere (PostGIS) at a full regeneration, if the evaluator does
         if self.evaluator is not None and self._regenerating and self._node_static.get(id(plan.tree), False):
             areas = self.evaluator.transform(plan, sas, self)
-        if areas is None and len(sas) >= _BATCH and not plan.has_tokens and not spatial.TSQS[plan.tsq].needs_robot:
-            batch = self._evaluate_batch(plan, sas)
+        pre: list[Any] = []   # tokens already resolved per SA by the array path (not resolved, and warned, twice)
+        if areas is None and len(sas) >= _BATCH and not spatial.TSQS[plan.tsq].needs_robot:
+            if plan.has_tokens:
+                batch, pre = self._evaluate_token_batch(plan, sas)
+            else:
+                batch = self._evaluate_batch(plan, sas)
             if batch is not None:
                 return batch
         toward = self._robot_xy() if spatial.TSQS[plan.tsq].needs_robot else None
@@ -779,7 +788,7 @@ class BehaviorMap:
         for i, sa in enumerate(sas):
             tparams, ebvalues = plan.tsq_parameters, plan.eb_parameter_value
             if plan.has_tokens:
-                resolved = self._resolve_tokens(plan, sa)
+                resolved = pre[i] if i < len(pre) else self._resolve_tokens(plan, sa)
                 if resolved is None:
                     continue
                 tparams, ebvalues = resolved
@@ -798,15 +807,71 @@ class BehaviorMap:
                     semantic_behavior=plan.sb, source_sas=(sa.id,)))
         return out
 
-    def _evaluate_batch(self, plan: Plan, sas: spatial.SASet) -> list[BehaviorArea] | None:
-        """:meth:`_evaluate` for an SB whose TSQ needs neither the robot nor a token, on many SAs at once: the
-        TSQ and the decomposition into simple polygons in array operations
+    def _evaluate_token_batch(self, plan: Plan, sas: spatial.SASet
+                              ) -> tuple[list[BehaviorArea] | None, list[Any]]:
+        """:meth:`_evaluate` for an SB whose parameters hold tokens (``against_lane_direction``, ...), on many
+        SAs at once: the tokens resolved per SA (the lanes of all SAs looked up in one STRtree query), the SAs
+        grouped by the values they resolve to (a warehouse's lanes have a handful of directions) and each
+        group evaluated in array operations. The same BAs, in the same order, as one SA at a time; None when
+        the one-by-one path must run (values that cannot be grouped, a group the array path declines), with
+        the resolutions made so far (per SA, None: not resolvable), which that path then uses."""
+        self._prefill_lanes(sas)
+        groups: dict[tuple[Any, Any], list[int]] = {}
+        resolved_of: list[tuple[tuple[Any, ...], tuple[Any, ...]] | None] = []
+        try:
+            for i, sa in enumerate(sas):
+                resolved = self._resolve_tokens(plan, sa)     # warns for an SA it cannot resolve: no BA
+                resolved_of.append(resolved)
+                if resolved is not None:
+                    groups.setdefault(resolved, []).append(i)
+        except TypeError:   # unhashable values: no grouping
+            return None, resolved_of
+        if len(groups) == 1 and len(next(iter(groups.values()))) == len(sas):
+            ((tparams, ebvalues),) = groups
+            return self._evaluate_batch(plan, sas, tparams, ebvalues), resolved_of
+        rows: list[tuple[int, int, BehaviorArea]] = []
+        items = list(sas)
+        for (tparams, ebvalues), idx in groups.items():
+            part = self._evaluate_batch(plan, spatial.SASet(items[i] for i in idx), tparams, ebvalues)
+            if part is None:
+                return None, resolved_of
+            rank = {items[i].id: i for i in idx}
+            rows.extend((rank[ba.source_sas[0]], k, ba) for k, ba in enumerate(part))
+        rows.sort(key=lambda r: (r[0], r[1]))    # SA order; within an SA the pieces keep their order
+        return [ba for _, _, ba in rows], resolved_of
+
+    def _prefill_lanes(self, sas: spatial.SASet) -> None:
+        """The lane (and its direction) of every non-displaceable SA of ``sas`` not yet cached, in one STRtree
+        query: an SA on exactly one lane gets that lane, as :func:`~kgcop.runtime.spatial.lane_of` would give
+        it; SAs on several lanes or none are left to :meth:`_lane_of_sa`. Skipped while a lane moves."""
+        lane_cls = _KG + "Lane"
+        if self.store.displaceable_by_class(lane_cls):
+            return
+        todo = [sa for sa in sas if not sa.displaceable and sa.id not in self._lane_cache]
+        lanes = self.store.static_by_class(lane_cls)
+        if len(todo) < _BATCH or not lanes:
+            return
+        tree = shapely.STRtree(lanes.geoms)
+        which, lane_index = tree.query(np.array([sa.geometry for sa in todo], dtype=object), predicate="intersects")
+        counts = np.bincount(which, minlength=len(todo))
+        first = np.full(len(todo), -1, dtype=np.int64)
+        first[which[::-1]] = lane_index[::-1]         # some lane of each SA (the only one where counts == 1)
+        for k in np.flatnonzero(counts == 1).tolist():
+            self._lane_cache[todo[k].id] = self._lane_direction(lanes[int(first[k])])
+
+    def _evaluate_batch(self, plan: Plan, sas: spatial.SASet, tparams: tuple[Any, ...] | None = None,
+                        ebvalues: tuple[Any, ...] | None = None) -> list[BehaviorArea] | None:
+        """:meth:`_evaluate` for an SB whose TSQ needs no robot, on many SAs at once, with the TSQ parameters
+        ``tparams`` and EB values ``ebvalues`` (default the plan's; tokens resolved by the caller): the TSQ
+        and the decomposition into simple polygons in array operations
         (:func:`kgcop.runtime.spatial.apply_tsq_many`), the rings of all BAs read and checked in one go. The
         same BAs (ids, order, coordinates) as one SA at a time; None when something needs the one-by-one path
         to report it (a GEOS error, a non-finite vertex)."""
+        tparams = plan.tsq_parameters if tparams is None else tparams
+        ebvalues = plan.eb_parameter_value if ebvalues is None else ebvalues
         checked: list[bool] = []
         try:
-            pieces, owner = spatial.apply_tsq_many(plan.tsq, sas.geoms, plan.tsq_parameters, checked=checked)
+            pieces, owner = spatial.apply_tsq_many(plan.tsq, sas.geoms, tparams, checked=checked)
         except (shapely.errors.GEOSException, ValueError, FloatingPointError, OverflowError):
             return None
         if not pieces:
@@ -829,7 +894,7 @@ class BehaviorMap:
             ks = (np.arange(len(own)) - run_start).tolist()
             ids = [f"{prefix}{sid}/{k}" for sid, k in zip(sids, ks)]
         fields = {"EB_type": plan.eb_type, "EB_parameter_type": plan.eb_parameter_type,
-                  "EB_parameter_value": plan.eb_parameter_value, "intention_type": plan.intention,
+                  "EB_parameter_value": ebvalues, "intention_type": plan.intention,
                   "remove_at_every_loop": plan.continuous, "semantic_behavior": plan.sb}
         return BehaviorArea.many_checked(fields, ids, pieces, list(zip(sids)))
 
@@ -885,6 +950,11 @@ class BehaviorMap:
         lane = spatial.lane_of(geometry, self.store.query(geometry, "intersects", cls=_KG + "Lane"))
         if lane is None:
             return None, None
+        return self._lane_direction(lane)
+
+    @staticmethod
+    def _lane_direction(lane: spatial.SA) -> tuple[str | None, tuple[float, float] | None]:
+        """``(lane id, its direction as a unit vector or None)``."""
         d = lane.annotations.get("direction")
         if d is None:
             return lane.id, None

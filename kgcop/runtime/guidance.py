@@ -122,6 +122,22 @@ def principal_angle(geom: BaseGeometry) -> float:
     return math.atan2(e[1], e[0])
 
 
+def field_extent(region: BaseGeometry, h: float, max_cells: int, margin: float = 1.0) -> Polygon:
+    """The area the grid of :func:`build_field` over ``region`` covers (the same orientation, cell size raised
+    as it raises it for ``max_cells``, one more cell on every side): what lies outside cannot change the
+    field, so a caller may leave out the areas that do not reach it (big maps)."""
+    angle = principal_angle(region)
+    grid = GridFrame.covering(region, h, angle, margin)
+    if grid.nx * grid.ny > max_cells:
+        h = h * math.sqrt(grid.nx * grid.ny / max_cells) * 1.01
+        grid = GridFrame.covering(region, h, angle, margin)
+    c, s = math.cos(angle), math.sin(angle)
+    (ox, oy), w, d = grid.origin, (grid.nx + 1) * grid.h, (grid.ny + 1) * grid.h
+    u0, v0 = -grid.h, -grid.h
+    corners = [(ox + u * c - v * s, oy + u * s + v * c) for u, v in ((u0, v0), (w, v0), (w, d), (u0, d))]
+    return Polygon(corners)
+
+
 # ------------------------------------------------------------------------------------------------ solver
 class _Lines:
     """Prefix sums of the edge costs along one family of grid lines (rows, columns or a diagonal), in

@@ -52,7 +52,14 @@ import shapely
 from shapely.geometry import Point
 from shapely.geometry.base import BaseGeometry
 
-from kgcop.runtime.guidance import Guidance, GuidanceField, arrival_region, build_field, keep_halfplanes
+from kgcop.runtime.guidance import (
+    Guidance,
+    GuidanceField,
+    arrival_region,
+    build_field,
+    field_extent,
+    keep_halfplanes,
+)
 from kgcop.runtime.routing import Lane, LaneGraph, NoRoute, Route
 
 _KG = "https://w3id.org/kgcop#"
@@ -399,17 +406,29 @@ class Navigator:
         rank = {name: i for i, name in enumerate(prio)}
         return rank.get(intention, len(prio)) <= rank.get(drive_intention, len(prio))
 
-    def _inputs(self, bm: Any, now: float) -> tuple[list, list, list, list]:
+    def _reach(self) -> float:
+        """How far (m) from the field's grid a BA can still change it: the footprint and clearance round
+        no-enter areas, the avoid hinge's offset, the speed zones' reach."""
+        st = self.settings
+        offset = st.avoid_offset if st.avoid_offset is not None else self.radius + 0.3
+        return self.radius + st.clearance + max(offset, st.speed_zone_reach) + 0.01
+
+    def _inputs(self, bm: Any, now: float, extent: BaseGeometry | None = None) -> tuple[list, list, list, list]:
         """(no-enter areas, avoid hinges (area, offset, kappa), speed zones (area, m/s), unknown obstacles
         seen for ``obstacle_persistence`` s) for the field, from the behavior map's BAs. The first list
-        holds the areas of map SAs and injected BAs only; obstacles are the last list."""
+        holds the areas of map SAs and injected BAs only; obstacles are the last list. ``extent``: only
+        the BAs that intersect it (the field's grid grown by :meth:`_reach`: nothing else can change the
+        field), found through the behavior map's index, so that a big map costs no more than a small one."""
         st = self.settings
         blocked, costly, zones, obstacles = [], [], [], []
         spec = bm.knowledge.control     # what BAs of an EB type do, from the functions of its EB control
         keep_out, drive = spec.keep_out_types, spec.drive_types
         avoid, limited = spec.eb_types_with("AvoidArea"), spec.speed_limited_types
-        all_bas = bm.bas
-        drive_intentions = {ba.intention_type for ba in all_bas if ba.EB_type in drive}
+        all_bas = bm.bas if extent is None else bm.bas_near(extent)
+        # the intention of the drive areas, of the whole map (one drive SB with BAs, or injected drive areas)
+        drive_intentions = {bm.plans[sid].intention for sid in bm.plans
+                            if bm.plans[sid].eb_type in drive and bm.bas_of(sid)}
+        drive_intentions |= {ba.intention_type for ba in bm.injected_bas if ba.EB_type in drive}
         drive_intention = drive_intentions.pop() if len(drive_intentions) == 1 else "Progress"
         offset = st.avoid_offset if st.avoid_offset is not None else self.radius + 0.3
         seen_obstacles = set()
@@ -471,7 +490,8 @@ class Navigator:
         lane_cost = [(outside, st.outside_lane_factor)] if st.outside_lane_factor > 1.0 and not outside.is_empty \
             else []
         target = arrival_region(goal_geom, self.radius)
-        blocked, hinges, zones, obstacles = self._inputs(bm, now)
+        extent = field_extent(area, st.cell, st.max_cells).buffer(self._reach(), join_style="mitre")
+        blocked, hinges, zones, obstacles = self._inputs(bm, now, extent)
 
         def build(extra: list) -> GuidanceField:
             return build_field(area, target, v_max=self.v_max, radius=self.radius, blocked=[*blocked, *extra],

@@ -806,8 +806,12 @@ class SpatialStore:
             self._static_tree = (STRtree([sa.geometry for sa in static]), static)
         tree, static = self._static_tree
         found = [static[i] for i in tree.query(geometry, predicate=predicate)]
-        for sa in self._sas.values():
-            if sa.displaceable and _PREDICATE_FN[predicate](geometry, sa.geometry):
+        # the displaceable SAs (of the class, through its index): a scan of all SAs would make every query
+        # cost O(map), e.g. a lane lookup per pillar at regeneration
+        moving = (self._sas[i] for i in self._moving_by_class.get(cls, ())) if cls is not None else \
+            (sa for sa in self._sas.values() if sa.displaceable)
+        for sa in moving:
+            if _PREDICATE_FN[predicate](geometry, sa.geometry):
                 found.append(sa)
         if cls is not None:
             found = [sa for sa in found if cls in sa.classes]

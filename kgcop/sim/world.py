@@ -319,6 +319,7 @@ class World:
         self.dt = float(dt)
         self._obstacles: list[Obstacle] = []
         self._humans: list[ScriptedHuman] = []
+        self._ids: set[str] = set()   # of obstacles and humans: a map of 100,000 bodies is added in O(n)
         self.geometry_version = 0
         self._t_base = float(t0)
         self._k = 0
@@ -345,8 +346,9 @@ class World:
         return tuple(self._humans)
 
     def _check_new_id(self, id_: str) -> None:
-        if any(o.id == id_ for o in self._obstacles) or any(h.id == id_ for h in self._humans):
+        if id_ in self._ids:
             raise ValueError(f"the world already has a body with id {id_!r}")
+        self._ids.add(id_)
 
     def add_obstacle(self, obstacle: Obstacle) -> None:
         """Add a static obstacle (ids are unique across obstacles and humans)."""
@@ -359,6 +361,7 @@ class World:
         for i, o in enumerate(self._obstacles):
             if o.id == obstacle_id:
                 del self._obstacles[i]
+                self._ids.discard(obstacle_id)
                 self.geometry_version += 1
                 return
         raise KeyError(obstacle_id)
