@@ -274,10 +274,12 @@ def test_seed_874154859088322227():
 def test_seed_8097249277241011746():
     """Before (generator 2, found on campaign seed 3 with ``cop`` undone): doorway, Table 1, Safety first,
     with an injected no-enter area (Safety) and an injected drive area (NoDamage), both in the robot
-    frame: 19 ticks in an unknown box, entering its SB13 area at 18.9 s. With the fix it reaches its goal.
+    frame: 19 ticks in an unknown box, entering its SB13 area at 18.9 s. With the fix it reached its goal
+    (before the navigator); with the navigator's route it now stands against the injected no-enter area
+    and says so. The regression is the entry: ``check`` asserts none.
     Fixed by: ``cop``."""
     rec = check(8097249277241011746, version=V2)
-    assert rec["outcome"] == "goal", rec["reason"]
+    assert rec["outcome"] in ("goal", "standstill") and rec["reason"], rec["reason"]
 
 
 def test_seed_36565207762664373():
