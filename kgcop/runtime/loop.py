@@ -486,12 +486,17 @@ class ControlLoop:
             return pts
         margin = self.settings.classification_margin
         bm = self.behavior_map
-        key = bm.generation   # the BAs of non-continuous SBs change only when the map regenerates
+        # the static no-enter BAs that can explain a point: those within the margin of the scan's bounding
+        # box (the behavior map's index), so that the cost does not grow with the map; their union is kept
+        # while the map does not regenerate (the BAs of non-continuous SBs change only then) and the same
+        # BAs are near
+        reach = shapely.box(*pts.min(axis=0), *pts.max(axis=0)).buffer(margin + 1e-6, join_style="mitre")
+        keep_out = self.controller.spec.keep_out_types
+        static = [ba for ba in bm.bas_near(reach) if ba.EB_type in keep_out and ba.semantic_behavior is not None
+                  and not bm.is_continuous(ba.semantic_behavior)]
+        key = (bm.generation, tuple(ba.id for ba in static))
         if key != self._noenter_cache_key:
             self._noenter_cache_key = key
-            keep_out = self.controller.spec.keep_out_types
-            static = [ba for ba in bm.bas if ba.EB_type in keep_out and ba.semantic_behavior is not None
-                      and not bm.is_continuous(ba.semantic_behavior)]
             if static:
                 union = shapely.union_all([b.polygon.buffer(margin, quad_segs=2) for b in static])
                 shapely.prepare(union)

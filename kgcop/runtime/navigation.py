@@ -161,6 +161,7 @@ class Navigator:
         self.field: GuidanceField | None = None
         self._graph: LaneGraph | None = None
         self._graph_key: Any = None
+        self._graph_version: Any = None
         self._waypoints: list[str] = []
         self._field_time = -math.inf
         self._obstacle_since: dict[str, float] = {}
@@ -291,6 +292,10 @@ class Navigator:
     # -- lanes and routes ------------------------------------------------------------------------------
     def _lane_graph(self, bm: Any) -> LaneGraph | None:
         classes = bm.drive_classes()
+        version = (id(bm.store), bm.store.static_version, tuple(classes))
+        if version == self._graph_version:   # no static SA changed: the same lanes (O(1) per tick)
+            return self._graph
+        self._graph_version = version
         lanes = [sa for cls in classes for sa in bm.store.static_by_class(cls)
                  if not sa.annotations.get("route_waypoint")]
         key = tuple(sorted((sa.id, id(sa.geometry)) for sa in lanes))

@@ -126,6 +126,8 @@ class LaneGraph:
         ids = sorted(self.lanes)
         polys = [self.lanes[i].polygon for i in ids]
         tree = shapely.STRtree(polys) if polys else None
+        #: lane ids in index order and an STRtree over their polygons, for the queries (big maps)
+        self._ids, self._tree = ids, tree
         for ia, a_id in enumerate(ids):
             a = self.lanes[a_id].polygon
             for ib in (tree.query(a.buffer(touch_tolerance)) if tree is not None else []):
@@ -155,13 +157,19 @@ class LaneGraph:
         return Portal(pid, a_id, b_id, poly, width, touching=True)
 
     # -- queries
+    def _near(self, geometry: BaseGeometry) -> list[Lane]:
+        """The lanes whose bounding box meets ``geometry``'s (the STRtree; the callers test exactly)."""
+        if self._tree is None:
+            return []
+        return [self.lanes[self._ids[i]] for i in sorted(self._tree.query(geometry).tolist())]
+
     def lanes_at(self, x: float, y: float, radius: float | None = None) -> list[str]:
         """Lanes the footprint of ``radius`` (m, default the graph's) at (x, y) overlaps, those that
         contain the centre first, then by overlap."""
         r = self.radius if radius is None else radius
         disc = Point(x, y).buffer(max(r, 1e-6), quad_segs=8)
         scored = []
-        for ln in self.lanes.values():
+        for ln in self._near(disc):
             if ln.polygon.intersects(disc):
                 scored.append((0 if ln.polygon.covers(Point(x, y)) else 1, -ln.polygon.intersection(disc).area, ln.id))
         return [i for *_, i in sorted(scored)]
@@ -170,7 +178,7 @@ class LaneGraph:
         """Lanes that ``region`` (e.g. a goal) overlaps with an area above ``min_area`` (m²), or (for a
         region without area) that cover a point of it; by overlap, largest first."""
         out = []
-        for ln in self.lanes.values():
+        for ln in self._near(region):
             if not ln.polygon.intersects(region):
                 continue
             a = ln.polygon.intersection(region).area
