@@ -5,8 +5,8 @@
 Starts a throwaway PostgreSQL + PostGIS server (:class:`kgcop.store.cluster.LocalCluster`, Unix socket) and
 measures, on the synthetic warehouse of :func:`kgcop.tools.synthetic.make_warehouse` and the paper's map:
 
-1. **push** — ``kgcop map push`` of the warehouse (loading the GeoJSON through RDF as every command does,
-   then the database part alone) and start from the database (:func:`kgcop.store.compile_with_store`: SB
+1. **push** — ``kgcop map push`` of the warehouse (reading the GeoJSON map as every command does, then the
+   database part alone) and start from the database (:func:`kgcop.store.compile_with_store`: SB
    files compiled, SAs read from the table) against start from the files;
 2. **regeneration** — a full regeneration of the behavior map in process against through PostGIS (TSQs in
    shapely, and in PostGIS), the three interleaved, median of 7, with the time spent in the database;
