@@ -7,7 +7,10 @@ polygon (metres, map frame) and its properties are the paper's BA fields (``EB_t
 ``EB_parameter_type``, ``EB_parameter_value`` in SI, ``intention_type``, ``coordinates_x``,
 ``coordinates_y``, ``remove_at_every_loop``) plus ``semantic_behavior``, ``source_sas`` and ``id``.
 ``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
-destination. Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
+destination. With ``--out BM.ttl`` (or ``.jsonld``, ``.nt``, ``.rdf``, ``.n3``) the behavior map is written
+as RDF (any other extension: GeoJSON): each BA a ``kg:BehaviorArea`` with its paper fields, a GeoSPARQL
+``geo:asWKT`` geometry and PROV links to its SB and SAs (:mod:`kgcop.knowledge.rdf_out`,
+docs/analysis.md). Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
 """
 from __future__ import annotations
 
@@ -54,7 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot-radius", type=_radius, default=0.3, metavar="R",
                         help="robot footprint radius in metres (default 0.3)")
     parser.add_argument("--goal", metavar="ID", help="id of the Goal SA that is the current destination")
-    parser.add_argument("--out", required=True, metavar="BM.geojson", help="where to write the behavior map")
+    parser.add_argument("--out", required=True, metavar="BM.geojson",
+                        help="where to write the behavior map; the format follows the extension: RDF for .ttl, "
+                             ".jsonld, .nt, .rdf, .n3, GeoJSON for anything else (.geojson)")
     parser.add_argument("--png", metavar="BM.png", help="also draw the semantic map and the BAs into a PNG")
 
 
@@ -81,13 +86,21 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(f"kgcop behavior-map: warning: {note}", file=sys.stderr)
 
-    doc = bas_to_geojson(bas)
-    doc = {"type": "FeatureCollection", "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
-           "destination": bm.destination, "features": doc["features"]}
+    from kgcop.knowledge.rdf_out import FORMATS
     out = Path(args.out)
+    rdf = out.suffix.lower() in FORMATS
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+        if rdf:  # --- behavior map as RDF (issue 15) ---
+            from kgcop.knowledge.rdf_out import write_behavior_map
+            write_behavior_map(out, bas, bm.knowledge, files=files, destination=bm.destination,
+                               robot=args.robot)
+        else:
+            doc = bas_to_geojson(bas)
+            doc = {"type": "FeatureCollection",
+                   "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
+                   "destination": bm.destination, "features": doc["features"]}
+            out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         if args.png:
             from kgcop.plot import save_behavior_map_png
             title = ", ".join(Path(m).name for m in args.maps) + f": {len(bas)} behavior areas"
