@@ -24,6 +24,12 @@
 
 Priority is a sequence of intention names, highest first. An intention that is not listed ranks below all
 listed ones (and ties with other unlisted intentions).
+
+**Fates** (for explanations, not for control): ``generate_cop(..., explain=True)`` also records, per input
+term, what lines 7-9 did with it as a :class:`Fate` — kept; dismissed by which higher-intention terms;
+replaced by which constraint; merged with which duplicate or more restrictive constraint. The COP itself is
+the same with or without it. Every COP keeps references to its input terms (:attr:`COP.inputs`), so
+:meth:`COP.explained` can recompute the fates of a COP made on the per-tick path, which never pays for them.
 """
 from __future__ import annotations
 
@@ -76,6 +82,41 @@ register_merge_rule("SpeedLimitRot", merge_most_restrictive)
 register_merge_rule("NoEnterArea", merge_distinct, across_intentions=True)
 
 
+@dataclass(frozen=True, eq=False)
+class Fate:
+    """What Algorithm 3 did with one term (§4.2.5).
+
+    ``kind`` is ``"objective"``, ``"constraint"`` or ``"replacement"`` (a constraint added at line 8 for a
+    dismissed objective, which is then ``origin``). ``fate`` is ``"kept"``, ``"dismissed"`` (line 7 for an
+    objective: a higher-intention objective of the same input type; line 9 for a constraint: a
+    higher-intention constraint of the same function_id), ``"replaced"`` (a dismissed objective whose
+    replacement constraint is ``replacement``) or ``"merged"`` (line 9: a constraint of the winning
+    intention folded into ``by`` — an exact duplicate, or a less restrictive speed limit). ``by`` holds the
+    terms that won against it; ``line`` the line of Algorithm 3 that decided.
+    """
+
+    term: Term
+    kind: str
+    fate: str
+    line: int
+    by: tuple[Term, ...] = ()
+    replacement: Term | None = None
+    origin: Term | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-serialisable: the term, its fate, and the winners / replacement / origin by source BA."""
+        def ref(t: Term) -> dict[str, Any]:
+            return {"function_id": t.function_id, "intention_type": t.intention_type, "source_ba": t.source_ba,
+                    "parameter_value": t.to_dict()["parameter_value"]}
+        d: dict[str, Any] = {"kind": self.kind, "fate": self.fate, "line": self.line, "term": self.term.to_dict(),
+                             "by": [ref(t) for t in self.by]}
+        if self.replacement is not None:
+            d["replacement"] = ref(self.replacement)
+        if self.origin is not None:
+            d["origin"] = ref(self.origin)
+        return d
+
+
 @dataclass(frozen=True)
 class COP:
     """The constraint-based optimisation problem of Eq. 1, as a plain value.
@@ -83,6 +124,8 @@ class COP:
     ``objectives`` are the kept input-specific objectives f_i, ``constraints`` the resolved constraints,
     ``priority`` the intention order used (highest first). ``dismissed`` lists the dismissed objectives
     f_i,dis (informative; they are not part of the problem), ``relevant_bas`` the ids of the relevant BAs.
+    ``fates`` is filled by ``generate_cop(..., explain=True)`` only (see :class:`Fate`); ``inputs`` holds the
+    objectives and constraints Algorithm 3 started from (line 5), for :meth:`explained`.
     """
 
     objectives: tuple[Term, ...]
@@ -90,6 +133,15 @@ class COP:
     priority: tuple[str, ...]
     dismissed: tuple[Term, ...] = ()
     relevant_bas: tuple[str, ...] = field(default=())
+    fates: tuple[Fate, ...] = field(default=(), compare=False, repr=False)
+    inputs: tuple[tuple[Term, ...], tuple[Term, ...]] | None = field(default=None, compare=False, repr=False)
+
+    def explained(self) -> COP:
+        """This COP with :attr:`fates` (recomputed from :attr:`inputs`; the same objectives and constraints).
+        A COP that was not made by :func:`generate_cop` has no inputs: it is returned as is."""
+        if self.fates or self.inputs is None:
+            return self
+        return generate_cop(*self.inputs, self.priority, self.relevant_bas, explain=True)
 
     @property
     def function_ids(self) -> tuple[str, ...]:
@@ -104,6 +156,7 @@ class COP:
             "objectives": [t.to_dict() for t in self.objectives],
             "constraints": [t.to_dict() for t in self.constraints],
             "dismissed_objectives": [t.to_dict() for t in self.dismissed],
+            **({"fates": [f.to_dict() for f in self.fates]} if self.fates else {}),
         }
 
     def __str__(self) -> str:
@@ -142,12 +195,14 @@ def replacement_constraint(objective: Term) -> Term | None:
 
 
 def generate_cop(objectives: Iterable[Term], constraints: Iterable[Term], priority: Sequence[str],
-                 relevant_bas: Sequence[str] = ()) -> COP:
-    """Algorithm 3, lines 7-9, on the terms of the relevant BAs; see the module docstring for the rules."""
+                 relevant_bas: Sequence[str] = (), *, explain: bool = False) -> COP:
+    """Algorithm 3, lines 7-9, on the terms of the relevant BAs; see the module docstring for the rules.
+    ``explain=True`` also records the :class:`Fate` of every term (``COP.fates``)."""
     priority = tuple(priority)
     r = rank(priority)
     objectives = list(objectives)
     constraints = list(constraints)
+    inputs = (tuple(objectives), tuple(constraints))
 
     # line 7: per input type keep the objectives of the highest intention priority
     best: dict[str, int] = {}
@@ -161,21 +216,57 @@ def generate_cop(objectives: Iterable[Term], constraints: Iterable[Term], priori
         else:
             dismissed.append(o)
     # line 8: replacement constraints of the dismissed objectives
+    replaced: dict[int, Term] = {}
     for o in dismissed:
         c = replacement_constraint(o)
         if c is not None:
             constraints.append(c)
+            replaced[id(o)] = c
     # line 9: per function_id keep the highest intention, then merge duplicates safely
     groups: dict[str, list[Term]] = {}
     for c in constraints:
         groups.setdefault(c.function_id, []).append(c)
     resolved: list[Term] = []
+    winners_of: dict[str, list[Term]] = {}
     for fid, group in groups.items():
         top = min(r(c.intention_type) for c in group)
         winners = group if fid in _ACROSS_INTENTIONS else [c for c in group if r(c.intention_type) == top]
+        winners_of[fid] = winners
         resolved.extend(_MERGE_RULES.get(fid, merge_distinct)(winners))
+    fates = _fates(objectives, kept, replaced, constraints, winners_of, resolved) if explain else ()
     return COP(objectives=tuple(kept), constraints=tuple(resolved), priority=priority,
-               dismissed=tuple(dismissed), relevant_bas=tuple(relevant_bas))
+               dismissed=tuple(dismissed), relevant_bas=tuple(relevant_bas), fates=fates, inputs=inputs)
+
+
+def _fates(objectives: list[Term], kept: list[Term], replaced: dict[int, Term], constraints: list[Term],
+           winners_of: dict[str, list[Term]], resolved: list[Term]) -> tuple[Fate, ...]:
+    """The :class:`Fate` of every term of one run of lines 7-9 (objectives first, then constraints with the
+    replacement constraints last, each in input order)."""
+    kept_ids = {id(o) for o in kept}
+    origin = {id(c): o for o in objectives if (c := replaced.get(id(o))) is not None}
+    out: list[Fate] = []
+    for o in objectives:
+        if id(o) in kept_ids:
+            out.append(Fate(o, "objective", "kept", 7))
+            continue
+        by = tuple(k for k in kept if k.input_type == o.input_type)
+        rep = replaced.get(id(o))
+        out.append(Fate(o, "objective", "replaced" if rep is not None else "dismissed", 8 if rep is not None else 7,
+                        by=by, replacement=rep))
+    resolved_ids = {id(c) for c in resolved}
+    for c in constraints:
+        kind = "replacement" if id(c) in origin else "constraint"
+        fid = c.function_id
+        survivors = tuple(k for k in resolved if k.function_id == fid)
+        if id(c) in resolved_ids:
+            fate, by = "kept", ()
+        elif all(w is not c for w in winners_of[fid]):
+            fate, by = "dismissed", survivors
+        else:
+            same = tuple(k for k in survivors if k.key() == c.key())
+            fate, by = "merged", same or survivors
+        out.append(Fate(c, kind, fate, 9, by=by, origin=origin.get(id(c))))
+    return tuple(out)
 
 
 def build_cop(bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry, lookahead_region: BaseGeometry,
