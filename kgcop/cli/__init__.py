@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "demo": ("kgcop.cli.demo", "run the paper's experiments on the bundled data"),
     "bench": ("kgcop.cli.bench", "benchmark the control loop and its stages"),
     "campaign": ("kgcop.cli.campaign", "randomized closed-loop safety campaign"),
+    "analyze": ("kgcop.cli.analyze", "where does this composition of behaviors work? (sampled poses, deadlocks)"),
     "explain": ("kgcop.cli.explain", "why this command? the chain from behavior areas through Algorithm 3"),
 }
 
