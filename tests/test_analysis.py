@@ -142,8 +142,8 @@ def test_conflicts_name_the_sbs_and_who_wins_for_both_priority_orders(tmp_path):
     safety = analyze(files, goal="G1", priority="NoDamage,CompleteTask,Safety,Progress",
                      settings=AnalysisSettings(resolution=0.5, headings=(0.0,), stride=1))
     texts = [c["text"] for c in safety.conflicts]
-    assert "SB_drive's AlignDirection (Progress) is dismissed and replaced (by its replacement constraint) " \
-           "because of SB_pillar's AvoidArea (Safety)" in texts
+    assert "SB_drive's AlignDirection (Progress) is dismissed by SB_pillar's AvoidArea (Safety) and replaced by " \
+           "MaxAngleDiff" in texts
     assert "SB_drive's SpeedLimitTrans (Progress) is dismissed by SB_pillar's SpeedLimitTrans (Safety)" in texts
     c = next(c for c in safety.conflicts if c["loser"]["function_id"] == "AlignDirection")
     x0, _, x1, _ = c["where"]["bbox"]
@@ -156,7 +156,7 @@ def test_conflicts_name_the_sbs_and_who_wins_for_both_priority_orders(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------------ consistency
-CHECKED = PREFIX + DRIVE_ON.format(target="lane_robot") + """
+CHECKED = PREFIX + DRIVE_ON.format(target="lane_robot") + PILLAR_AVOID + """
 :SA_fa kg:SA_type kg:FunctionalArea ; kg:displaceable false .
 :fa_in_lanes kg:filter_SQ kg:Intersects ; kg:first_argument :SA_fa ; kg:second_argument :SA_lane .
 :SB_tables rdfs:label "avoid tables in lanes" ; kg:execute_EB kg:EB_avoid ; kg:intention_type kg:Safety ;
@@ -179,6 +179,7 @@ def test_consistency_checks_without_a_solver(tmp_path):
     m = MapBuilder()
     m.lane("L1", rect(0, 0, 8, 2.5), direction=(1, 0)).goal("G1", rect(6, 0, 7.5, 2.5)).goal("G9", rect(3, 5, 4, 6))
     m.add("M1", "StopMarking", rect(3, 0, 3.4, 2.5)).functional_area("FA1", rect(3, 4, 5, 5))
+    m.pillar("P1", rect(5.0, 1.0, 5.4, 1.4))        # inside the lane: its avoid areas leave a way round
     m.walls_around(rect(0, 0, 8, 2.5))
     files = write(tmp_path, m, CHECKED)
     a = analyze(files, goal="G1", settings=AnalysisSettings(resolution=0.5, headings=(0.0,), stride=1))
@@ -189,6 +190,7 @@ def test_consistency_checks_without_a_solver(tmp_path):
                for m in by["SB never yields a BA"])
     assert any("SB_thin_stop" in m and "cannot contain the footprint" in m for m in by["stop area narrower than the robot"])
     assert any("SB_slow" in m and "spans the whole width of lane L1" in m for m in by["avoid area spans a lane"])
+    assert not any("SB_pillar" in m for m in by["avoid area spans a lane"])
     assert any("SB_slow" in m and "0 m/s" in m for m in by["speed limit trap"])
     assert any("point opposite ways" in m for m in by["opposing drive directions"])
     assert any("goal G9" in m for m in by["goal no lane reaches"])

@@ -28,10 +28,11 @@ module measures them on a given map before the robot moves (``kgcop analyze``):
 Cost: the behavior map is generated once per *signature* — the relations of the footprint to the SAs the
 robot-dependent SBs filter on (and, for ``toward_destination``, the side of the destination it is on) —
 since the BAs cannot differ between two poses with the same signature. The MPC solves dominate: with
-``stride`` > 1 they run first on a coarse lattice of every ``stride``-th cell; a block between four lattice
-cells is filled in from them only when the four agree on every heading's class and every cell of the block
-has the same relevant SBs and COP shape, and is solved cell by cell otherwise (``stride=1``: every sample
-is solved). ``workers`` > 1 shares both passes among forked processes.
+``stride`` > 1 (a power of two) they run first on a coarse lattice of every ``stride``-th cell, then by
+quadtree refinement: a block whose four corners agree on every heading's class and whose cells all have
+the corners' COP shape (the SBs of the relevant BAs, the kinds of the kept terms) is filled in from them;
+any other block is split in four and the new corners are solved, down to single cells (``stride=1``: every
+sample is solved). ``workers`` > 1 shares both passes among forked processes.
 
 Units: m, rad (headings in degrees on the command line); the map frame.
 """
@@ -102,7 +103,8 @@ class AnalysisSettings:
                   (len(self.headings) >= 1 and all(math.isfinite(h) for h in self.headings),
                    "give at least one finite heading"),
                   (self.progress_min > 0, "progress_min must be > 0 m"), (self.zero_eps > 0, "zero_eps must be > 0"),
-                  (self.stride >= 1, "stride must be >= 1"), (self.workers >= 1, "workers must be >= 1"))
+                  (self.stride >= 1 and self.stride & (self.stride - 1) == 0,
+                   "stride must be a power of two (1, 2, 4, 8, ...)"), (self.workers >= 1, "workers must be >= 1"))
         for ok, msg in checks:
             if not ok:
                 raise InvalidInput(msg, node="analysis settings")
@@ -313,8 +315,9 @@ class Sampler:
             for w in f.by:
                 winner = sb_of.get(w.source_ba or "", "?")
                 if winner != loser:
+                    fate = f"replaced:{f.replacement.function_id}" if f.replacement is not None else f.fate
                     conflicts.append((winner, w.function_id, w.intention_type, loser, f.term.function_id,
-                                      f.term.intention_type, f.fate))
+                                      f.term.intention_type, fate))
         shape = (sbs, tuple(sorted({(t.function_id, t.intention_type, sb_of.get(t.source_ba or "", ""))
                                     for t in (*cop.objectives, *cop.constraints)})))
         dirs = tuple(_directions(relevant, spec.drive_types))
@@ -774,33 +777,55 @@ def _solve_adaptive(runner: _Runner, need: list[int], infos: dict[int, CellInfo]
 
     if s <= 1:
         return need_set, set(), run(sorted(need_set), "MPC solves")
-    lattice = sorted(i for i in need_set if (i // nx) % s == 0 and (i % nx) % s == 0)
-    n = run(lattice, "MPC solves (lattice)")
-    solved = set(lattice)
+    # quadtree refinement: solve the corners of blocks of size s; a block whose corners agree (classes of
+    # every heading, COP shape) and whose positions all have that shape is filled in; any other block is
+    # split in four, the new corners solved, and so on down to single positions
+    solved = {i for i in need_set if (i // nx) % s == 0 and (i % nx) % s == 0}
+    n = run(sorted(solved), f"MPC solves (stride {s})")
     inferred: set[int] = set()
-    refine: set[int] = set()
-    blocks: dict[tuple[int, int], list[int]] = {}
-    for i in need_set - solved:
-        r, c = divmod(i, nx)
-        blocks.setdefault((r // s, c // s), []).append(i)
-    for (br, bc), members in blocks.items():
-        corners = [(br + dr) * s * nx + (bc + dc) * s for dr in (0, 1) for dc in (0, 1)]
-        ok = all(k in solved for k in corners)
-        if ok:
-            ref = classes[corners[0]]
-            shape = infos[corners[0]].shape
-            ok = all(classes[k] == ref and infos[k].shape == shape for k in corners) and \
-                all(infos[i].shape == shape for i in members)
-        if ok:
-            for i in members:
-                classes[i] = list(ref)
-                for h in range(len(heads)):
-                    causes[(i, h)] = causes.get((corners[0], h), "")
-                inferred.add(i)
-        else:
-            refine.update(members)
-    n += run(sorted(refine), "MPC solves (refine)")
-    return solved | refine, inferred, n
+    blocks = {((i // nx) // s * s, (i % nx) // s * s) for i in need_set - solved}
+    size = s
+    while blocks:
+        split: set[tuple[int, int]] = set()
+        for r0, c0 in blocks:
+            members = [r * nx + c for r in range(r0, r0 + size) for c in range(c0, c0 + size)
+                       if r * nx + c in need_set and r * nx + c not in solved and r * nx + c not in inferred]
+            if not members:
+                continue
+            corners = [(r0 + dr) * nx + c0 + dc if c0 + dc < nx else -1 for dr in (0, size) for dc in (0, size)]
+            ok = all(k in solved for k in corners)
+            if ok:
+                ref, shape = classes[corners[0]], infos[corners[0]].shape
+                ok = all(classes[k] == ref and infos[k].shape == shape for k in corners) and \
+                    all(infos[i].shape == shape for i in members)
+            if ok:
+                for i in members:
+                    classes[i] = list(ref)
+                    for h in range(len(heads)):
+                        causes[(i, h)] = causes.get((corners[0], h), "")
+                    inferred.add(i)
+            else:
+                split.add((r0, c0))
+        size //= 2
+        if not split:
+            break
+        if size == 0:   # cannot happen with a power-of-two stride; solve what is left
+            rest = sorted(i for i in need_set if i not in solved and i not in inferred)
+            n += run(rest, "MPC solves (rest)")
+            solved.update(rest)
+            break
+        new = set()
+        blocks = set()
+        for r0, c0 in split:
+            for dr in (0, size, 2 * size):
+                for dc in (0, size, 2 * size):
+                    k = (r0 + dr) * nx + c0 + dc
+                    if c0 + dc < nx and k in need_set and k not in solved and k not in inferred:
+                        new.add(k)
+            blocks |= {(r0 + a, c0 + b) for a in (0, size) for b in (0, size)}
+        n += run(sorted(new), f"MPC solves (stride {size})")
+        solved |= new
+    return solved, inferred, n
 
 
 # --------------------------------------------------------------------------------------------------------
@@ -829,9 +854,14 @@ def _components(cells: Iterable[int], nx: int) -> list[list[int]]:
 
 
 def _cell_polygon(a: Analysis, cells: Sequence[int]) -> BaseGeometry:
+    """The union of the cells' squares (edges from the grid indices, so neighbours share them exactly)."""
     r = a.settings.resolution
-    boxes = [box(a.cells[i][0] - r / 2, a.cells[i][1] - r / 2, a.cells[i][0] + r / 2, a.cells[i][1] + r / 2)
-             for i in cells]
+    ox, oy = a.origin
+    nx = a.shape[1]
+    boxes = []
+    for i in cells:
+        row, col = divmod(i, nx)
+        boxes.append(box(ox + col * r, oy + row * r, ox + (col + 1) * r, oy + (row + 1) * r))
     try:
         geom = shapely.coverage_union_all(boxes)
     except (AttributeError, shapely.errors.GEOSException):
@@ -870,11 +900,12 @@ def _conflicts(a: Analysis) -> list[dict[str, Any]]:
     for (wsb, wfid, wint, lsb, lfid, lint, fate), cells in sorted(acc.items(), key=lambda kv: -len(kv[1])):
         xy = np.array([a.cells[i] for i in cells])
         mid = cells[len(cells) // 2]
-        verb = {"dismissed": "dismissed by", "replaced": "dismissed and replaced (by its replacement constraint) "
-                "because of", "merged": "merged into"}.get(fate, fate)
+        fate, _, rep = fate.partition(":")
+        verb = "merged into" if fate == "merged" else "dismissed by"
+        text = f"{lsb}'s {lfid} ({lint}) is {verb} {wsb}'s {wfid} ({wint})" + (f" and replaced by {rep}" if rep else "")
         out.append({"winner": {"sb": wsb, "function_id": wfid, "intention": wint},
                     "loser": {"sb": lsb, "function_id": lfid, "intention": lint}, "fate": fate,
-                    "text": f"{lsb}'s {lfid} ({lint}) is {verb} {wsb}'s {wfid} ({wint})",
+                    **({"replacement": rep} if rep else {}), "text": text,
                     "where": {"positions": len(cells), "area_m2": round(len(cells) * res * res, 4),
                               "bbox": [round(float(v), 3) for v in (*xy.min(axis=0) - res / 2, *xy.max(axis=0) + res / 2)],
                               "example": [round(v, 3) for v in a.cells[mid]]}})

@@ -115,8 +115,12 @@ def _relation(fsq: str) -> str:
     return {"Contains": "contains a", "ContainedIn": "lies in a", "Intersects": "intersects a"}.get(fsq, fsq)
 
 
-def _polygons(g: BaseGeometry) -> list[Polygon]:
-    return spatial.simple_polygons(g) if not g.is_empty else []
+def _pieces(g: BaseGeometry) -> list[Polygon]:
+    """The connected parts of an areal geometry (holes kept: a pillar inside a lane does not cut it)."""
+    if g.is_empty:
+        return []
+    parts = getattr(g, "geoms", [g])
+    return [p for p in parts if isinstance(p, Polygon)]
 
 
 def _direction(b: BehaviorArea) -> tuple[float, float] | None:
@@ -220,7 +224,7 @@ def check_consistency(knowledge: Knowledge, analysis: Any, sig_bas: Mapping[Any,
         for lane in lanes:
             if not lane.geometry.intersects(b.polygon):
                 continue
-            pieces = [p for p in _polygons(lane.geometry.difference(area)) if p.area > foot]
+            pieces = [p for p in _pieces(lane.geometry.difference(area)) if p.area > foot]
             if len(pieces) < 2:
                 continue
             if keep_out:
