@@ -226,3 +226,16 @@ def test_workers_and_the_lattice_give_the_same_classes(tmp_path):
     full = analyze(files, goal="G1", settings=AnalysisSettings(resolution=0.25, headings=(0.0,), stride=1))
     agree = np.mean([lattice.classes[i] == full.classes[i] for i in full.classes])
     assert agree >= 0.98 and lattice.solves < full.solves and lattice.inferred
+
+
+def test_without_a_goal_the_routes_are_not_analysed(tmp_path, capsys):
+    m = MapBuilder()
+    m.lane("L1", rect(0, 0, 6, 2.5), direction=(1, 0)).walls_around(rect(0, 0, 6, 2.5))
+    drive = DRIVE_ON.format(target="lane_robot").replace('"toward_destination"', "( 1 0 )")
+    files = write(tmp_path, m, PREFIX + drive)
+    rc = main(["analyze", "--map", files[0], "--behaviors", files[1], "--resolution", "0.5", "--headings", "0",
+               "--workers", "1", "--format", "json", "--out", str(tmp_path / "out")])
+    doc = json.loads(capsys.readouterr().out)
+    assert rc == 0 and doc["goal"] is None and doc["composability"] > 0.9
+    assert any(f["check"] == "goal" and "no goal" in f["message"] for f in doc["findings"])
+    assert any("SB_goal" in f["message"] and "no goal is the destination" in f["message"] for f in doc["findings"])

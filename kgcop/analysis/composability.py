@@ -30,7 +30,7 @@ robot-dependent SBs filter on (and, for ``toward_destination``, the side of the 
 since the BAs cannot differ between two poses with the same signature. The MPC solves dominate: with
 ``stride`` > 1 (a power of two) they run first on a coarse lattice of every ``stride``-th cell, then by
 quadtree refinement: a block whose four corners agree on every heading's class and whose cells all have
-the corners' COP shape (the SBs of the relevant BAs, the kinds of the kept terms) is filled in from them;
+the corners' COP shape (the function ids, intentions and SBs of the kept terms) is filled in from them;
 any other block is split in four and the new corners are solved, down to single cells (``stride=1``: every
 sample is solved). ``workers`` > 1 shares both passes among forked processes.
 
@@ -119,7 +119,7 @@ class CellInfo:
 
     code: int                               # a class code, _NEEDS_SOLVE or _BLOCKED
     cause: str = ""
-    shape: tuple[Any, ...] = ()             # relevant SBs and the COP's kept terms: equal shape, same COP kind
+    shape: tuple[Any, ...] = ()             # the COP's kept (function_id, intention, SB): equal shape, same kind
     directions: tuple[tuple[float, float], ...] = ()
     sbs: tuple[str, ...] = ()               # SBs of the relevant BAs
     conflicts: tuple[tuple[str, ...], ...] = ()
@@ -168,7 +168,7 @@ class Sampler:
                         (isinstance(first, SALeaf) and any(sa.id == first.sa_id for sa in knowledge.sas)):
                     moving[sid] = plan
                 # else: its first argument has no SA in the map (humans, laser points): it yields nothing
-            elif robot_leaf:
+            elif robot_leaf or plan.has_tokens:     # toward_destination depends on where the robot is
                 dep[sid] = plan
                 sig_classes |= {x.cls for x in lv if isinstance(x, ClassLeaf) and robot_cls not in vocab.closure(x.cls)}
                 sig_ids |= {x.sa_id for x in lv if isinstance(x, SALeaf)}
@@ -318,8 +318,9 @@ class Sampler:
                     fate = f"replaced:{f.replacement.function_id}" if f.replacement is not None else f.fate
                     conflicts.append((winner, w.function_id, w.intention_type, loser, f.term.function_id,
                                       f.term.intention_type, fate))
-        shape = (sbs, tuple(sorted({(t.function_id, t.intention_type, sb_of.get(t.source_ba or "", ""))
-                                    for t in (*cop.objectives, *cop.constraints)})))
+        # the COP's kind: which functions of which intention and SB it keeps (not how many, not where)
+        shape = tuple(sorted({(t.function_id, t.intention_type, sb_of.get(t.source_ba or "", ""))
+                              for t in (*cop.objectives, *cop.constraints)}))
         dirs = tuple(_directions(relevant, spec.drive_types))
         base = CellInfo(_NEEDS_SOLVE, shape=shape, directions=dirs, sbs=sbs,
                         conflicts=tuple(sorted(set(conflicts))), signature=sig)

@@ -62,7 +62,7 @@ def _xy(g: BaseGeometry) -> str:
     return f"({p.x:.2f}, {p.y:.2f})"
 
 
-def _why_empty(plan: Any, knowledge: Knowledge) -> tuple[str, str]:
+def _why_empty(plan: Any, knowledge: Knowledge, analysis_goal: str | None = None) -> tuple[str, str]:
     """(severity, reason) for an SB that yielded no BA at any sampled pose."""
     static = [sa for sa in knowledge.sas if not sa.displaceable]
     robot = KG + "Robot"
@@ -80,7 +80,9 @@ def _why_empty(plan: Any, knowledge: Knowledge) -> tuple[str, str]:
             if robot in vocab.closure(node.cls):
                 return None
             out = [sa for sa in static if node.cls in sa.classes]
-            if not out and not any(node.cls in sa.classes for sa in knowledge.sas):
+            if not out and node.cls == KG + "Destination" and analysis_goal is None:
+                missing.append("no goal is the destination (give --goal)")
+            elif not out and not any(node.cls in sa.classes for sa in knowledge.sas):
                 missing.append(f"the map has no SA of class {_local(node.cls)}")
             return out
         if isinstance(node, SALeaf):
@@ -145,7 +147,7 @@ def check_consistency(knowledge: Knowledge, analysis: Any, sig_bas: Mapping[Any,
         if sid in seen:
             continue
         plan = knowledge.plans[sid]
-        sev, why = _why_empty(plan, knowledge)
+        sev, why = _why_empty(plan, knowledge, analysis.goal)
         out.append({"severity": sev, "check": "SB never yields a BA", "sbs": [sid],
                     "message": f"{sid} yields no behavior area on this map at any sampled pose: {why}",
                     "fix": "" if sev == "info" else "check its filter and the map's SA classes "

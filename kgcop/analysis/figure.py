@@ -23,6 +23,8 @@ from kgcop.runtime.behavior_area import BehaviorArea
 
 __all__ = ["CLASS_STYLES", "save_analysis_png"]
 
+_ROBOT = "https://w3id.org/kgcop#Robot"
+
 #: non-progress class -> (label, edge colour, hatch)
 CLASS_STYLES: dict[str, tuple[str, str, str]] = {
     "zero_input": ("zero input", "#000000", "xxx"),
@@ -81,7 +83,9 @@ def save_analysis_png(path: str | Path, analysis: Any, *, title: str | None = No
             continue
         seen.add(key)
         drawn.append(_without_direction(b) if b.EB_type == "drive" else b)
-    draw_behavior_map(ax, analysis.sas or [], drawn, title=title, labels=True, legend=True)
+    # the map's own robot SA is not drawn: the analysis places the robot at every position
+    sas = [sa for sa in (analysis.sas or []) if _ROBOT not in sa.classes]
+    draw_behavior_map(ax, sas, drawn, title=title, labels=len(sas) <= 150, legend=True)   # ids clutter big maps
     _direction_field(ax, analysis)
     leg = ax.get_legend()
     old = list(leg.legend_handles) if leg is not None else []
