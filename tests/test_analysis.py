@@ -214,6 +214,10 @@ def test_analyze_errors_are_clear(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         main([*base, "--resolution", "-1"])
     assert exc.value.code == 2
+    capsys.readouterr()
+    (tmp_path / "a_file").write_text("")
+    assert main(["analyze", "--map", files[0], "--behaviors", files[1], "--out", str(tmp_path / "a_file")]) == 2
+    assert "is a file, not a folder" in capsys.readouterr().err     # refused before any sample is solved
 
 
 @pytest.mark.slow

@@ -27,6 +27,7 @@ QUICK_RUNS = 50
 QUICK_SEED = 7
 
 
+@pytest.mark.slow
 def test_quick_campaign_keeps_every_invariant(tmp_path, capsys):
     """The quick profile through the CLI. Without wall-clock limits (inherited by the forked workers) the
     figures do not depend on the machine's load; the deadline and the solver's time limit are tested in
@@ -50,6 +51,8 @@ def test_quick_campaign_keeps_every_invariant(tmp_path, capsys):
     assert s["goals_reached"] >= QUICK_RUNS // 10, "the robots should reach goals, not only stand"
     for f in s["failing_runs"]:
         assert {"seed", "outcome", "reason"} <= set(f)
+    # every run is listed with its case seed, so a stuck one can be exported with --case SEED
+    assert [r["seed"] for r in s["run_list"]] == [campaign.case_seed(QUICK_SEED, i) for i in range(QUICK_RUNS)]
     assert "goals reached" in table and "collisions" in table
     assert code == (0 if not s["failing_runs"] else 1)
 
@@ -108,6 +111,7 @@ def test_exported_case_loads_as_a_scenario(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------ the driver
+@pytest.mark.slow
 def test_the_campaign_driver_is_the_simulate_runner_tick_for_tick():
     import json as _json
 

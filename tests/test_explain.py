@@ -161,7 +161,11 @@ def test_kgcop_explain_on_the_paper_map(capsys):
 def test_kgcop_explain_errors_are_clear(capsys):
     assert main(["explain", "--map", LAB, "--behaviors", TABLE1, "--robot", "1,2"]) == 1
     err = capsys.readouterr().err
-    assert "--robot '1,2' is not X,Y,THETA" in err and "Traceback" not in err
+    assert "'1,2' is not X,Y,THETA" in err and "Traceback" not in err
+    assert main(["explain", "--map", LAB, "--behaviors", TABLE1, "--robot", "1,2,nan"]) == 1
+    assert "'nan' is not a finite number" in capsys.readouterr().err
+    assert main(["explain", "--map", LAB, "--behaviors", TABLE1, "--robot", "1,2,0", "--radius", "-1"]) == 1
+    assert "--radius, --v-max or --omega-max is out of range" in capsys.readouterr().err
     assert main(["explain", "--map", LAB, "--behaviors", TABLE1, "--robot", "1,2,0", "--goal", "G9"]) == 1
     assert "G9" in capsys.readouterr().err
     assert main(["explain", "--map", "/nonexistent.geojson", "--behaviors", TABLE1, "--robot", "1,2,0"]) == 2
@@ -188,3 +192,47 @@ def test_simulate_explain_writes_one_line_per_tick(tmp_path):
         assert {b["id"] for b in d["relevant_bas"]} == set(row.split(",")[8].split(";"))
         assert all(t["fate"] in ("kept", "dismissed", "replaced", "merged")
                    for t in d["list_objectives"] + d["list_constraints"])
+
+
+def _two_robot_scenario(tmp_path):
+    """Two robots on a 12 m corridor lane, 1 s of simulated time."""
+    from kgcop.testing import MapBuilder, rect
+    corridor = rect(0, 0, 12, 3.0)
+    (MapBuilder().lane("L1", corridor).goal("G_east", rect(10, 0, 11.8, 3.0)).walls_around(corridor)
+     .write(tmp_path / "corridor.geojson"))
+    for name in ("paper_table1.ttl", "fleet.ttl"):
+        shutil.copy(DATA / "behaviors" / name, tmp_path / name)
+    path = tmp_path / "fleet.yaml"
+    path.write_text(yaml.safe_dump({
+        "name": "two robots", "map": "corridor.geojson", "behaviors": ["paper_table1.ttl", "fleet.ttl"],
+        "behavior_subset": ["SB_1", "SB_2", "SB_9", "SB_12", "SB_fleet_slow", "SB_fleet_keep_clear"],
+        "priority": ["NoDamage", "CompleteTask", "Safety", "Progress"], "duration": 1.0, "dt": 0.1,
+        "robots": [{"id": "r1", "start": [1.2, 1.5, 0.0], "radius": 0.3, "limits": [1.0, 1.5], "goals": ["G_east"]},
+                   {"id": "r2", "start": [3.0, 1.5, 0.0], "radius": 0.3, "limits": [1.0, 1.5], "goals": ["G_east"]}]}))
+    return path
+
+
+def test_simulate_explain_on_a_fleet_writes_one_file_per_robot(tmp_path, capsys):
+    path = _two_robot_scenario(tmp_path)
+    out = tmp_path / "run"
+    assert main(["simulate", str(path), "--out", str(out), "--explain", "--no-progress"]) == 0
+    for rid in ("r1", "r2"):
+        lines = (out / rid / "explain.jsonl").read_text().splitlines()
+        rows = (out / rid / "trajectory.csv").read_text().splitlines()[1:]
+        assert len(lines) == len(rows) == 10
+        first = json.loads(lines[0])
+        assert first["tick"] == 0
+        # each robot's own chain: r1 has r2 ahead of it, within the fleet SBs' reach
+        sbs = {b["semantic_behavior"] for b in first["relevant_bas"]}
+        assert "SB_2" in sbs
+    r1 = [json.loads(line) for line in (out / "r1" / "explain.jsonl").read_text().splitlines()]
+    assert any((b["semantic_behavior"] or "").startswith("SB_fleet") for d in r1 for b in d["relevant_bas"])
+    assert str(out / "r2" / "explain.jsonl") in capsys.readouterr().out
+
+
+def test_simulate_explain_refuses_loops_in_other_processes(tmp_path, capsys):
+    path = _two_robot_scenario(tmp_path)
+    rc = main(["simulate", str(path), "--out", str(tmp_path / "run"), "--explain", "--processes", "--no-progress"])
+    err = capsys.readouterr().err
+    assert rc != 0 and "--explain" in err and "--processes" in err and "Traceback" not in err
+    assert not (tmp_path / "run" / "r1" / "explain.jsonl").exists()

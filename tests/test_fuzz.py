@@ -37,11 +37,13 @@ from hypothesis import strategies as st
 
 import kgcop.knowledge.validate  # noqa: F401  (RDF libraries load their plugins before any file guard)
 from kgcop import resources
-from kgcop.assemble import compile_sources
+from kgcop.assembly import compile_sources
 from kgcop.cli import main
 from kgcop.errors import KgcopError
 from kgcop.sim.runner import build_loop
 from kgcop.sim.scenario import load_scenario
+
+pytestmark = pytest.mark.slow
 
 DATA = resources.data_dir()
 RDF_SEEDS = sorted(p for p in DATA.rglob("*") if p.suffix in (".ttl", ".jsonld", ".geojson"))
@@ -270,16 +272,18 @@ def check_scenario(path: Path) -> int:
 
 @pytest.fixture
 def scenario_tree(tmp_path: Path) -> Path:
-    """scenarios/ next to maps/ and behaviors/ holding copies of the bundled files the seeds name."""
+    """scenarios/ holding maps/ and behaviors/ with copies of the bundled files the seeds name (a scenario
+    reads its own folder only: the seeds' ../maps/ become maps/, see :func:`_scenario_seeds`)."""
     for rel in ("maps/paper_lab.geojson", "behaviors/paper_table1.ttl"):
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(DATA / rel, tmp_path / rel)
-    (tmp_path / "scenarios").mkdir()
+        (tmp_path / "scenarios" / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(DATA / rel, tmp_path / "scenarios" / rel)
     return tmp_path
 
 
 def _scenario_seeds() -> list[tuple[str, bytes]]:
-    return [(p.name, p.read_bytes()) for p in SCENARIO_SEEDS] + [("rich.yaml", RICH_SCENARIO.encode())]
+    seeds = [(p.name, p.read_bytes()) for p in SCENARIO_SEEDS] + [("rich.yaml", RICH_SCENARIO.encode())]
+    return [(name, data.replace(b"../maps/", b"maps/").replace(b"../behaviors/", b"behaviors/"))
+            for name, data in seeds]
 
 
 def test_seeds_are_valid(scenario_tree):

@@ -10,7 +10,7 @@ from rdflib import BNode, Graph
 from rdflib.namespace import RDF
 from shapely.geometry import Point
 
-from kgcop.assemble import build_behavior_map
+from kgcop.assembly import build_behavior_map
 from kgcop.cli import main
 from kgcop.errors import InvalidInput
 from kgcop.knowledge import compile_knowledge, load_application

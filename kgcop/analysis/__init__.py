@@ -8,7 +8,7 @@
 * :mod:`kgcop.analysis.consistency` — semantic consistency checks that need no solver.
 
 The explanation is runtime-side (no RDF library); the composability analysis loads the application through
-:mod:`kgcop.assemble` and so uses the knowledge layer, like every command.
+:mod:`kgcop.assembly` and so uses the knowledge layer, like every command.
 """
 from __future__ import annotations
 

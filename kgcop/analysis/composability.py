@@ -53,7 +53,7 @@ import shapely
 from shapely.geometry import Point, Polygon, box
 from shapely.geometry.base import BaseGeometry
 
-from kgcop.assemble import RobotDescription, build_controller, compile_sources, default_priority
+from kgcop.assembly import RobotDescription, build_controller, compile_sources, default_priority
 from kgcop.errors import InvalidInput
 from kgcop.runtime import spatial
 from kgcop.runtime.behavior_area import BehaviorArea

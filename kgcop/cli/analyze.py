@@ -21,41 +21,38 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
 
-from kgcop.errors import InvalidInput, KgcopError
+from kgcop.cli import _args
+from kgcop.errors import InvalidInput, KgcopError, printable
 
 
 def _positive(text: str) -> float:
     try:
-        v = float(text)
-    except ValueError:
-        v = float("nan")
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive number")
+        v = _args.number(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"{printable(text)!r} is not a positive number")
     return v
 
 
 def _count(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        v = 0
+    v = int(text) if text.strip().isascii() and text.strip().isdigit() else 0
     if v < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive whole number")
+        raise argparse.ArgumentTypeError(f"{printable(text)!r} is not a positive whole number")
     return v
 
 
 def _headings(text: str) -> tuple[float, ...]:
     try:
-        vals = tuple(float(t) for t in text.split(","))
+        vals = tuple(_args.number(t) for t in text.split(","))
     except ValueError:
         vals = ()
-    if not vals or not all(math.isfinite(v) for v in vals):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a list of headings in degrees, e.g. 0,45,-45")
+    if not vals or not all(abs(v) <= 360 for v in vals):
+        raise argparse.ArgumentTypeError(f"{printable(text)!r} is not a list of headings in degrees, e.g. 0,45,-45")
     return vals
 
 
@@ -94,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     """Analyse, write the outputs, print the summary; return the exit code."""
     from kgcop.analysis.composability import AnalysisSettings, analyze, default_workers, terminal_progress
     from kgcop.analysis.figure import save_analysis_png
-    from kgcop.assemble import RobotDescription
+    from kgcop.assembly import RobotDescription
     from kgcop.jsonout import finite
 
     files = [*args.maps, *args.behaviors]
@@ -103,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
     robot = RobotDescription(radius=args.robot_radius, v_max=args.v_max, omega_max=args.omega_max,
                              kinematics=args.kinematics)
     show = sys.stderr.isatty() and not args.no_progress
+    _args.check_output_dir(args.out, "--out")     # before the analysis, not after it
     try:
         out = args.out
         out.mkdir(parents=True, exist_ok=True)
@@ -133,24 +131,28 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         print(json.dumps(doc, indent=2, allow_nan=False))
         return a.exit_code
+
+    def say(text: str) -> None:     # names and messages come from the user's files
+        print(printable(text))
+
     c = a.counts
     took = time.perf_counter() - started
-    print(f"kgcop analyze: {names}; goal {a.goal or '(none)'}; priority {' > '.join(a.priority)}")
-    print(f"  {len(a.classes)} positions x {len(settings.headings)} headings = {a.samples} samples at "
-          f"{settings.resolution:g} m in {took:.1f} s ({a.solves} MPC solves, {len(a.inferred)} positions filled "
-          f"in from the lattice, {a.signatures} behavior maps, {settings.workers} worker(s))")
-    print(f"  composability {a.composability:.3f}: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in c.items()))
+    say(f"kgcop analyze: {names}; goal {a.goal or '(none)'}; priority {' > '.join(a.priority)}")
+    say(f"  {len(a.classes)} positions x {len(settings.headings)} headings = {a.samples} samples at "
+        f"{settings.resolution:g} m in {took:.1f} s ({a.solves} MPC solves, {len(a.inferred)} positions filled "
+        f"in from the lattice, {a.signatures} behavior maps, {settings.workers} worker(s))")
+    say(f"  composability {a.composability:.3f}: " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in c.items()))
     if a.regions:
-        print(f"  {len(a.regions)} non-progress region(s), largest first:")
+        say(f"  {len(a.regions)} non-progress region(s), largest first:")
         for r in a.regions[:8]:
-            print(f"    {r.id}: {r.area:.2f} m² at {tuple(round(v, 2) for v in r.polygon.representative_point().coords[0])}"
-                  f" - {r.cause or r.cls}")
+            say(f"    {r.id}: {r.area:.2f} m² at {tuple(round(v, 2) for v in r.polygon.representative_point().coords[0])}"
+                f" - {r.cause or r.cls}")
     if a.conflicts:
-        print(f"  {len(a.conflicts)} conflict(s) between SBs, most widespread first:")
+        say(f"  {len(a.conflicts)} conflict(s) between SBs, most widespread first:")
         for cf in a.conflicts[:6]:
-            print(f"    {cf['text']} ({cf['where']['area_m2']:.1f} m², e.g. at {tuple(cf['where']['example'])})")
+            say(f"    {cf['text']} ({cf['where']['area_m2']:.1f} m², e.g. at {tuple(cf['where']['example'])})")
     order = {"error": 0, "warning": 1, "info": 2}
     for f in sorted(a.findings, key=lambda f: order.get(f["severity"], 3)):
-        print(f"  {f['severity']}: {f['message']}" + (f"\n    fix: {f['fix']}" if f.get("fix") else ""))
-    print(f"  wrote {out / 'analysis.json'}, {out / 'regions.geojson'}, {out / 'analysis.png'}")
+        say(f"  {f['severity']}: {f['message']}" + (f"\n    fix: {f['fix']}" if f.get("fix") else ""))
+    say(f"  wrote {out / 'analysis.json'}, {out / 'regions.geojson'}, {out / 'analysis.png'}")
     return a.exit_code

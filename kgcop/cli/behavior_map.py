@@ -6,50 +6,72 @@ The output is a GeoJSON FeatureCollection with one Feature per behavior area: it
 polygon (metres, map frame) and its properties are the paper's BA fields (``EB_type``,
 ``EB_parameter_type``, ``EB_parameter_value`` in SI, ``intention_type``, ``coordinates_x``,
 ``coordinates_y``, ``remove_at_every_loop``) plus ``semantic_behavior``, ``source_sas`` and ``id``.
-``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
-destination. With ``--out BM.ttl`` (or ``.jsonld``, ``.nt``, ``.rdf``, ``.n3``) the behavior map is written
-as RDF (any other extension: GeoJSON): each BA a ``kg:BehaviorArea`` with its paper fields, a GeoSPARQL
-``geo:asWKT`` geometry and PROV links to its SB and SAs (:mod:`kgcop.knowledge.rdf_out`,
-docs/analysis.md). Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
+``--crs`` names the projected CRS (metres) the map is in
+(default: the map's own GeoJSON ``crs`` member); it is written as the output's ``crs`` member, so QGIS
+places the behavior map where the map is. ``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
+destination. Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
+
+With ``--out BM.ttl`` (or ``.jsonld``, ``.nt``, ``.rdf``, ``.n3``) the behavior map is written as RDF (any
+other extension: GeoJSON): each BA a ``kg:BehaviorArea`` with its paper fields, a GeoSPARQL ``geo:asWKT``
+geometry and PROV links to its SB and SAs (:mod:`kgcop.knowledge.rdf_out`, docs/analysis.md); ``--crs``
+does not apply to it (the WKT is in map-frame metres).
+
+With ``--db URL`` the SAs come from a PostGIS database (``kgcop map push``) and the static spatial queries
+run there (``docs/postgis.md``); the output is the same as with the map files.
 """
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import warnings
 from collections import Counter
 from pathlib import Path
 
-from kgcop.errors import KgcopError
+from kgcop.cli import _args
+from kgcop.errors import InvalidInput, KgcopError, printable
+
+#: largest robot footprint radius (m) accepted, as in the scenario schema
+MAX_RADIUS = 5.0
 
 
 def _pose(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
     try:
-        values = tuple(float(p) for p in parts)
-    except ValueError:
-        values = ()
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"{text!r} is not X,Y,THETA (three numbers: metres, metres, radians)")
-    return values  # type: ignore[return-value]
+        return _args.pose(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _radius(text: str) -> float:
     try:
-        r = float(text)
+        r = _args.number(text)
     except ValueError:
         r = float("nan")
-    if not (math.isfinite(r) and r > 0):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a positive radius in metres")
+    if not (0 < r <= MAX_RADIUS):
+        raise argparse.ArgumentTypeError(f"{printable(text)!r} is not a radius in metres (0 < r <= {MAX_RADIUS:g})")
     return r
+
+
+def _crs_members(args: argparse.Namespace, bm: object) -> dict:
+    """The output's ``crs`` member (GeoJSON 2008, as GDAL / QGIS read it) and a ``frame`` note (issue 17)."""
+    from kgcop.crs import resolve_crs
+    sas = [sa.geometry.bounds for sa in bm.store if not sa.displaceable and not sa.geometry.is_empty]  # type: ignore[attr-defined]
+    at = None if not sas else ((min(b[0] for b in sas) + max(b[2] for b in sas)) / 2,
+                               (min(b[1] for b in sas) + max(b[3] for b in sas)) / 2)
+    crs = resolve_crs(getattr(args, "crs", None), args.maps or (), at=at)
+    if crs is None:
+        return {"frame": "the map frame of the semantic map (metres, no CRS given)"}
+    return {"crs": crs.geojson_member(), "frame": crs.label}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``kgcop behavior-map``."""
-    parser.add_argument("--map", dest="maps", action="extend", nargs="+", required=True, metavar="MAP",
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--map", dest="maps", action="extend", nargs="+", metavar="MAP",
                         help="semantic map file(s) (.geojson, .ttl or .jsonld)")
+    source.add_argument("--db", metavar="URL", help="read the semantic map from this PostGIS database instead")
+    parser.add_argument("--tsq", choices=("shapely", "postgis"), default="shapely",
+                        help="with --db: where static BufferArea/AroundArea run (default shapely, on the fetched geometry)")
     parser.add_argument("--behaviors", required=True, nargs="+", metavar="FILE",
                         help="semantic behavior files (.ttl or .jsonld)")
     parser.add_argument("--robot", type=_pose, metavar="X,Y,THETA",
@@ -61,22 +83,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where to write the behavior map; the format follows the extension: RDF for .ttl, "
                              ".jsonld, .nt, .rdf, .n3, GeoJSON for anything else (.geojson)")
     parser.add_argument("--png", metavar="BM.png", help="also draw the semantic map and the BAs into a PNG")
+    parser.add_argument("--crs", metavar="CRS", help="projected CRS (metres) the map coordinates are in, e.g. "
+                        "EPSG:25832; written as the output's crs member (default: the map's own crs member)")
 
 
 def run(args: argparse.Namespace) -> int:
     """Build the behavior map and write it; returns the exit code."""
-    from kgcop.assemble import build_behavior_map
+    from kgcop.assembly import build_behavior_map
     from kgcop.runtime.behavior_map import bas_to_geojson
 
-    files = [*args.maps, *args.behaviors]
+    files = [*(args.maps or []), *args.behaviors]
+    _args.check_output_file(Path(args.out), "--out")
+    if args.png:
+        _args.check_output_file(Path(args.png), "--png")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            bm = build_behavior_map(files, robot_radius=args.robot_radius, goal=args.goal)
+            if args.db:   # --- PostGIS store hook (issue 16) ---
+                from kgcop.store.evaluator import PostGISEvaluator
+                from kgcop.store.knowledge import compile_with_store
+                from kgcop.store.postgis import PostGISMap
+                db = PostGISMap(args.db, purpose="kgcop-behavior-map")
+                bm = build_behavior_map(compile_with_store(args.behaviors, db), robot_radius=args.robot_radius)
+                bm.evaluator = PostGISEvaluator(db, tsq=args.tsq)
+            else:
+                bm = build_behavior_map(files, robot_radius=args.robot_radius)
+        except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+            raise exc.locate(files) from None
+        if args.goal:
+            set_goal(bm, args.goal)
+        try:
             if args.robot:
                 bm.set_robot_pose(*args.robot)
             bas = bm.bas
-        except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+        except KgcopError as exc:
             raise exc.locate(files) from None
     notes = list(dict.fromkeys(str(w.message) for w in caught))
     if bm.destination is None:
@@ -84,11 +124,16 @@ def run(args: argparse.Namespace) -> int:
     if bm.robot_id is None:
         notes.append("the map has no robot, so SBs that filter on kg:Robot yield no BA (use --robot X,Y,THETA)")
     for note in notes:
-        print(f"kgcop behavior-map: warning: {note}", file=sys.stderr)
+        print(printable(f"kgcop behavior-map: warning: {note}"), file=sys.stderr)
 
     from kgcop.knowledge.rdf_out import FORMATS
+    if args.db:
+        from kgcop.store.db import redact
+        db.close()
+    source = redact(args.db) if args.db else ", ".join(Path(m).name for m in args.maps)
     out = Path(args.out)
     rdf = out.suffix.lower() in FORMATS
+    crs = {} if rdf else _crs_members(args, bm)     # an unknown --crs fails before anything is written
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         if rdf:  # --- behavior map as RDF (issue 15) ---
@@ -96,14 +141,12 @@ def run(args: argparse.Namespace) -> int:
             write_behavior_map(out, bas, bm.knowledge, files=files, destination=bm.destination,
                                robot=args.robot)
         else:
-            doc = bas_to_geojson(bas)
-            doc = {"type": "FeatureCollection",
-                   "name": "behavior map of " + ", ".join(Path(m).name for m in args.maps),
-                   "destination": bm.destination, "features": doc["features"]}
+            doc = {"type": "FeatureCollection", "name": "behavior map of " + source,
+                   "destination": bm.destination, **crs, "features": bas_to_geojson(bas)["features"]}
             out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         if args.png:
             from kgcop.plot import save_behavior_map_png
-            title = ", ".join(Path(m).name for m in args.maps) + f": {len(bas)} behavior areas"
+            title = source + f": {len(bas)} behavior areas"
             if bm.destination:
                 title += f", destination {bm.destination}"
             Path(args.png).parent.mkdir(parents=True, exist_ok=True)
@@ -113,5 +156,19 @@ def run(args: argparse.Namespace) -> int:
                          fix="choose a writable --out / --png path") from None
     counts = Counter(b.EB_type for b in bas)
     summary = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "none"
-    print(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else ""))
+    print(printable(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else "")))
     return 0
+
+
+def set_goal(bm: object, goal: str) -> None:
+    """Make ``goal`` (from ``--goal``) the destination; an unknown id is an error of the option, not of a file
+    (it used to be "located" in the map file by its text, e.g. at line 2 for ``--goal Feature``)."""
+    from kgcop.runtime.behavior_map import BehaviorMap
+
+    assert isinstance(bm, BehaviorMap)
+    try:
+        bm.set_destination(goal)
+    except InvalidInput as exc:
+        goals = sorted(sa.id for sa in bm.store.static_by_class("https://w3id.org/kgcop#Goal"))
+        raise InvalidInput(f"{goal!r}: {exc.problem.message}", node="--goal",
+                           fix=f"name a Goal of the map: {', '.join(goals) or '(the map has none)'}") from None

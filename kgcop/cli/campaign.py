@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 from kgcop.errors import EXIT_INVALID, EXIT_OK, InvalidInput
@@ -32,6 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="case sizes: full (default) or quick (smaller maps, shorter runs)")
     p.add_argument("--solver", choices=("ipopt", "sqpmethod"), default="ipopt", help="MPC solver (default ipopt)")
     p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    p.add_argument("--robots", type=int, default=1, metavar="N",
+                   help="fleet worlds: N robots per case (each its own loop; 0 robot-robot contacts is an invariant)")
     p.add_argument("--no-wall-clock", action="store_true",
                    help="no per-tick deadline and no solver time limit: totals that do not depend on the "
                         "machine's load (to compare two versions); never how a robot runs")
@@ -53,24 +54,31 @@ def run(args: argparse.Namespace) -> int:
             p = campaign.export_case(campaign.generate_case(s, profile=args.profile), args.export)
             print(f"wrote {p}  (run: kgcop simulate {p} --out <dir>)")
         return EXIT_OK
-    show = not args.no_progress and sys.stderr.isatty()
-    started = time.perf_counter()
+    from kgcop.progress import bar
+    runs_bar = bar(len(args.case) if args.case else args.runs, desc="campaign", unit="run",
+                   enabled=not args.no_progress and sys.stderr.isatty())
 
     def progress(done: int, total: int, rec: dict) -> None:
-        if not show:
-            return
-        rate = done / max(time.perf_counter() - started, 1e-9)
-        left = (total - done) / rate if rate > 0 else 0.0
-        flag = " FAILED" if rec.get("failed") else ""
-        sys.stderr.write(f"\r  {done}/{total} runs, {left / 60:4.1f} min left; last: {rec['kind']} "
-                         f"{rec['outcome']}{flag}          ")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
+        runs_bar.update(1, last=f"{rec['kind']} {rec['outcome']}" + (" FAILED" if rec.get("failed") else ""))
 
+    if not 1 <= args.robots <= 10:
+        raise InvalidInput(f"{args.robots} robots: a fleet case has 1 to 10", node="--robots", fix="e.g. --robots 3")
+    if args.robots > 1:
+        from kgcop.tools import fleet_campaign as F
+        fs = F.run_fleet_campaign(args.runs, args.seed, args.robots, workers=args.workers, profile=args.profile,
+                                  solver=args.solver, wall_clock=not args.no_wall_clock, seeds=args.case,
+                                  progress=progress)
+        print(F.format_table(fs))
+        if args.out is not None:
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            from kgcop import jsonout
+            jsonout.write_json(fs, args.out)
+            print(f"\n  wrote {args.out}")
+        return EXIT_OK if fs["failing_run_count"] == 0 else EXIT_INVALID
     summary = campaign.run_campaign(args.runs, args.seed, workers=args.workers, profile=args.profile,
                                     solver=args.solver, progress=progress, seeds=args.case,
                                     wall_clock=not args.no_wall_clock)
+    runs_bar.close()
     summary["command"] = "kgcop campaign " + " ".join(sys.argv[sys.argv.index("campaign") + 1:]) \
         if "campaign" in sys.argv else "kgcop campaign"
     print(campaign.format_table(summary))

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
-from kgcop.errors import EXIT_OK, InvalidInput, KgcopError
+from kgcop.cli import _args
+from kgcop.errors import EXIT_OK, InvalidInput, KgcopError, printable
 from kgcop.runtime.cop import build_cop
 
 
@@ -38,33 +38,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _pose(text: str) -> tuple[float, float, float]:
-    parts = [p.strip() for p in text.split(",")]
     try:
-        vals = tuple(float(p) for p in parts)
-    except ValueError:
-        vals = ()
-    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise InvalidInput(f"--robot {text!r} is not X,Y,THETA", fix="write e.g. --robot 2.5,11.25,0 "
-                           "(metres, metres, radians)")
-    return vals  # type: ignore[return-value]
+        return _args.pose(text)
+    except ValueError as exc:
+        raise InvalidInput(f"--robot: {exc}", node="--robot",
+                           fix="write e.g. --robot 2.5,11.25,0 (metres, metres, radians)") from None
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the COP for the pose; return the exit code."""
-    from kgcop.assemble import RobotDescription, assemble
+    from kgcop.assembly import RobotDescription, assemble
+    from kgcop.cli.behavior_map import set_goal
+    from kgcop.runtime.mpc import MPCSettings
 
     x, y, theta = _pose(args.robot)
-    if not (args.radius > 0 and args.v_max >= 0 and args.horizon >= 1 and args.dt > 0):
-        raise InvalidInput("--radius and --dt must be positive, --v-max not negative, --horizon >= 1")
-    from kgcop.runtime.mpc import MPCSettings
+    if not (0 < args.radius <= 5 and 0 <= args.v_max <= 20 and 1 <= args.horizon <= 200 and 0.01 <= args.dt <= 1):
+        raise InvalidInput("--radius, --v-max, --horizon or --dt is out of range",
+                           fix="0 < --radius <= 5 m, 0 <= --v-max <= 20 m/s, 1 <= --horizon <= 200, "
+                               "0.01 <= --dt <= 1 s (as in scenario files)")
     loop = assemble([*args.maps, *args.behaviors], RobotDescription(radius=args.radius, v_max=max(args.v_max, 1e-9),
                                                                     dt=args.dt),
-                    priority=args.priority, goal=args.goal, mpc=MPCSettings(horizon=args.horizon))
+                    priority=args.priority, mpc=MPCSettings(horizon=args.horizon))
     bm = loop.behavior_map
+    if args.goal:
+        set_goal(bm, args.goal)
     try:
         bm.set_robot_pose(x, y, theta, args.radius)
         bas = bm.tick(0.0)
-    except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
+    except KgcopError as exc:
         raise exc.locate([*args.maps, *args.behaviors]) from None
     ctl = loop.controller
     regions = ctl.monitor_regions(x, y)
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
                **cop.to_dict()}
         print(json.dumps(out, indent=2))
     else:
-        print(f"robot at ({x:g}, {y:g}, {theta:g} rad), radius {args.radius:g} m, "
-              f"destination {bm.destination or '(none)'}")
-        print(cop)
+        print(printable(f"robot at ({x:g}, {y:g}, {theta:g} rad), radius {args.radius:g} m, "
+                        f"destination {bm.destination or '(none)'}"))
+        print(printable(str(cop)))
     return EXIT_OK

@@ -17,7 +17,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from kgcop.errors import EXIT_OK, InvalidInput, KgcopError
+from kgcop.cli import _args
+from kgcop.errors import EXIT_OK, InvalidInput, KgcopError, printable
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,25 +43,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _pose(text: str) -> tuple[float, float, float]:
-    import math
-    parts = [p.strip() for p in text.split(",")]
     try:
-        vals = tuple(float(p) for p in parts)
-    except ValueError:
-        vals = ()
-    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
-        raise InvalidInput(f"--robot {text!r} is not X,Y,THETA", node="--robot",
-                           fix="write e.g. --robot 2.5,11.25,0 (metres, metres, radians)")
-    return vals  # type: ignore[return-value]
+        return _args.pose(text)
+    except ValueError as exc:
+        raise InvalidInput(f"--robot: {exc}", node="--robot",
+                           fix="write e.g. --robot 2.5,11.25,0 (metres, metres, radians)") from None
 
 
 def run(args: argparse.Namespace) -> int:
     """Explain the command at the pose; return the exit code."""
     from kgcop.analysis.explain import explain_controller
-    from kgcop.assemble import RobotDescription, assemble
+    from kgcop.assembly import RobotDescription, assemble
     from kgcop.knowledge.rdf_out import sb_labels
 
     x, y, theta = _pose(args.robot)
+    if not (0 < args.radius <= 5 and 0 < args.v_max <= 20 and 0 < args.omega_max <= 20):
+        raise InvalidInput("--radius, --v-max or --omega-max is out of range",
+                           fix="0 < --radius <= 5 m, 0 < --v-max <= 20 m/s, 0 < --omega-max <= 20 rad/s "
+                               "(as in scenario files)")
     files = [*args.maps, *args.behaviors]
     robot = RobotDescription(radius=args.radius, v_max=args.v_max, omega_max=args.omega_max,
                              kinematics=args.kinematics)
@@ -80,5 +80,5 @@ def run(args: argparse.Namespace) -> int:
     if args.format == "json":
         print(json.dumps(ex.to_dict(), indent=2, allow_nan=False))
     else:
-        print(ex.to_text())
+        print(printable(ex.to_text()))
     return EXIT_OK

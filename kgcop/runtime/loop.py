@@ -58,7 +58,7 @@ from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.behavior_map import BehaviorMap
 from kgcop.runtime.perception import scan_surfaces
 from kgcop.runtime.safety import Controller
-from kgcop.runtime.state import Command, Perception, RobotState
+from kgcop.runtime.state import Command, DetectedHuman, Perception, RobotState
 
 #: Id of the displaceable SA that holds the unclassified laser points.
 LASER_SA_ID = "unclassified_laserpoints"
@@ -95,6 +95,11 @@ class LoopSettings:
     classification_margin: float = 0.08
     #: keep at most this many unclassified points (nearest to the robot first) per tick
     max_unclassified_points: int = 200
+    #: perception input per tick is bounded: at most this many human detections and laser points are used,
+    #: the nearest to the robot (the rest is dropped and named in ``rejected``), so that a flood of input
+    #: cannot make every tick late
+    max_humans: int = 32
+    max_scan_points: int = 10_000
     #: progress monitor: window (s; 0 disables it), path in it that counts as moving (m; turning counted
     #: as footprint radius x angle), and the gain toward the destination (m) that counts as progress
     progress_window: float = 15.0
@@ -114,6 +119,7 @@ class ControlLoop:
         self.priority = tuple(priority)
         self.settings = settings or LoopSettings()
         self._known_humans: set[str] = set()
+        self._known_robots: set[str] = set()
         self._laser_sa_present = False
         self._last_state_stamp: float | None = None
         self._last_pose: tuple[float, float, float] | None = None
@@ -173,9 +179,14 @@ class ControlLoop:
             self._rejected.append(f"injected BA refused: {exc.problem.message}")
             raise
 
+    def remove_injected(self, ba_id: str) -> None:
+        """Remove the injected BA ``ba_id`` (:meth:`BehaviorMap.remove_injected`)."""
+        self.behavior_map.remove_injected(ba_id)
+
     # --- the tick --------------------------------------------------------------------------------------
     def tick(self, state: RobotState, perception: Perception | None, now: float) -> tuple[Command, TickDiagnostics]:
         """Run one control period at time ``now`` (s) and return the command to apply and diagnostics."""
+        started = self.controller.clock()   # the deadline covers the whole tick, perception included
         diag = TickDiagnostics(t=now, rejected=self._rejected)
         self._rejected = []
         t0 = time.perf_counter()
@@ -202,7 +213,8 @@ class ControlLoop:
             else:
                 self._progress.clear()   # a gap in the history: start the window again
                 self._progress_last = None
-        command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt, regions=regions)
+        command, info = self.controller.step(state, bas, self.priority, now=now, force_stop=doubt, started=started,
+                                             regions=regions)
         diag.relevant_bas = list(info.get("relevant_bas", []))
         diag.function_ids = list(info.get("function_ids", []))
         diag.solver_status = str(info.get("solver_status", ""))
@@ -217,6 +229,7 @@ class ControlLoop:
         """What the map holds, as far as releasing a ``no_progress`` stop is concerned."""
         bm = self.behavior_map
         return (bm.destination, bm.generation, bm.injected_ids, frozenset(self._known_humans),
+                frozenset(self._known_robots),
                 self._laser_sa_present)
 
     def _check_progress(self, state: RobotState, now: float) -> str | None:
@@ -304,9 +317,10 @@ class ControlLoop:
         if perception is None:
             return "no_perception"
         # humans; a known human with an invalid detection keeps its last position
+        humans = self._nearest_humans(perception.humans, state, diag)
         seen = set()
         bodies = []
-        for h in perception.humans:
+        for h in humans:
             sa_id = f"human_{h.id}"
             if not (math.isfinite(h.x) and math.isfinite(h.y) and math.isfinite(h.radius) and h.radius > 0):
                 diag.rejected.append(f"human {h.id}: non-finite or non-positive detection dropped")
@@ -327,12 +341,15 @@ class ControlLoop:
             bm.remove_displaceable(gone)
         self._known_humans = seen
         self._human_bodies = bodies
-        touching = [h.id for h in perception.humans if (h.x, h.y, h.radius) in bodies
+        robot_contact = self._apply_robots(perception, state, diag, bodies)
+        touching = [h.id for h in humans if (h.x, h.y, h.radius) in bodies
                     and math.hypot(h.x - state.x, h.y - state.y) < h.radius + self.radius]
         if touching:
             # a person in contact with the footprint: stop; the laser cannot see past a person that close
             # and the person's comfort zone, which now contains the robot, no longer bounds its way out
             return f"human_contact: {', '.join(touching)} touches the robot"
+        if robot_contact:
+            return f"robot_contact: {', '.join(robot_contact)} touches the robot"
         # laser
         if perception.scan is None or not math.isfinite(perception.stamp) or \
                 now - perception.stamp > self.settings.max_scan_age:
@@ -344,6 +361,12 @@ class ControlLoop:
                 return "laser_dropout: no finite point in the scan"
             diag.rejected.append(f"laser: {int((~finite).sum())} non-finite point(s) dropped")
             pts = pts[finite]
+        n = self.settings.max_scan_points
+        if len(pts) > n:
+            d2 = (pts[:, 0] - state.x) ** 2 + (pts[:, 1] - state.y) ** 2
+            keep = np.sort(np.argpartition(d2, n - 1)[:n])   # the nearest n, still in beam order
+            diag.rejected.append(f"laser: {len(pts) - n} point(s) beyond the {n} nearest dropped")
+            pts = pts[keep]
         unclassified = self._unclassified(pts, state)
         diag.unclassified_points = len(unclassified)
         if len(unclassified):
@@ -357,6 +380,56 @@ class ControlLoop:
             bm.remove_displaceable(LASER_SA_ID)
             self._laser_sa_present = False
         return None
+
+    def _apply_robots(self, perception: Perception, state: RobotState, diag: TickDiagnostics,
+                      bodies: list[tuple[float, float, float]]) -> list[str]:
+        """The other robots of a fleet as ``kg:OtherRobot`` SAs (``other_robot_<id>``; at most
+        ``settings.max_humans``, the nearest, like people); their bodies explain laser points (appended to
+        ``bodies``). Returns the ids of robots whose footprint touches this one's."""
+        bm = self.behavior_map
+        valid = [r for r in perception.robots
+                 if math.isfinite(r.x) and math.isfinite(r.y) and math.isfinite(r.radius) and r.radius > 0]
+        if len(valid) < len(perception.robots):
+            diag.rejected.append(f"robots: {len(perception.robots) - len(valid)} non-finite detection(s) dropped")
+        valid.sort(key=lambda r: (r.x - state.x) ** 2 + (r.y - state.y) ** 2)
+        valid = valid[:self.settings.max_humans]
+        seen: set[str] = set()
+        for r in valid:
+            sa_id = f"other_robot_{r.id}"
+            geom = Point(r.x, r.y).buffer(r.radius, quad_segs=8)
+            seen.add(sa_id)
+            bodies.append((r.x, r.y, r.radius))
+            if sa_id in self._known_robots:
+                bm.update_displaceable(sa_id, geom)
+            else:
+                bm.add_displaceable(sa_id, "OtherRobot", geom)
+                self._known_robots.add(sa_id)
+        for gone in self._known_robots - seen:
+            bm.remove_displaceable(gone)
+        self._known_robots = seen
+        return [r.id for r in valid if math.hypot(r.x - state.x, r.y - state.y) < r.radius + self.radius]
+
+    def _nearest_humans(self, humans: Sequence[DetectedHuman], state: RobotState,
+                        diag: TickDiagnostics) -> Sequence[DetectedHuman]:
+        """At most ``settings.max_humans`` detections, the nearest to the robot (a known person with an
+        invalid detection counts at its last position, an unknown one last); the others are dropped and
+        named in ``diag.rejected``."""
+        n = self.settings.max_humans
+        if len(humans) <= n:
+            return humans
+        store = self.behavior_map.store
+
+        def distance(h: DetectedHuman) -> float:
+            d = math.hypot(h.x - state.x, h.y - state.y)
+            if math.isfinite(d):
+                return d
+            sa_id = f"human_{h.id}"
+            if sa_id in self._known_humans:
+                return float(store.get(sa_id).geometry.distance(Point(state.x, state.y)))
+            return math.inf
+        kept = sorted(humans, key=distance)[:n]
+        diag.rejected.append(f"humans: {len(humans) - n} detection(s) beyond the {n} nearest dropped")
+        return kept
 
     def _unclassified(self, pts: np.ndarray, state: RobotState) -> np.ndarray:
         """Scan points that nothing known explains: not within ``classification_margin`` of a static

@@ -18,10 +18,12 @@ say how to fix it; every problem found is reported at once (``exc.problems`` hol
 Path policy
 -----------
 Paths (``map``, ``behaviors``) must be **relative**; they are resolved against the scenario file's folder,
-symbolic links included, and the resolved file must lie inside the **parent** of that folder. So a layout
-``scenarios/x.yaml`` + ``maps/lab.geojson`` + ``behaviors/sb.ttl`` works with ``../maps/lab.geojson``, while
-``../../etc/x`` or ``/etc/x`` is refused. This keeps a scenario and its data shippable as one folder and keeps
-a scenario from reading arbitrary files.
+symbolic links included, and the resolved file must lie inside **that folder** (or below it), or inside
+kgcop's bundled data (``kgcop/data``, whose scenarios name ``../maps/...``). So a project
+``x.yaml`` + ``maps/lab.geojson`` + ``behaviors/sb.ttl`` works with ``maps/lab.geojson``, while
+``../other_project/map.ttl``, ``../../etc/x`` or ``/etc/x`` is refused. This keeps a scenario and its data
+shippable as one folder and keeps a scenario from reading the files of a neighbouring project (a scenario
+at the top of a temporary folder could otherwise name almost any file on the machine).
 """
 from __future__ import annotations
 
@@ -41,18 +43,32 @@ import yaml
 from shapely.geometry import Polygon
 
 from kgcop.errors import InvalidInput, KgcopError, Problem, UnreadableInput, UnsafeInput
-from kgcop.resources import schema_path
+from kgcop.resources import data_dir, schema_path
 from kgcop.sim.laser import LaserConfig, LaserScanner
 from kgcop.sim.world import KIND_UNKNOWN, Obstacle, ScriptedHuman, World
-from kgcop.units import MAX_COORDINATE
+from kgcop.units import MAX_COORDINATE, MIN_DIRECTION_NORM
 
 #: Largest scenario file read (bytes).
 MAX_SCENARIO_BYTES = 1 << 20
+#: Most control ticks of a run (duration / dt); the schema also bounds dt below (0.01 s) and the number of
+#: behaviors files (64, once each: the same file named twice is read once), humans (50), obstacles (200),
+#: events (1000) and vertices (1000 per polygon or path).
+MAX_TICKS = 100_000
 # positions (m, map frame) are bounded by kgcop.units.MAX_COORDINATE, as map geometry is
 #: Longest integer accepted, in characters: Python cannot convert or print integers of more than 4300
 #: digits, and 100 characters keep every integer within the float range.
 _MAX_INT_CHARS = 100
 _INT_TAG = "tag:yaml.org,2002:int"
+_FLOAT_TAG = "tag:yaml.org,2002:float"
+
+
+def _underflows(text: str) -> bool:
+    """A YAML float such as 1.0e-400 that is not zero as written but zero as a float."""
+    try:
+        value = float(text.replace("_", ""))
+    except ValueError:   # .inf, .nan
+        return False
+    return value == 0.0 and bool(re.match(r"^[^eE]*[1-9]", text))
 MAP_SUFFIXES = (".ttl", ".jsonld", ".json", ".geojson")
 BEHAVIOR_SUFFIXES = (".ttl", ".jsonld", ".json")
 EVENT_ACTIONS = ("add_behavior_area", "set_priority", "set_goal", "remove_behavior_area", "laser_dropout")
@@ -72,6 +88,25 @@ class RobotSpec:
     def limits(self) -> tuple[float, float]:
         """``(v_max, omega_max)`` in m/s and rad/s."""
         return (self.v_max, self.omega_max)
+
+
+@dataclass(frozen=True)
+class StoreSpec:
+    """``store:``: the semantic map is read from the PostGIS database at ``url`` (see ``docs/postgis.md``);
+    ``robot_id`` names this robot in the fleet; ``tsq`` says where static BufferArea/AroundArea run."""
+
+    url: str
+    robot_id: str = "robot"
+    tsq: str = "shapely"
+
+
+@dataclass(frozen=True)
+class FleetMember:
+    """One robot of a fleet scenario (``robots:``): its id, its :class:`RobotSpec` and its goal sequence."""
+
+    id: str
+    robot: RobotSpec
+    goals: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -193,7 +228,8 @@ class Scenario:
 
     name: str
     path: Path
-    map: Path
+    #: the map file; None when the map comes from a database (``store``)
+    map: Path | None
     behaviors: tuple[Path, ...]
     priority: tuple[str, ...]
     robot: RobotSpec
@@ -210,6 +246,15 @@ class Scenario:
     behavior_subset: tuple[str, ...] | None = None
     #: line and column (1-based) of every value in the file, by YAML path
     marks: Mapping[tuple[Any, ...], tuple[int, int]] = field(default_factory=dict, repr=False, compare=False)
+    #: ``store:``: read the map from a PostGIS database (None: from ``map``)
+    store: StoreSpec | None = None
+    #: ``robots:``: the fleet, the first robot being :attr:`robot` with :attr:`goals` (empty: one robot)
+    fleet: tuple[FleetMember, ...] = ()
+
+    @property
+    def members(self) -> tuple[FleetMember, ...]:
+        """Every robot of the run: the fleet, or the one robot (id ``robot``) with the scenario's goals."""
+        return self.fleet or (FleetMember("robot", self.robot, self.goals),)
 
     def located(self, exc: KgcopError, path: Sequence[Any]) -> KgcopError:
         """``exc`` placed at YAML ``path`` of this file (file, path, line and column); returns it."""
@@ -235,10 +280,10 @@ class Scenario:
         tick."""
         return [e for e in self.events if t0 <= e.at < t1]
 
-    def build_world(self, map_obstacles: Iterable[Obstacle] = ()) -> World:
-        """A :class:`World` with the robot, the humans, the scenario's unknown obstacles and ``map_obstacles``
-        (the walls and pillars of the semantic map, converted by the caller)."""
-        r = self.robot
+    def build_world(self, map_obstacles: Iterable[Obstacle] = (), robot: RobotSpec | None = None) -> World:
+        """A :class:`World` with the robot (or ``robot``, a fleet member's), the humans, the scenario's unknown
+        obstacles and ``map_obstacles`` (the walls and pillars of the semantic map, converted by the caller)."""
+        r = self.robot if robot is None else robot
         return World([*map_obstacles, *self.obstacles], self.humans, start=r.start, radius=r.radius,
                      kinematics=r.kinematics, limits=r.limits, dt=self.dt)  # type: ignore[arg-type]
 
@@ -282,6 +327,8 @@ def _walk_marks(node: yaml.Node, path: tuple[Any, ...], marks: Marks, key_marks:
     marks[path] = (node.start_mark.line + 1, node.start_mark.column + 1)
     if isinstance(node, yaml.ScalarNode) and node.tag == _INT_TAG and len(node.value) > _MAX_INT_CHARS:
         long_ints.append((path, node))
+    if isinstance(node, yaml.ScalarNode) and node.tag == _FLOAT_TAG and _underflows(node.value):
+        long_ints.append((path, node))   # reported with the too-long integers: a number that cannot be read
     if isinstance(node, yaml.MappingNode):
         seen: set[Any] = set()
         for k, v in node.value:
@@ -353,7 +400,9 @@ def _read_yaml(path: Path) -> tuple[Any, Marks, Marks]:
         _walk_marks(node, (), marks, key_marks, dups, bad_keys, long_ints)
         if long_ints:
             p, n = long_ints[0]
-            raise InvalidInput(f"a number of {len(n.value)} characters", file=f, node=yaml_path(p),
+            what = (f"the number {n.value} is too small to be represented: it would be read as 0"
+                    if n.tag == _FLOAT_TAG else f"a number of {len(n.value)} characters")
+            raise InvalidInput(what, file=f, node=yaml_path(p),
                                line=n.start_mark.line + 1, column=n.start_mark.column + 1,
                                fix="write a plain number of a few digits; numbers are SI (m, s, m/s, rad, rad/s)")
         if bad_keys:
@@ -512,9 +561,16 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
     if v == "required":
         missing = [k for k in sch["required"] if k not in inst and (tuple(path), k) not in out.suggested]
         for k in missing:
-            prop = sch.get("properties", {}).get(k, {})
+            # inside an if/then of the top level the properties are the root's
+            prop = sch.get("properties", {}).get(k) or (root.get("properties", {}).get(k, {}) if not path else {})
             desc = prop.get("description") or _schema_at(prop, root).get("description", "")
             out.add(path, f"missing key '{k}'", f"add '{k}:'" + (f" ({desc})" if desc else ""))
+        return
+    if v == "not" and not path and isinstance(inst, dict) and "robots" in inst:
+        both = [k for k in ("robot", "goals") if k in inst]
+        out.add([both[0]] if both else [], f"a fleet scenario (robots:) has no {' or '.join(both)}: every robot of "
+                "robots: has its own start, limits and goals", f"remove {' and '.join(both)}, or remove robots:",
+                key=True)
         return
     if v == "oneOf" and last is not None and all(set(s) == {"required"} for s in sch["oneOf"]):
         present = [a for a in EVENT_ACTIONS if isinstance(inst, dict) and a in inst]
@@ -544,6 +600,11 @@ def _explain(err: jsonschema.ValidationError, root: Mapping[str, Any], out: _Col
                 f"use '{near[0]}'" if near else f"write one of: {', '.join(map(str, options))}")
         return
     if v == "anyOf" and any(s.get("const") == "toward_destination" for s in sch["anyOf"]):
+        foreign = next((c for c in inst if c.isdigit() and not c.isascii()), None) if isinstance(inst, str) else None
+        if foreign is not None:
+            out.add(path, f"{inst!r} has the digit {foreign!r} (U+{ord(foreign):04X}), which is not an ASCII digit",
+                    'write the number with the digits 0-9, e.g. "0.2 m/s"')
+            return
         out.add(path, f"{_describe(inst)} is not an EB parameter value",
                 'write a number (SI), a number with a unit such as "0.2 m/s" or "40 deg/s", a direction '
                 '[dx, dy], or "toward_destination"')
@@ -646,7 +707,15 @@ def _check_ring(xs: Sequence[float], ys: Sequence[float], path: tuple[Any, ...],
 def _check_content(d: dict[str, Any], out: _Collector) -> None:
     """Checks a JSON Schema cannot express, on schema-valid data."""
     _walk_floats(d, (), out)
-    _in_range([(("robot", "start", j), d["robot"]["start"][j]) for j in (0, 1)], out)
+    if "robots" in d:
+        for i, rob in enumerate(d["robots"]):
+            _in_range([(("robots", i, "start", j), rob["start"][j]) for j in (0, 1)], out)
+        ids = [rob["id"] for rob in d["robots"]]
+        for i, rid in enumerate(ids):
+            if rid in ids[:i]:
+                out.add(("robots", i, "id"), f"robot id '{rid}' is used twice", "give every robot its own id")
+    else:
+        _in_range([(("robot", "start", j), d["robot"]["start"][j]) for j in (0, 1)], out)
     for i, h in enumerate(d.get("humans", [])):
         _in_range([(("humans", i, "path", k, j), q[j]) for k, q in enumerate(h["path"]) for j in (0, 1)], out)
         if "waits" in h and len(h["waits"]) != len(h["path"]):
@@ -655,14 +724,15 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
     duration = d["duration"]
     if d["dt"] > duration:
         out.add(("dt",), f"dt {d['dt']} s is longer than the duration {duration} s", "use a smaller dt")
-    elif duration / d["dt"] > 1_000_000:
-        out.add(("duration",), "more than 1,000,000 ticks", "shorten the duration or use a larger dt")
+    elif duration / d["dt"] > MAX_TICKS:
+        out.add(("duration",), f"duration {duration:g} s at dt {d['dt']:g} s is {duration / d['dt']:.0f} ticks, more "
+                f"than the {MAX_TICKS} kgcop simulates", "shorten the duration or use a larger dt")
     laser = d.get("laser", {})
     if laser.get("range_min", 0.0) >= laser.get("range_max", 30.0):
         out.add(("laser", "range_min"), "range_min must be smaller than range_max", "lower range_min")
 
     known_ids: dict[str, float] = {}
-    goal_targets = set(d["goals"])
+    goal_targets = set(d["goals"]) if "goals" in d else {g for rob in d["robots"] for g in rob["goals"]}
     for i, ev in enumerate(d.get("events", [])):
         p = ("events", i)
         if ev["at"] > duration:
@@ -692,6 +762,12 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
                 out.add(bp + ("EB_parameter_value",), f"{len(ba['EB_parameter_value'])} value(s) for "
                         f"{len(ba['EB_parameter_type'])} parameter type(s)",
                         "give one value per entry of EB_parameter_type, in the same order")
+            for j, (t, val) in enumerate(zip(ba["EB_parameter_type"], ba["EB_parameter_value"])):
+                if isinstance(val, list) and len(val) == 2 and all(isinstance(v, (int, float)) for v in val) \
+                        and math.hypot(*val) < MIN_DIRECTION_NORM:
+                    out.add(bp + ("EB_parameter_value", j),
+                            f"the direction {val} has no direction (its length is below {MIN_DIRECTION_NORM:g})",
+                            "give a non-zero [dx, dy]")
         if "remove_behavior_area" in ev:
             rid = ev["remove_behavior_area"]
             if rid not in known_ids or known_ids[rid] > ev["at"]:
@@ -720,13 +796,8 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
                     _check_ring([q[0] for q in ring], [q[1] for q in ring], (section, i, "polygon"), out)
 
     exp = d.get("expect", {})
-    for key in ("goals_reached", "goals_not_reached"):
-        for j, g in enumerate(exp.get(key, [])):
-            if g not in goal_targets:
-                near = difflib.get_close_matches(g, sorted(goal_targets), n=1, cutoff=0.5)
-                out.add(("expect", key, j), f"'{g}' is not among the goals or set_goal events"
-                        + (f"; did you mean '{near[0]}'?" if near else ""),
-                        f"use one of: {', '.join(sorted(goal_targets))}")
+    # the goals that expect names are checked against the goals by kgcop.sim.runner.build_loop, after the
+    # goals themselves are checked against the map (a typo in goals: must not be suggested for expect:)
     if "max_time" in exp and exp["max_time"] > duration:
         out.add(("expect", "max_time"), f"max_time {exp['max_time']} s is after the end of the run ({duration} s)",
                 "lower max_time or extend duration")
@@ -738,7 +809,7 @@ def _check_content(d: dict[str, Any], out: _Collector) -> None:
         out.add(("expect", "min_time"), "min_time is larger than max_time", "swap or correct them")
 
 
-def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base: Path, root: Path,
+def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base: Path, roots: Sequence[Path],
                 out: _Collector) -> Path | None:
     """Resolve one path per the path policy; returns the resolved file or None (problem recorded)."""
     if "://" in raw:
@@ -762,9 +833,10 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
     except (OSError, RuntimeError) as exc:
         out.add(path, f"cannot resolve '{raw}': {exc}", "check for symbolic link loops", kind=UnreadableInput)
         return None
-    if not resolved.is_relative_to(root):
-        out.add(path, f"'{raw}' resolves to {resolved}, outside {root}",
-                f"keep the scenario's files inside {root} (the scenario folder's parent)", kind=UnsafeInput)
+    if not any(resolved.is_relative_to(r) for r in roots):
+        out.add(path, f"'{raw}' resolves to {resolved}, outside the scenario's folder {base}",
+                f"put the file in {base} or a folder below it and name it relative to the scenario "
+                "(or name a file of kgcop's bundled data)", kind=UnsafeInput)
         return None
     try:
         exists, is_file = resolved.exists(), resolved.is_file()
@@ -781,11 +853,16 @@ def _check_file(raw: str, path: tuple[Any, ...], suffixes: tuple[str, ...], base
     return resolved
 
 
-def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path], marks: Marks) -> Scenario:
-    rob = d["robot"]
-    robot = RobotSpec(start=tuple(float(v) for v in rob["start"]), radius=float(rob["radius"]),  # type: ignore
-                      v_max=float(rob["limits"][0]), omega_max=float(rob["limits"][1]),
-                      kinematics=rob.get("kinematics", "unicycle"))
+def _robot_spec(rob: Mapping[str, Any]) -> RobotSpec:
+    return RobotSpec(start=tuple(float(v) for v in rob["start"]), radius=float(rob["radius"]),  # type: ignore
+                     v_max=float(rob["limits"][0]), omega_max=float(rob["limits"][1]),
+                     kinematics=rob.get("kinematics", "unicycle"))
+
+
+def _build(d: dict[str, Any], file: Path, map_path: Path | None, behaviors: list[Path], marks: Marks) -> Scenario:
+    fleet = tuple(FleetMember(str(r["id"]), _robot_spec(r), tuple(r["goals"])) for r in d.get("robots", ()))
+    robot = fleet[0].robot if fleet else _robot_spec(d["robot"])
+    goals = fleet[0].goals if fleet else tuple(d["goals"])
     events: list[Event] = []
     for i, ev in enumerate(d.get("events", [])):
         at = float(ev["at"])
@@ -828,11 +905,11 @@ def _build(d: dict[str, Any], file: Path, map_path: Path, behaviors: list[Path],
             no_solver_failure=bool(e.get("no_solver_failure", False)),
             min_clearance=tuple((k, float(v)) for k, v in sorted(e.get("min_clearance", {}).items())))
     return Scenario(name=d["name"], path=file, map=map_path, behaviors=tuple(behaviors),
-                    priority=tuple(d["priority"]), robot=robot, goals=tuple(d["goals"]),
+                    priority=tuple(d["priority"]), robot=robot, goals=goals, fleet=fleet,
                     duration=float(d["duration"]), dt=float(d["dt"]), events=tuple(events), humans=humans,
                     obstacles=obstacles, laser=laser, expect=expect, description=d.get("description", ""),
                     behavior_subset=tuple(d["behavior_subset"]) if "behavior_subset" in d else None,
-                    marks=marks)
+                    marks=marks, store=StoreSpec(**d["store"]) if "store" in d else None)
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -859,10 +936,17 @@ def load_scenario(path: str | Path) -> Scenario:
     out.raise_if_any()
     _check_content(data, out)
     out.raise_if_any()
-    base, top = file.parent, file.parent.parent
-    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, top, out)
-    behaviors = [_check_file(b, ("behaviors", i), BEHAVIOR_SUFFIXES, base, top, out)
+    base = file.parent
+    roots = (base, data_dir().resolve())   # the scenario's own folder, and kgcop's bundled data
+    if "map" in data and "store" in data:   # (neither: the schema's "missing key 'map'")
+        out.add(("store",), "give either 'map' (a file) or 'store' (a PostGIS database), not both",
+                "name the map file with map:, or the database with store: {url: postgresql://...}", key=True)
+        out.raise_if_any()
+    map_path = _check_file(data["map"], ("map",), MAP_SUFFIXES, base, roots, out) if "map" in data else None
+    behaviors = [_check_file(b, ("behaviors", i), BEHAVIOR_SUFFIXES, base, roots, out)
                  for i, b in enumerate(data["behaviors"])]
     out.raise_if_any()
-    assert map_path is not None and all(b is not None for b in behaviors)
-    return _build(data, file, map_path, [b for b in behaviors if b is not None], marks)
+    assert ("map" not in data or map_path is not None) and all(b is not None for b in behaviors)
+    # a file named twice (or also as the map), under any name, is read once
+    unique = [b for b in dict.fromkeys(b for b in behaviors if b is not None) if b != map_path]
+    return _build(data, file, map_path, unique, marks)

@@ -23,7 +23,7 @@ Four sections, each a plain dict in the JSON report (format :data:`FORMAT`):
 
 Every figure is a median and a p95 (numpy's linear-interpolation percentile) over repeated runs after a
 warm-up; times are wall-clock (``time.perf_counter``) in ms unless the key says ``_s``. The targets of
-issue 6 (:data:`TARGETS`) are evaluated with PASS / MISS / NOT RUN and a plain sentence for every miss.
+the project (:data:`TARGETS`) are evaluated with PASS / MISS / NOT RUN and a plain sentence for every miss.
 The report records the machine (CPU model, cores, load average before and after: the figures are only
 comparable on an otherwise idle machine) and the versions of Python and of the libraries that do the work.
 :func:`render_text` and :func:`render_markdown` turn a report into tables.
@@ -246,7 +246,7 @@ def machine_info() -> dict[str, Any]:
 # ------------------------------------------------------------------------------------------------ targets
 @dataclass(frozen=True)
 class Target:
-    """A target of issue 6: ``value <op> threshold``."""
+    """A benchmark target: ``value <op> threshold``."""
 
     id: str
     description: str
@@ -570,7 +570,7 @@ def record_mpc(solver: str, fraction: float = 1.0, max_ticks: int | None = None
                ) -> tuple[list[list[MPCRecord]], list[float], int]:
     """Closed-loop runs of :func:`mpc_scenes` with the full controller (unicycle, Euler integration, no
     simulator); returns per scene the recorded ticks, the controller step times (ms) and the fallbacks."""
-    from kgcop.assemble import build_controller
+    from kgcop.assembly import build_controller
     from kgcop.knowledge.control import default_spec
     from kgcop.runtime.safety import SafetySettings
 
@@ -885,8 +885,11 @@ def _paper_graph_sparql(cfg: BenchConfig) -> dict[str, Any]:
 
 
 # ============================================================================ the whole run
-def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -> dict[str, Any]:
-    """Run the sections of ``cfg`` and return the report (JSON-serialisable dict)."""
+def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None,
+              progress: bool = False) -> dict[str, Any]:
+    """Run the sections of ``cfg`` and return the report (JSON-serialisable dict); ``progress`` shows
+    progress bars (kgcop.progress) over the scenarios and the map sizes on stderr."""
+    from kgcop.progress import bar
     started = time.time()
     t_start, c_start = time.perf_counter(), time.process_time()
     machine = machine_info()
@@ -901,35 +904,40 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
         t0, c0 = time.perf_counter(), time.process_time()
         log("(1) tick breakdown on the paper scenarios")
         rows = []
-        for path in (cfg.scenarios or tuple(bundled_scenarios())):
-            for solver in cfg.tick_solvers:
-                row = scenario_ticks(Path(path), max_ticks=cfg.max_ticks, warmup=cfg.warmup_ticks, solver=solver)
-                log(f"  {row['name']} ({solver}): {row['ticks_run']} ticks, whole tick median "
-                    f"{row['stages']['tick']['median']:.2f} ms, p95 {row['stages']['tick']['p95']:.2f} ms")
-                rows.append(row)
+        paths = cfg.scenarios or tuple(bundled_scenarios())
+        with bar(len(paths) * len(cfg.tick_solvers), desc="(1) ticks", unit="run", enabled=progress) as b:
+            for path in paths:
+                for solver in cfg.tick_solvers:
+                    row = scenario_ticks(Path(path), max_ticks=cfg.max_ticks, warmup=cfg.warmup_ticks, solver=solver)
+                    log(f"  {row['name']} ({solver}): {row['ticks_run']} ticks, whole tick median "
+                        f"{row['stages']['tick']['median']:.2f} ms, p95 {row['stages']['tick']['p95']:.2f} ms")
+                    rows.append(row)
+                    b.update(1)
         sections["ticks"] = {"warmup_ticks": cfg.warmup_ticks, "max_ticks": cfg.max_ticks, "scenarios": rows}
         done("ticks", t0, c0)
     sparql_rows: list[dict[str, Any]] = []
     if "sparql" in cfg.sections:
         t0, c0 = time.perf_counter(), time.process_time()
-        log("(4) SPARQL engines on the paper application graph")
+        log("(2) SPARQL engines on the paper application graph")
         sparql_rows.append(_paper_graph_sparql(cfg))
         done("sparql_paper", t0, c0)
     if "scaling" in cfg.sections or "sparql" in cfg.sections:
         t0, c0 = time.perf_counter(), time.process_time()
-        log("(2) scaling on synthetic warehouses" if "scaling" in cfg.sections else
+        log("(3) scaling on synthetic warehouses" if "scaling" in cfg.sections else
             "(4) SPARQL engines on synthetic warehouses")
         rows = []
         with tempfile.TemporaryDirectory(prefix="kgcop-bench-") as d:
             _warm_scaling(Path(d))
-            for n in sorted(cfg.sizes):
-                if "scaling" in cfg.sections:
-                    row, srow = scaling_size(n, cfg, Path(d), log, sparql="sparql" in cfg.sections)
-                    rows.append(row)
-                else:
-                    srow = _sparql_only(n, cfg, Path(d))
-                if srow is not None:
-                    sparql_rows.append(srow)
+            with bar(len(cfg.sizes), desc="(2) sizes", unit="map", enabled=progress) as b:
+                for n in sorted(cfg.sizes):
+                    if "scaling" in cfg.sections:
+                        row, srow = scaling_size(n, cfg, Path(d), log, sparql="sparql" in cfg.sections)
+                        rows.append(row)
+                    else:
+                        srow = _sparql_only(n, cfg, Path(d))
+                    if srow is not None:
+                        sparql_rows.append(srow)
+                    b.update(1)
         if "scaling" in cfg.sections:
             sections["scaling"] = {
                 "behaviors": "kgcop.tools.synthetic.WAREHOUSE_BEHAVIORS_TTL (8 non-continuous, 3 continuous SBs)",
@@ -941,7 +949,7 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
         done("scaling", t0, c0)
     if "mpc" in cfg.sections:
         t0, c0 = time.perf_counter(), time.process_time()
-        log("(3) MPC solvers on recorded COPs")
+        log("(4) MPC solvers on recorded COPs")
         sections["mpc"] = mpc_section(cfg, log)
         done("mpc", t0, c0)
     if "sparql" in cfg.sections:
@@ -969,7 +977,7 @@ def run_bench(cfg: BenchConfig, log: Log = _quiet, command: str | None = None) -
 def _warm_scaling(folder: Path) -> None:
     """Warm-up of the scaling section: load, validate and build a tiny warehouse once (fills the TBox
     closure cache, parses the shapes and prepares the queries), so that no size pays for it."""
-    from kgcop.assemble import build_behavior_map
+    from kgcop.assembly import build_behavior_map
     from kgcop.knowledge.validate import validate
 
     sub = folder / "warm"
@@ -1060,6 +1068,24 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
                      "target applies to the default solver (ipopt); sqpmethod rows are for comparison."
                      + ("" if sec["ticks"]["max_ticks"] is None else
                         f" '(cut)': the run was limited to {sec['ticks']['max_ticks']} ticks.")]))
+    if "sparql" in sec:
+        head = ["graph", "triples", "queries", "rdflib (memory), ms", "oxrdflib, ms", "pyoxigraph, ms",
+                "rdflib / oxrdflib", "rdflib / pyoxigraph", "results"]
+        rows = []
+        for g in sec["sparql"]["graphs"]:
+            e = g["engines"]
+            rows.append([g["graph"], str(g["triples"]), str(g["queries"]), _mp(e.get("rdflib")),
+                         _mp(e.get("oxrdflib")), _mp(e.get("pyoxigraph")), _x(g["ratios"].get("oxrdflib")),
+                         _x(g["ratios"].get("pyoxigraph")),
+                         "equal" if g["equal"] else f"MISMATCH ({g['mismatch_count']}) {g['errors'] or ''}".strip()])
+        notes = [("All queries a BehaviorMap runs at construction (Algorithms 1-2, tables, map), replayed with "
+                 "the same bindings; times are the whole set of queries per pass.")]
+        if sec["sparql"]["graphs"]:
+            big = max(sec["sparql"]["graphs"], key=lambda g: g["triples"])
+            worst = sorted(big["per_query"].items(), key=lambda kv: -(kv[1].get("rdflib") or 0))[:4]
+            notes.append(f"Slowest queries on {big['graph']} (rdflib ms -> pyoxigraph ms): " + ", ".join(
+                f"{q} x{v['calls']} {_f(v.get('rdflib'))} -> {_f(v.get('pyoxigraph'))}" for q, v in worst) + ".")
+        out.append(("(2) SPARQL engines, Algorithm 1-2 queries, median / p95", head, rows, notes))
     if "scaling" in sec:
         head = ["static SAs", "BAs", "load + validate, s", "build (SPARQL), ms", "full regeneration, ms",
                 "per-tick update, ms", "regen / update", "whole tick, ms", "peak RSS delta, MiB"]
@@ -1081,12 +1107,12 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
             notes.append(f"Growth {g['from']} -> {g['to']} static SAs (t ~ n^k): build k={_f(g['build_exponent'])}, "
                          f"regeneration k={_f(g['regen_exponent'])}, update k={_f(g['update_exponent'])}, "
                          f"whole tick k={_f(g['whole_tick_exponent'])}.")
-        out.append(("(2) Scaling on synthetic warehouse maps, median / p95", head, rows, notes))
+        out.append(("(3) Scaling on synthetic warehouse maps, median / p95", head, rows, notes))
         head = ["static SAs"] + [label for _, label in STAGES] + ["goal reached", "fallbacks"]
         rows = [[str(r["static_sas"])] + [_mp(r["whole_tick"]["stages"][k]) for k, _ in STAGES] +
                 ["yes" if r["whole_tick"]["goal_reached"] else "no", str(r["whole_tick"]["fallbacks"])]
                 for r in sec["scaling"]["sizes"]]
-        out.append(("(2b) Whole tick on the synthetic maps by stage, ms, median / p95", head, rows, []))
+        out.append(("(3b) Whole tick on the synthetic maps by stage, ms, median / p95", head, rows, []))
     if "mpc" in sec:
         m = sec["mpc"]
         head = ["solver", "default call, ms", "default solver only, ms", "baseline call, ms",
@@ -1098,31 +1124,13 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
                 for r in m["solvers"]]
         step = "; ".join(f"{k} {_mp(v['step_ms'])} ms ({v['fallbacks']} fallbacks)"
                          for k, v in m["controller_step"].items())
-        out.append(("(3) MPC on the same recorded COPs, median / p95", head, rows,
+        out.append(("(4) MPC on the same recorded COPs, median / p95", head, rows,
                     [(f"{m['recorded_cops']} COPs recorded in closed loop ({'; '.join(m['scenes'])}); the baseline "
                      f"rebuilds a casadi.Opti problem and calls solve() on one COP in {m['baseline_every']}, "
                      "interleaved with the default."),
                      (f"IPOPT / sqpmethod (default call, median): {_x(m['ratio_ipopt_over_sqpmethod'])} "
                      f"(p95 {_x(m['ratio_ipopt_over_sqpmethod_p95'])})."),
                      f"Whole controller step in closed loop (monitors + Algorithm 3 + MPC + safety): {step}."]))
-    if "sparql" in sec:
-        head = ["graph", "triples", "queries", "rdflib (memory), ms", "oxrdflib, ms", "pyoxigraph, ms",
-                "rdflib / oxrdflib", "rdflib / pyoxigraph", "results"]
-        rows = []
-        for g in sec["sparql"]["graphs"]:
-            e = g["engines"]
-            rows.append([g["graph"], str(g["triples"]), str(g["queries"]), _mp(e.get("rdflib")),
-                         _mp(e.get("oxrdflib")), _mp(e.get("pyoxigraph")), _x(g["ratios"].get("oxrdflib")),
-                         _x(g["ratios"].get("pyoxigraph")),
-                         "equal" if g["equal"] else f"MISMATCH ({g['mismatch_count']}) {g['errors'] or ''}".strip()])
-        notes = [("All queries a BehaviorMap runs at construction (Algorithms 1-2, tables, map), replayed with "
-                 "the same bindings; times are the whole set of queries per pass.")]
-        if sec["sparql"]["graphs"]:
-            big = max(sec["sparql"]["graphs"], key=lambda g: g["triples"])
-            worst = sorted(big["per_query"].items(), key=lambda kv: -(kv[1].get("rdflib") or 0))[:4]
-            notes.append(f"Slowest queries on {big['graph']} (rdflib ms -> pyoxigraph ms): " + ", ".join(
-                f"{q} x{v['calls']} {_f(v.get('rdflib'))} -> {_f(v.get('pyoxigraph'))}" for q, v in worst) + ".")
-        out.append(("(4) SPARQL engines, Algorithm 1-2 queries, median / p95", head, rows, notes))
     return out
 
 
@@ -1158,7 +1166,7 @@ def render_text(report: dict[str, Any]) -> str:
         out.extend("  ".join(c.ljust(w) for c, w in zip(r, widths)) for r in rows)
         out.extend(notes)
         out.append("")
-    out.append("Targets (issue 6)")
+    out.append("Targets")
     out.extend(_target_lines(report))
     if report["misses"]:
         out.append("")
@@ -1188,7 +1196,7 @@ def render_markdown(report: dict[str, Any]) -> str:
         out.extend(f"{n}" for n in notes)
         if notes:
             out.append("")
-    out.append("**Targets (issue 6)**")
+    out.append("**Targets**")
     out.append("")
     out.extend(f"- {line}" for line in _target_lines(report))
     if report["misses"]:

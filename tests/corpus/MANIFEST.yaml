@@ -11,10 +11,11 @@
 #   words     strings the message must contain (the file name is checked in addition)
 #   covers    entries of the issue's list this case covers (tests/test_corpus.py::REQUIRED)
 #   what      the mistake, in words
-#   with      optional: more files validated together (valid files in support/)
+#   with      optional: more files validated together (valid files in scenarios/support/)
 #   generate  optional: made at test time in tmp_path by tests/test_corpus.py::GENERATORS, not committed
 #
-# support/ holds valid files (a map, behaviors, a scenario) that the cases refer to.
+# scenarios/support/ holds valid files (a map, behaviors, a scenario) that the cases refer to; it lies in the
+# scenarios' folder because a scenario may name files in its own folder only (issue 13).
 cases:
   - file: rdf/turtle_unterminated_string.ttl
     run: validate
@@ -893,7 +894,7 @@ cases:
     words: ["node AE_x", "G9"]
     covers: [careless]
     what: "a behavior on map SA G9, validated together with a map that has no G9"
-    with: [support/lab.geojson]
+    with: [scenarios/support/lab.geojson]
   - file: behaviors/tsq_huge_buffer.ttl
     run: validate
     exit: 1
@@ -1232,3 +1233,443 @@ cases:
     words: ["node events[0].add_behavior_area.coordinates_x[0]", "nan is not a finite number"]
     covers: [geometry-nan]
     what: "an injected BA whose first vertex is NaN (crashed: GEOSException closing the ring)"
+
+  # ---- issue 13 (hardening v2) --------------------------------------------------------------------
+  # JSON-LD constructs after which rdflib's parser silently drops statements: merged or refused
+  - file: rdf/jsonld_named_graph_unknown_eb.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_ng", "unknown elementary behavior (found: kg:EB_teleport", "unknown intention (found: kg:Hurry"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "an SB inside a nested named graph ({\"@id\": ..., \"@graph\": [...]}): was dropped (validate said OK), now merged and checked"
+  - file: rdf/jsonld_top_level_named_graph.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_tn", "unknown elementary behavior (found: kg:EB_nope"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "the whole document as a named graph (top-level @id next to @graph): every statement was dropped"
+  - file: rdf/jsonld_graph_container_unknown_eb.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_gc", "unknown elementary behavior (found: kg:EB_nope"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "SBs in a named graph made by a term with @container [@graph, @id]: merged and checked"
+  - file: rdf/jsonld_included_unknown_eb.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_inc", "unknown elementary behavior (found: kg:EB_nope"]
+    covers: [jsonld-dropped-statements, unknown-eb]
+    what: "an SB inside @included: read and checked like any other node"
+  - file: rdf/jsonld_term_mapped_to_null.jsonld
+    run: validate
+    exit: 2
+    words: ["maps the term 'execute_EB' to null", "silently drop"]
+    covers: [jsonld-dropped-statements]
+    what: "an inline context maps execute_EB to null: every EB of the file would vanish"
+  - file: rdf/jsonld_term_id_null.jsonld
+    run: validate
+    exit: 2
+    words: ["maps the term 'intention_type' to null"]
+    covers: [jsonld-dropped-statements]
+    what: "an inline context gives intention_type {\"@id\": null}"
+  - file: rdf/jsonld_vocab_null.jsonld
+    run: validate
+    exit: 2
+    words: ["\"@vocab\": null in an inline @context"]
+    covers: [jsonld-dropped-statements]
+    what: "@vocab reset to null: keys would expand to nothing and be dropped"
+  - file: rdf/jsonld_base_null.jsonld
+    run: validate
+    exit: 2
+    words: ["\"@base\" in an inline @context is refused"]
+    covers: [jsonld-dropped-statements]
+    what: "@base null: relative ids no longer resolve, every node would be dropped"
+  - file: rdf/jsonld_context_null_in_node.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_cn", "\"@context\": null resets the context"]
+    covers: [jsonld-dropped-statements]
+    what: "a node resets the context with null: its keys would mean nothing (the SB vanished)"
+  - file: rdf/jsonld_unknown_keyword.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_uk", "'@comment' has the form of a JSON-LD keyword but is none"]
+    covers: [jsonld-dropped-statements]
+    what: "a key of keyword form (@comment): JSON-LD ignores it"
+  - file: rdf/jsonld_null_value.jsonld
+    run: validate
+    exit: 2
+    words: ["node SA_wall", "key 'displaceable' is null"]
+    covers: [jsonld-dropped-statements]
+    what: "\"displaceable\": null was dropped silently (the class default took over)"
+  - file: rdf/jsonld_null_in_list.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_nl", "an array holds null"]
+    covers: [jsonld-dropped-statements, parameter-count]
+    what: "null as a parameter value: the list lost an item"
+  - file: rdf/jsonld_language_on_number.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_ln", "@language \"en\" is given for the non-text value 0.4"]
+    covers: [jsonld-dropped-statements]
+    what: "a value object with @language on a number (invalid JSON-LD; rdflib dropped the tag)"
+  - file: rdf/jsonld_value_object_extra_key.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_vx", "also has the key 'unit'"]
+    covers: [jsonld-dropped-statements]
+    what: "a value object with an extra key (\"unit\": \"m/s\"): the key was dropped, the number read as SI"
+  - file: rdf/jsonld_nest_not_object.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_ns", "'properties' holds str \"NoDamage\" instead of an object"]
+    covers: [jsonld-dropped-statements]
+    what: "\"properties\" (an @nest key) given a string: silently ignored"
+  - file: rdf/jsonld_blank_node_key.jsonld
+    run: validate
+    exit: 2
+    words: ["node SB_bk", "'_:priority' is a blank-node name"]
+    covers: [jsonld-dropped-statements]
+    what: "a blank-node name as key: JSON-LD drops the statement"
+  - file: rdf/jsonld_reverse_text.jsonld
+    run: validate
+    exit: 2
+    words: ["node SA_wall", "'AE_rt' is used as the subject of kg:execute_transformation_on"]
+    covers: [jsonld-dropped-statements]
+    what: "a reverse term given a text value: a literal as subject (nothing kgcop can query)"
+  - file: geometry/geojson_property_null.geojson
+    run: validate
+    exit: 2
+    words: ["node L1", "property 'direction' is null"]
+    covers: [jsonld-dropped-statements]
+    what: "a GeoJSON property set to null (a lane direction): was dropped without a word"
+  # physical SAs (walls, pillars and subclasses) without area; SAs an SB's EqualArea would turn into nothing
+  - file: geometry/geojson_wall_linestring.geojson
+    run: validate
+    exit: 1
+    words: ["node W_cross", "kg:Wall (a physical body) drawn as a LineString, which has no area", "buffer"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a wall drawn as a line across the lane: validated OK, gave no no-enter area, and the robot drove through it"
+  - file: geometry/geojson_pillar_point.geojson
+    run: validate
+    exit: 1
+    words: ["node P2", "kg:Pillar (a physical body) drawn as a Point"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a pillar drawn as a point"
+  - file: geometry/geojson_wall_multipoint.geojson
+    run: validate
+    exit: 1
+    words: ["node W_posts", "drawn as a MultiPoint"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a wall drawn as a row of points"
+  - file: geometry/wkt_subclass_wall_line.ttl
+    run: validate
+    exit: 1
+    words: ["node W_glass", "is a GlassWall (a physical body) drawn as a LineString"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a user's subclass of kg:Wall drawn as a line"
+  - file: geometry/wkt_wall_sliver.ttl
+    run: validate
+    exit: 1
+    words: ["node W_thin", "drawn as a Polygon of 1e-12 m²"]
+    covers: [geometry-no-area, geometry-degenerate]
+    what: "a wall polygon of 1e-12 m²: too small for any behavior area"
+  - file: behaviors/equal_area_on_lane_line.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_drive", "executes kg:SQ_EqualArea on L9, drawn as a LineString", "no behavior area"]
+    covers: [geometry-no-area]
+    what: "a lane drawn as its centre line, driven on with SQ_EqualArea: no drive area (was a run-time warning)"
+  - file: behaviors/equal_area_on_point_goal.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_stop", "executes kg:SQ_EqualArea on G7, drawn as a Point"]
+    covers: [geometry-no-area]
+    what: "a goal drawn as a point: the stop-at-destination SB would never stop the robot"
+  # filtered-SA expressions that are not small trees
+  - file: behaviors/filter_diamond_40.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "expands to more than 256 filtered SAs (40 levels)", "f1 is named more than once"]
+    covers: [filter-not-tree]
+    what: "a 40-level diamond (each level names the next as both arguments): 4 KB, 2^40 nodes when expanded (behavior-map grew past 1.4 GiB)"
+  - file: behaviors/filter_diamond_9.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "expands to more than 256 filtered SAs (9 levels)"]
+    covers: [filter-not-tree]
+    what: "a 9-level diamond: 1023 nodes once expanded"
+  - file: behaviors/filter_chain_33.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "is 33 levels deep; kgcop allows 32"]
+    covers: [filter-not-tree]
+    what: "a filter chain one level beyond the bound"
+  - file: behaviors/filter_chain_1200.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "is 1200 levels deep"]
+    covers: [filter-not-tree]
+    what: "a chain of 1200 filters (110 KB): behavior-map ended in a RecursionError traceback inside rdflib"
+    generate: filter_chain_1200
+  # inference blow-up: bounded, refused with the construct named
+  - file: rdf/inference_subclass_chain_250.ttl
+    run: validate
+    exit: 2
+    words: ["node C250", "rdfs:subClassOf chain from C250 is 253 levels deep; kgcop accepts 32"]
+    covers: [inference-blowup]
+    what: "250 classes in one subClassOf chain (7 KB): validate took 36 s (500: over 2 min)"
+  - file: rdf/inference_subproperty_chain_40.ttl
+    run: validate
+    exit: 2
+    words: ["node p40", "rdfs:subPropertyOf chain from p40 is 42 levels deep"]
+    covers: [inference-blowup]
+    what: "a subPropertyOf chain of 40 properties"
+  - file: rdf/inference_sameas_chain_100.ttl
+    run: validate
+    exit: 2
+    words: ["node n0", "more than 300000 rule applications", "owl:sameAs"]
+    covers: [inference-blowup]
+    what: "an owl:sameAs chain of 100 links: validate took 35 s"
+  - file: rdf/inference_transitive_chain_200.ttl
+    run: validate
+    exit: 2
+    words: ["node next_to", "more than 300000 rule applications", "owl:TransitiveProperty"]
+    covers: [inference-blowup]
+    what: "an owl:TransitiveProperty chain of 200 links: validate took 18 s"
+  - file: rdf/inference_wide_hierarchy.ttl
+    run: validate
+    exit: 2
+    words: ["more than 5000 schema statements"]
+    covers: [inference-blowup, huge-file]
+    what: "6,000 classes directly under kg:Wall (60,000: owlrl's TBox closure ran for minutes)"
+    generate: inference_wide_hierarchy
+  - file: rdf/inference_derived_blowup.ttl
+    run: validate
+    exit: 2
+    words: ["would derive more than 300000 statements"]
+    covers: [inference-blowup, huge-file]
+    what: "6,000 walls of a class with 60 superclasses: 360,000 derived types"
+    generate: inference_derived_blowup
+  # scenario size: bounded lists, ticks and dt
+  - file: scenarios/behaviors_3000_times.yaml
+    run: scenario
+    exit: 1
+    words: ["node behaviors", "expected at most 64 items, got 3000"]
+    covers: [scenario-size]
+    what: "one behaviors file named 3,000 times (69 KB): parsed 3,000 times, > 60 s and 1.2 GiB"
+    generate: behaviors_3000_times
+  - file: scenarios/behaviors_too_many_files.yaml
+    run: scenario
+    exit: 1
+    words: ["node behaviors", "expected at most 64 items, got 65"]
+    covers: [scenario-size]
+    what: "65 behaviors files"
+  - file: scenarios/humans_1000.yaml
+    run: scenario
+    exit: 1
+    words: ["node humans", "expected at most 50 items, got 1000"]
+    covers: [scenario-size]
+    what: "1,000 scripted humans: 124 ms per tick and no deadline fallback (10,000: > 60 s for 50 ticks)"
+    generate: humans_1000
+  - file: scenarios/obstacle_5000_vertices.yaml
+    run: scenario
+    exit: 1
+    words: ["node obstacles[0].polygon", "expected at most 1000 items, got 5000"]
+    covers: [scenario-size]
+    what: "an unknown obstacle with 5,000 vertices"
+    generate: obstacle_5000_vertices
+  - file: scenarios/events_2000.yaml
+    run: scenario
+    exit: 1
+    words: ["node events", "expected at most 1000 items, got 2000"]
+    covers: [scenario-size]
+    what: "2,000 scheduled events"
+    generate: events_2000
+  - file: scenarios/dt_denormal.yaml
+    run: scenario
+    exit: 1
+    words: ["node dt", "1e-300 is out of range: must be >= 0.01"]
+    covers: [scenario-size, scenario-wrong-type]
+    what: "dt of 1e-300 s"
+  - file: scenarios/ticks_too_many.yaml
+    run: scenario
+    exit: 1
+    words: ["node duration", "is 8640000 ticks, more than the 100000 kgcop simulates"]
+    covers: [scenario-size]
+    what: "a day at dt 0.01 s: 8.6 million ticks (a million used to be accepted)"
+  # scenario file roots: the scenario's own folder (and kgcop's bundled data), not its parent
+  - file: scenarios/map_in_parent_folder.yaml
+    run: scenario
+    exit: 2
+    words: ["node map", "'../geometry/geojson_single_feature.geojson' resolves to", "outside the scenario's folder"]
+    covers: [scenario-root, scenario-missing-file]
+    what: "a map in the folder next to the scenario's: was read (paths were resolved against the parent folder)"
+  - file: scenarios/behaviors_in_parent_folder.yaml
+    run: scenario
+    exit: 2
+    words: ["node behaviors[1]", "outside the scenario's folder"]
+    covers: [scenario-root, scenario-missing-file]
+    what: "a behaviors file of the neighbouring folder"
+  - file: scenarios/map_symlink_out_of_folder.yaml
+    run: scenario
+    exit: 2
+    words: ["node map", "'support_link.geojson' resolves to", "outside the scenario's folder"]
+    covers: [scenario-root, scenario-missing-file]
+    what: "a symbolic link in the scenario's folder to a file of the folder above"
+    generate: symlink_out
+  # clean errors: lone surrogates
+  - file: rdf/jsonld_lone_surrogate_id.jsonld
+    run: validate
+    exit: 2
+    words: ["the text 'SB_\\ud800' contains a lone surrogate"]
+    covers: [lone-surrogate, malformed-jsonld]
+    what: "a lone surrogate escape in an @id: the text report crashed with UnicodeEncodeError"
+  - file: rdf/turtle_lone_surrogate_iri.ttl
+    run: validate
+    exit: 2
+    words: ["contains a lone surrogate (\\ud800)"]
+    covers: [lone-surrogate, malformed-turtle]
+    what: "a lone surrogate escape in a Turtle IRI"
+  - file: rdf/turtle_lone_surrogate_literal.ttl
+    run: validate
+    exit: 2
+    words: ["node SA_wall", "contains a lone surrogate (\\udfff)"]
+    covers: [lone-surrogate, malformed-turtle]
+    what: "a lone surrogate escape in a Turtle string"
+  - file: geometry/geojson_lone_surrogate_id.geojson
+    run: validate
+    exit: 2
+    words: ["the text 'P\\ud8001' contains a lone surrogate"]
+    covers: [lone-surrogate]
+    what: "a lone surrogate in a GeoJSON feature id"
+  # clean errors: messages safe to print
+  - file: geometry/geojson_osc_sa_type.geojson
+    run: validate
+    exit: 2
+    words: ["node W_south", "Wall\\x1b[2J\\x1b[H\\x1b]0;owned\\x07", "control characters"]
+    covers: [unprintable]
+    what: "ESC and OSC sequences in an SA_type: echoed raw, they cleared the screen and retitled the terminal"
+  - file: geometry/geojson_control_char_id.geojson
+    run: validate
+    exit: 2
+    words: ["node W_north\\x1b[8m", "contains spaces, control characters"]
+    covers: [unprintable]
+    what: "an id ending in ESC[8m (concealed text): hid the fix line"
+  - file: behaviors/unit_bidi_override.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "non-ASCII character(s) '\\u202e'"]
+    covers: [unprintable, parameter-unit]
+    what: "a right-to-left override after a unit: the message was shown reversed"
+  - file: geometry/geojson_sa_type_5mb.geojson
+    run: validate
+    exit: 1
+    words: ["unknown class 'WWWWW", "characters]..."]
+    covers: [unprintable, huge-file]
+    what: "a 5 MB SA_type: the whole value was echoed (5 MB of output)"
+    generate: geojson_sa_type_5mb
+  - file: behaviors/turtle_intention_10mb.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "AAAAA", "characters]..."]
+    covers: [unprintable, huge-file]
+    what: "a 10 MB intention string: echoed in full"
+    generate: turtle_intention_10mb
+  # clean errors: CR-only line ends
+  - file: behaviors/cr_only_unknown_eb.ttl
+    run: validate
+    exit: 1
+    words: ["line 5, node SB_x", "unknown elementary behavior (found: kg:EB_teleport"]
+    covers: [cr-line-ends]
+    what: "CR-only line ends: the first comment swallowed the file ('holds no statements')"
+  - file: rdf/turtle_cr_only_syntax_error.ttl
+    run: validate
+    exit: 2
+    words: ["line 6, column", "newline found in string literal"]
+    covers: [cr-line-ends, malformed-turtle]
+    what: "CR-only line ends and a syntax error: the line was wrong"
+  - file: rdf/jsonld_cr_only_syntax_error.jsonld
+    run: validate
+    exit: 2
+    words: ["line 4, column", "JSON syntax error"]
+    covers: [cr-line-ends, malformed-jsonld]
+    what: "CR-only JSON-LD with a trailing comma on line 4"
+  # clean errors: ASCII numerals only
+  - file: behaviors/unit_arabic_indic_digit.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "has the digit '٣' (U+0663), which is not an ASCII digit"]
+    covers: [unicode-digits, parameter-unit]
+    what: "\"٣ m/s\" was read as 3 m/s"
+  - file: behaviors/unit_fullwidth_digits.jsonld
+    run: validate
+    exit: 1
+    words: ["node SB_x", "(U+FF14), which is not an ASCII digit"]
+    covers: [unicode-digits, parameter-unit]
+    what: "fullwidth \"４０ deg/s\" was read as 40 deg/s"
+  - file: behaviors/unit_devanagari_buffer.ttl
+    run: validate
+    exit: 1
+    words: ["node AE_x", "(U+0966), which is not an ASCII digit"]
+    covers: [unicode-digits, parameter-unit]
+    what: "a buffer width in Devanagari digits"
+  - file: scenarios/ba_fullwidth_digits.yaml
+    run: scenario
+    exit: 1
+    words: ["node events[0].add_behavior_area.EB_parameter_value[0]", "(U+FF10), which is not an ASCII digit"]
+    covers: [unicode-digits]
+    what: "an injected BA speed limit in fullwidth digits"
+  # clean errors: values that underflow to zero
+  - file: behaviors/unit_underflow.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "'1e-400 rad/s' is too small to be represented: it would be read as 0"]
+    covers: [underflow, parameter-unit]
+    what: "\"1e-400 rad/s\" silently became a rotational limit of 0"
+  - file: rdf/jsonld_number_underflow.jsonld
+    run: validate
+    exit: 2
+    words: ["line 2, column", "the number 1e-400 is too small to be represented"]
+    covers: [underflow, malformed-jsonld]
+    what: "a JSON number 1e-400: read as 0"
+  - file: scenarios/limits_underflow.yaml
+    run: scenario
+    exit: 1
+    words: ["node robot.limits[0]", "the number 1.0e-400 is too small to be represented"]
+    covers: [underflow]
+    what: "a speed limit of 1.0e-400 in the scenario: read as 0 (and then called 'out of range')"
+  # clean errors: the real problem named
+  - file: rdf/priority_12000_items.ttl
+    run: validate
+    exit: 1
+    words: ["node P", "priority_order has more than 10000 items"]
+    covers: [real-problem, long-list]
+    what: "a priority list of 12,000 items was called 'not a list' (the issue's 40,000 the same, in 4x the time)"
+    generate: priority_12000
+  - file: geometry/geojson_lane_direction_denormal.geojson
+    run: validate
+    exit: 1
+    words: ["node L1", "[5e-324, 0] is too short to have a direction"]
+    covers: [real-problem]
+    what: "a lane direction [5e-324, 0]: passed validate, refused later as 'not a 2-vector'"
+  - file: behaviors/direction_denormal.ttl
+    run: validate
+    exit: 1
+    words: ["node SB_x", "[5e-324, 0] is too short to have a direction"]
+    covers: [real-problem]
+    what: "a drive direction of length 5e-324"
+  - file: rdf/symlink_loop.ttl
+    run: validate
+    exit: 2
+    words: ["the path is a loop of symbolic links"]
+    covers: [real-problem, missing-file]
+    what: "a symbolic link to itself was called 'no such file'"
+    generate: symlink_loop
+  - file: behaviors/turtle_double_underflow.ttl
+    run: validate
+    exit: 2
+    words: ["line 5, column", "the number 1e-400 is too small to be represented"]
+    covers: [underflow, malformed-turtle]
+    what: "a plain Turtle double 1e-400 (the same text in a label on the line above is not taken for it)"
