@@ -91,7 +91,7 @@ def test_behavior_map_round_trip_keeps_every_field_and_the_provenance(tmp_path):
            PREFIX geo: <http://www.opengis.net/ont/geosparql#>
            SELECT ?ba ?sb ?t ?w WHERE { ?ba a kg:BehaviorArea ; kg:semantic_behavior ?sb ; prov:wasDerivedFrom ?sb ;
                prov:generatedAtTime ?t ; geo:hasGeometry/geo:asWKT ?w ; prov:wasGeneratedBy ?act .
-               ?act a prov:Activity ; kg:destination <https://w3id.org/kgcop/app/G3> . }"""
+               ?act a prov:Activity ; kg:destination_goal <https://w3id.org/kgcop/app/G3> . }"""
     rows = list(g.query(q))
     assert len(rows) == len(bas)
     for r in rows:

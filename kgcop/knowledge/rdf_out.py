@@ -19,7 +19,7 @@ all three — spatial ones too, with the GeoSPARQL functions of :mod:`kgcop.know
         prov:wasGeneratedBy app:ba/generation .
 
     app:ba/generation a prov:Activity ; rdfs:label "kgcop behavior-map" ;
-        prov:used <file:///.../paper_lab.geojson>, ... ; kg:destination app:G1 ;
+        prov:used <file:///.../paper_lab.geojson>, ... ; kg:destination_goal app:G1 ;
         prov:endedAtTime "..."^^xsd:dateTime .
 
 The BA's fields are the paper's (§4.2.1) under the property names of the kgcop ontology; parameter values
@@ -133,7 +133,7 @@ def behavior_map_graph(bas: Iterable[BehaviorArea], knowledge: Knowledge | None 
     for f in files:
         g.add((GENERATION, PROV.used, URIRef(Path(f).resolve().as_uri())))
     if destination:
-        g.add((GENERATION, KG.destination, _iri(destination, index)))
+        g.add((GENERATION, KG.destination_goal, _iri(destination, index)))
     if robot is not None:
         g.add((GENERATION, KG.robot_pose, _list(g, [_number(c) for c in robot])))
     for ba in bas:
