@@ -40,8 +40,9 @@ def main() -> int:
 
     workers = a.workers or default_workers()
     out = {"cpus": os.cpu_count(), "workers": workers, "cases": {}}
-    lab = str(data_dir() / "maps" / "paper_lab.geojson")
-    table1 = str(data_dir() / "behaviors" / "paper_table1.ttl")
+    os.chdir(ROOT)      # the committed analysis.json files name the bundled data relative to the checkout
+    lab = os.path.relpath(data_dir() / "maps" / "paper_lab.geojson")
+    table1 = os.path.relpath(data_dir() / "behaviors" / "paper_table1.ttl")
     figs = ROOT / "docs" / "figures" / "analysis"
     cases = []
     if a.only in (None, "paper"):

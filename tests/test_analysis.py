@@ -106,6 +106,20 @@ def test_the_same_lane_without_the_marking_works_everywhere(tmp_path, capsys):
     assert "composability 1.000" in text
 
 
+def test_the_picture_draws_each_area_once_with_its_sb_and_no_direction(tmp_path):
+    from kgcop.analysis.figure import picture_bas
+    from kgcop.plot import ba_label
+    files = write(tmp_path, lane_with_marking(), PREFIX + DRIVE_ON.format(target="lane_robot") + MARKING)
+    a = analyze(files, goal="G1", settings=AnalysisSettings(resolution=0.5, headings=(0.0,), workers=1))
+    drawn = picture_bas(a)
+    keys = [(b.EB_type, b.coordinates_x, b.coordinates_y) for b in drawn]
+    assert len(keys) == len(set(keys)) and {b.EB_type for b in drawn} >= {"drive", "stop"}
+    drive = [b for b in drawn if b.EB_type == "drive"]
+    assert all("direction array" not in b.EB_parameter_type for b in drive)
+    # labelled with the SB that made it, not as an injected area
+    assert {ba_label(b) for b in drive} == {"SBdrive"} and all(b.source_sas == ("L1",) for b in drive)
+
+
 def test_an_unreachable_goal_exits_1(tmp_path, capsys):
     m = MapBuilder()
     m.lane("L1", rect(0, 0, 10, 2.5), direction=(1, 0)).goal("G_off", rect(4, 5, 6, 7))

@@ -21,7 +21,7 @@ from matplotlib.patches import Patch
 from kgcop.plot import draw_behavior_map, draw_geometry
 from kgcop.runtime.behavior_area import BehaviorArea
 
-__all__ = ["CLASS_STYLES", "save_analysis_png"]
+__all__ = ["CLASS_STYLES", "picture_bas", "save_analysis_png"]
 
 _ROBOT = "https://w3id.org/kgcop#Robot"
 
@@ -39,7 +39,8 @@ def _without_direction(b: BehaviorArea) -> BehaviorArea:
     keep = [(t, v) for t, v in zip(b.EB_parameter_type, b.EB_parameter_value) if not isinstance(v, (tuple, list))]
     return BehaviorArea.from_polygon(b.id, b.polygon, EB_type=b.EB_type, EB_parameter_type=tuple(t for t, _ in keep),
                                      EB_parameter_value=tuple(v for _, v in keep), intention_type=b.intention_type,
-                                     remove_at_every_loop=b.remove_at_every_loop)
+                                     remove_at_every_loop=b.remove_at_every_loop,
+                                     semantic_behavior=b.semantic_behavior, source_sas=b.source_sas)
 
 
 def _direction_field(ax: Any, analysis: Any, arrows: int = 28) -> None:
@@ -67,6 +68,19 @@ def _direction_field(ax: Any, analysis: Any, arrows: int = 28) -> None:
                   zorder=7)
 
 
+def picture_bas(analysis: Any) -> list[BehaviorArea]:
+    """The BAs the picture draws: the union of the sampled behavior maps, one copy per area, drive areas
+    without their direction (it depends on the pose; the arrow field shows it), each still naming its SB."""
+    drawn, seen = [], set()
+    for b in analysis.bas:
+        key = (b.EB_type, b.coordinates_x, b.coordinates_y)
+        if key in seen:
+            continue
+        seen.add(key)
+        drawn.append(_without_direction(b) if b.EB_type == "drive" else b)
+    return drawn
+
+
 def save_analysis_png(path: str | Path, analysis: Any, *, title: str | None = None, dpi: int = 130,
                       width_in: float = 11.0, max_labels: int = 14) -> Path:
     """Draw the analysis picture into ``path`` (PNG) and return the path."""
@@ -76,13 +90,7 @@ def save_analysis_png(path: str | Path, analysis: Any, *, title: str | None = No
     fig = Figure(figsize=(width_in, width_in * 0.78 * aspect + 1.0), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    drawn, seen = [], set()
-    for b in analysis.bas:     # one copy per drive area, without its (pose-dependent) direction arrow
-        key = (b.EB_type, b.coordinates_x, b.coordinates_y)
-        if key in seen:
-            continue
-        seen.add(key)
-        drawn.append(_without_direction(b) if b.EB_type == "drive" else b)
+    drawn = picture_bas(analysis)
     # the map's own robot SA is not drawn: the analysis places the robot at every position
     sas = [sa for sa in (analysis.sas or []) if _ROBOT not in sa.classes]
     draw_behavior_map(ax, sas, drawn, title=title, labels=len(sas) <= 150, legend=True)   # ids clutter big maps
@@ -119,5 +127,5 @@ def save_analysis_png(path: str | Path, analysis: Any, *, title: str | None = No
               bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")     # the legend outside the axes stays in the picture
     return path
