@@ -54,6 +54,8 @@ def test_fates_of_the_worked_example_are_the_papers_dismissal_and_replacement():
         # line 7: Safety's AvoidArea wins the rotational input; AlignDirection is dismissed ... line 8: replaced
         ("objective", "AlignDirection", "BA_0", "replaced", (("AvoidArea", "BA_4"),), "MaxAngleDiff"),
         ("objective", "MaximizeTranslationalSpeed", "BA_0", "kept", (), None),
+        # kgcop's liveness objective of the drive EB (control.ttl, not in the paper): translational, so kept
+        ("objective", "CostToGo", "BA_0", "kept", (), None),
         ("objective", "AvoidArea", "BA_4", "kept", (), None),
         # line 9: the lower-priority speed limits of the drive area are dismissed by the avoid area's
         ("constraint", "SpeedLimitTrans", "BA_0", "dismissed", (("SpeedLimitTrans", "BA_4"),), None),
@@ -88,7 +90,7 @@ def test_the_per_tick_path_does_not_compute_fates():
     ctl = controller(wall_clock=False)
     ctl.step((3.0, 2.0, 0.0), figure7(), PAPER_PRIORITY)
     assert ctl.last_cop.fates == () and ctl.last_cop.inputs is not None
-    assert len(ctl.last_cop.explained().fates) == 10
+    assert len(ctl.last_cop.explained().fates) == 11     # the 10 of the worked example + CostToGo
 
 
 # ------------------------------------------------------------------------------------------- explanations
@@ -99,13 +101,15 @@ def test_explanation_of_the_worked_example_reads_like_section_4_2_5():
     _, diag = ctl.step(pose, bas, PAPER_PRIORITY)
     ex = explain_controller(ctl, pose, bas, diag)
     text = ex.to_text()
-    assert [t.function_id for t in ex.objectives] == ["AlignDirection", "MaximizeTranslationalSpeed", "AvoidArea"]
+    # the paper's three objectives, with kgcop's CostToGo (control.ttl) after the drive EB's two
+    assert [t.function_id for t in ex.objectives] == ["AlignDirection", "MaximizeTranslationalSpeed", "CostToGo",
+                                                       "AvoidArea"]
     assert ex.term("objective_1").fate == "replaced" and ex.term("objective_1").replacement == "const7"
     assert ex.term("const7").function_id == "MaxAngleDiff" and ex.term("const7").origin == "objective_1"
-    assert "'Safety' is more important than 'Progress'; thus f_ω = objective_3 with f_ω,dis = objective_1" in text
+    assert "'Safety' is more important than 'Progress'; thus f_ω = objective_4 with f_ω,dis = objective_1" in text
     assert "objective_1 is replaced by const7 (MaxAngleDiff, angle_diff 60 deg)" in text
     assert "const1 (Progress, by const5), const2 (Progress, by const6)" in text
-    assert "objectives = [objective_2, objective_3]" in text
+    assert "objectives = [objective_2, objective_3, objective_4]" in text
     assert "constraints = [const5, const6, const3, const4, const7]" in text
     # every relevant BA with the monitor that selected it
     assert [b.id for b in ex.bas] == ["BA_0", "BA_1", "BA_3", "BA_4"]

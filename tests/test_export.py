@@ -179,9 +179,9 @@ def test_nav2_speed_mask_follows_the_monitors_and_algorithm_3(world):
     # a drive area's monitor is Intersects(BA, SA_robot): its limit holds while the footprint (0.3 m) touches it
     assert at(3.0, 2.2) == pytest.approx(1.0)
     assert at(3.0, 2.5) == 0.0
-    # an avoid area's monitor is Intersects(BA, LookAheadRegion): 1 m/s x 15 x 0.1 s + 0.3 m = 1.8 m ahead
-    assert at(12.0 - 1.6, 1.0) == pytest.approx(0.3)
-    assert at(12.0 - 2.1, 1.0) == pytest.approx(1.0)
+    # an avoid area's monitor is Intersects(BA, ProximityRegion): the footprint (0.3 m) grown by 1 m
+    assert at(12.0 - 1.2, 1.0) == pytest.approx(0.3)
+    assert at(12.0 - 1.5, 1.0) == pytest.approx(1.0)
     # Algorithm 3 with Progress first: the drive area's 1 m/s wins over the avoid area's 0.3 m/s
     snap2 = take_snapshot([map_path], [sb], goal="G1", priority=PRIORITY_PROGRESS_FIRST)
     exp2 = compute_masks(snap2, resolution=0.05)
@@ -247,14 +247,15 @@ def test_projected_crs_is_checked_and_written(world, tmp_path, capsys):
     assert main(["behavior-map", "--map", str(declared), "--behaviors", sb, "--crs", "EPSG:25832",
                  "--out", str(bm)]) == 1
     assert "differs from the CRS" in capsys.readouterr().err
-    # Web Mercator's "metres" are 1/cos(latitude) long: refused where the map is (49 deg N)
+    # Web Mercator's "metres" are 1/cos(latitude) long: the map loader refuses the file where the map is
+    # (49 deg N) unless an origin is given to project it into true metres (docs/map-format.md)
     doc["crs"] = {"type": "name", "properties": {"name": "EPSG:3857"}}
     for f in doc["features"]:
         f["geometry"]["coordinates"] = [[[x + 936000.0, y + 6274000.0] for x, y in ring]
                                         for ring in f["geometry"]["coordinates"]]
     declared.write_text(json.dumps(doc))
-    assert main(["behavior-map", "--map", str(declared), "--behaviors", sb, "--out", str(bm)]) == 1
-    assert "not true to scale" in capsys.readouterr().err
+    assert main(["behavior-map", "--map", str(declared), "--behaviors", sb, "--out", str(bm)]) == 2
+    assert "its scale at the map is 1.52, not 1" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------------------------------------ VDA 5050

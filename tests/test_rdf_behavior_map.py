@@ -179,9 +179,12 @@ def test_algorithm2_as_one_geosparql_query_per_sb_gives_the_compiled_plans_bas(p
     bas = bm.generate()
     g = _with_robot_and_destination(graph, pose, goal, humans=[human])
     compared = 0
+    lane_relative = set()
     for sb in gs.sb_nodes(g):
         sid = str(sb).rsplit("/", 1)[-1]
         got = {r.sa: r for r in gs.evaluate_sb(g, sb)}
+        if got and "?lane_dx" in gs.algorithm2_query(g, sb):
+            lane_relative.add(sid)      # "in front of" = against the direction of the SA's lane
         mine: dict[str, list] = {}
         for b in bas:
             if b.semantic_behavior == sid:
@@ -193,6 +196,7 @@ def test_algorithm2_as_one_geosparql_query_per_sb_gives_the_compiled_plans_bas(p
             assert {(b.EB_type, b.intention_type) for b in parts} == {(got[sa].eb_type, got[sa].intention)}
             compared += 1
     assert compared >= 15
+    assert lane_relative == {"SB_6", "SB_7"}     # their TSQs were compared with lane-relative directions
     assert any(b.semantic_behavior in ("SB_11", "SB_12") for b in bas)   # HumanInDirection was compared too
 
 

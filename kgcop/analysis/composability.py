@@ -287,17 +287,20 @@ class Sampler:
         return bas, key
 
     # -- the solver-free part ------------------------------------------------------------------------
-    def regions(self, x: float, y: float) -> tuple[Polygon, Polygon]:
-        """The monitor regions at (x, y), as :meth:`Controller.monitor_regions` computes them."""
+    def regions(self, x: float, y: float) -> tuple[Polygon, Polygon, Polygon]:
+        """The monitor regions at (x, y) (footprint, look-ahead, proximity), as
+        :meth:`Controller.monitor_regions` computes them."""
+        ms = MPCSettings()
         return (robot_footprint(x, y, self.radius),
-                lookahead_region(x, y, self.robot.v_max, MPCSettings().horizon, self.robot.dt, self.radius))
+                lookahead_region(x, y, self.robot.v_max, ms.horizon, self.robot.dt, self.radius),
+                robot_footprint(x, y, self.radius + ms.monitor_proximity))
 
     def cell(self, x: float, y: float) -> CellInfo:
         """Monitors and Algorithm 3 at (x, y): blocked, a class that needs no solver, or _NEEDS_SOLVE."""
-        foot, look = self.regions(x, y)
+        foot, look, near = self.regions(x, y)
         bas, sig = self.bas_at(x, y, 0.0, look)
         spec = self.spec
-        relevant = spec.monitor(bas, foot, look)
+        relevant = spec.monitor(bas, foot, look, near)
         keep_out = spec.keep_out_types
         if any(b.EB_type in keep_out and b.polygon.intersects(foot) for b in bas):
             return CellInfo(_BLOCKED, signature=sig)

@@ -37,7 +37,7 @@ import shapely
 from kgcop.runtime.behavior_area import BehaviorArea
 from kgcop.runtime.cop import COP, Fate
 from kgcop.runtime.mpc import MPCResult, MPCSettings, RobotLimits
-from kgcop.runtime.spec import MONITOR_FSQS, ControlSpec, Term
+from kgcop.runtime.spec import MONITOR_FSQS, PROXIMITY, ControlSpec, Term, _holds_centre
 
 __all__ = ["BAExplanation", "ExplainWriter", "Explanation", "TermExplanation", "explain_controller", "explain_step"]
 
@@ -317,14 +317,16 @@ class Explanation:
 
 # --------------------------------------------------------------------------------------------------------
 def explain_step(*, pose: Sequence[float], cop: COP | None, relevant: Sequence[BehaviorArea], spec: ControlSpec,
-                 command: Sequence[float], footprint: Any, lookahead: Any, result: MPCResult | None = None,
+                 command: Sequence[float], footprint: Any, lookahead: Any, proximity: Any = None,
+                 result: MPCResult | None = None,
                  mpc: MPCSettings | None = None, robot: RobotLimits | None = None, fallback: str | None = None,
                  destination: str | None = None, t: float | None = None,
                  labels: Mapping[str, str] | None = None, latched: Iterable[str] = ()) -> Explanation:
     """The :class:`Explanation` of one control step (see the module docstring).
 
     ``pose`` (x, y, θ) map frame; ``cop`` the step's COP (its fates are recomputed); ``relevant`` the
-    relevant BAs (line 4), in the COP's order; ``footprint`` / ``lookahead`` the monitor regions;
+    relevant BAs (line 4), in the COP's order; ``footprint`` / ``lookahead`` / ``proximity`` the monitor
+    regions (``proximity`` None: the footprint grown by the monitors' default proximity distance);
     ``command`` [v, ω, v_y]; ``result`` the MPC result (None when the solver did not run); ``mpc`` the MPC
     settings (weights, radius, model); ``robot`` the platform limits; ``labels`` SB id -> its rdfs:label;
     ``latched`` ids of stop areas kept relevant by the stop latch.
@@ -333,7 +335,10 @@ def explain_step(*, pose: Sequence[float], cop: COP | None, relevant: Sequence[B
     robot = robot or RobotLimits()
     labels = labels or {}
     latched = set(latched)
-    bas = [_explain_ba(b, spec, footprint, lookahead, labels, latched) for b in relevant]
+    if proximity is None:
+        proximity = footprint.buffer(PROXIMITY, quad_segs=8)
+    regions = {"SA_robot": footprint, "LookAheadRegion": lookahead, "ProximityRegion": proximity}
+    bas = [_explain_ba(b, spec, regions, labels, latched) for b in relevant]
     notes: list[str] = []
     objectives: list[TermExplanation] = []
     constraints: list[TermExplanation] = []
@@ -402,7 +407,8 @@ def explain_controller(controller: Any, pose: Sequence[float], bas: Iterable[Beh
     cmd = diag.get("command") or [controller.last_command.v, controller.last_command.omega,
                                   controller.last_command.vy]
     ex = explain_step(pose=pose, cop=cop, relevant=relevant, spec=controller.spec, command=cmd,
-                      footprint=regions.footprint, lookahead=regions.lookahead, result=controller.last_result,
+                      footprint=regions.footprint, lookahead=regions.lookahead, proximity=regions.proximity,
+                      result=controller.last_result,
                       mpc=controller.settings.mpc, robot=controller.settings.robot, fallback=diag.get("fallback"),
                       destination=destination, t=t, labels=labels, latched=diag.get("latched_stop", ()))
     ex.notes[:0] = notes
@@ -410,13 +416,15 @@ def explain_controller(controller: Any, pose: Sequence[float], bas: Iterable[Beh
 
 
 # --------------------------------------------------------------------------------------------------------
-def _explain_ba(ba: BehaviorArea, spec: ControlSpec, footprint: Any, lookahead: Any, labels: Mapping[str, str],
+def _explain_ba(ba: BehaviorArea, spec: ControlSpec, regions: Mapping[str, Any], labels: Mapping[str, str],
                 latched: set[str]) -> BAExplanation:
-    regions = {"SA_robot": footprint, "LookAheadRegion": lookahead}
     mons = [m for m in spec.monitors if m.eb_type == ba.EB_type]
     selected = ""
     for m in mons:
-        if bool(MONITOR_FSQS[m.fsq][0](ba.polygon, regions[m.region])):
+        hit = bool(MONITOR_FSQS[m.fsq][0](ba.polygon, regions[m.region]))
+        if not hit and m.fsq == "Contains" and m.region == "SA_robot":    # the monitors' reading for an
+            hit = bool(_holds_centre([ba.polygon], regions["SA_robot"], np.ones(1, dtype=bool))[0])  # area < footprint
+        if hit:
             selected = f"monitor {m}"
             break
     if not mons:
@@ -514,6 +522,9 @@ def _activity(te: TermExplanation, term: Term, res: MPCResult, pose: Sequence[fl
         te.value = float(-s.w_speed * np.dot(gamma, U[:, 0]) / max(robot.v_max, 1e-3))
         te.active = True
         te.detail = f"first speed {float(U[0, 0]):.3g} m/s"
+    elif fid == "CostToGo":
+        te.detail = "the guidance field's cost-to-go at the end of the horizon (kgcop's liveness layer, " \
+                    "docs/liveness.md; inactive without a field); not recomputed here"
     elif fid == "AvoidArea" and term.area is not None:
         d = shapely.distance(term.area, shapely.points(P))
         inside = shapely.contains_xy(term.area, P[:, 0], P[:, 1])

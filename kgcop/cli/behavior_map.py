@@ -52,13 +52,17 @@ def _radius(text: str) -> float:
     return r
 
 
-def _crs_members(args: argparse.Namespace, bm: object) -> dict:
-    """The output's ``crs`` member (GeoJSON 2008, as GDAL / QGIS read it) and a ``frame`` note (issue 17)."""
-    from kgcop.crs import resolve_crs
-    sas = [sa.geometry.bounds for sa in bm.store if not sa.displaceable and not sa.geometry.is_empty]  # type: ignore[attr-defined]
-    at = None if not sas else ((min(b[0] for b in sas) + max(b[2] for b in sas)) / 2,
-                               (min(b[1] for b in sas) + max(b[3] for b in sas)) / 2)
-    crs = resolve_crs(getattr(args, "crs", None), args.maps or (), at=at)
+def _crs_members(args: argparse.Namespace, bm: object, db: object = None) -> dict:
+    """The output's ``crs`` member (GeoJSON 2008, as GDAL / QGIS read it) and a ``frame`` note: ``--crs``,
+    the CRS the maps declare or were projected into (``--origin``), or the one the database keeps."""
+    from kgcop.crs import MapCRS, centre_of, resolve_crs
+    at = centre_of(sa.geometry for sa in bm.store if not sa.displaceable)  # type: ignore[attr-defined]
+    stored = None
+    if db is not None:
+        kept = db.map_crs()  # type: ignore[attr-defined]
+        stored = None if kept is None else MapCRS(name=kept[0], label=kept[1], source=db.where("meta"))  # type: ignore[attr-defined]
+    crs = resolve_crs(getattr(args, "crs", None), args.maps or (), at=at,
+                      frame=bm.knowledge.frame, stored=stored)  # type: ignore[attr-defined]
     if crs is None:
         return {"frame": "the map frame of the semantic map (metres, no CRS given)"}
     return {"crs": crs.geojson_member(), "frame": crs.label}
@@ -83,6 +87,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="where to write the behavior map; the format follows the extension: RDF for .ttl, "
                              ".jsonld, .nt, .rdf, .n3, GeoJSON for anything else (.geojson)")
     parser.add_argument("--png", metavar="BM.png", help="also draw the semantic map and the BAs into a PNG")
+    _args.add_origin(parser)
     parser.add_argument("--crs", metavar="CRS", help="projected CRS (metres) the map coordinates are in, e.g. "
                         "EPSG:25832; written as the output's crs member (default: the map's own crs member)")
 
@@ -90,9 +95,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Build the behavior map and write it; returns the exit code."""
     from kgcop.assembly import build_behavior_map
-    from kgcop.runtime.behavior_map import bas_to_geojson
 
     files = [*(args.maps or []), *args.behaviors]
+    if args.db and args.origin is not None:
+        raise InvalidInput("--origin applies to map files (--map); a map in the database is in the frame it was "
+                           "pushed in", node="--origin", fix="give --origin to kgcop map push instead")
     _args.check_output_file(Path(args.out), "--out")
     if args.png:
         _args.check_output_file(Path(args.png), "--png")
@@ -107,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
                 bm = build_behavior_map(compile_with_store(args.behaviors, db), robot_radius=args.robot_radius)
                 bm.evaluator = PostGISEvaluator(db, tsq=args.tsq)
             else:
-                bm = build_behavior_map(files, robot_radius=args.robot_radius)
+                bm = build_behavior_map(files, robot_radius=args.robot_radius, origin=args.origin)
         except KgcopError as exc:   # raised on the merged graph: name the file that holds the node
             raise exc.locate(files) from None
         if args.goal:
@@ -129,11 +136,17 @@ def run(args: argparse.Namespace) -> int:
     from kgcop.knowledge.rdf_out import FORMATS
     if args.db:
         from kgcop.store.db import redact
-        db.close()
+        try:
+            crs_members = _crs_members(args, bm, db)
+        finally:
+            db.close()
+    else:
+        crs_members = _crs_members(args, bm)
     source = redact(args.db) if args.db else ", ".join(Path(m).name for m in args.maps)
+    head = {"type": "FeatureCollection", "name": "behavior map of " + source, "destination": bm.destination,
+            **crs_members}
     out = Path(args.out)
-    rdf = out.suffix.lower() in FORMATS
-    crs = {} if rdf else _crs_members(args, bm)     # an unknown --crs fails before anything is written
+    rdf = out.suffix.lower() in FORMATS      # RDF: WKT in map-frame metres, the crs members do not apply
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         if rdf:  # --- behavior map as RDF (issue 15) ---
@@ -141,9 +154,7 @@ def run(args: argparse.Namespace) -> int:
             write_behavior_map(out, bas, bm.knowledge, files=files, destination=bm.destination,
                                robot=args.robot)
         else:
-            doc = {"type": "FeatureCollection", "name": "behavior map of " + source,
-                   "destination": bm.destination, **crs, "features": bas_to_geojson(bas)["features"]}
-            out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+            _write_feature_lines(out, head, bas)
         if args.png:
             from kgcop.plot import save_behavior_map_png
             title = source + f": {len(bas)} behavior areas"
@@ -158,6 +169,21 @@ def run(args: argparse.Namespace) -> int:
     summary = ", ".join(f"{n} {t}" for t, n in sorted(counts.items())) or "none"
     print(printable(f"{len(bas)} behavior areas ({summary}) -> {out}" + (f", {args.png}" if args.png else "")))
     return 0
+
+
+def _write_feature_lines(path: Path, head: dict, bas: list) -> None:
+    """Write the BAs as a GeoJSON FeatureCollection with one feature per line (:func:`bas_to_geojson`'s
+    features), streamed: readable and diffable like an indented file, written by the C encoder (``indent``
+    makes json use its pure-Python encoder: 5 s for 12,000 BAs) and never held whole in memory."""
+    from kgcop.perf import paused_gc
+    from kgcop.runtime.behavior_map import bas_to_geojson
+
+    with path.open("w", encoding="utf-8") as fh, paused_gc():
+        fh.write(json.dumps(head)[:-1] + (", " if head else "") + '"features": [')
+        for k in range(0, len(bas), 1000):
+            for j, feature in enumerate(bas_to_geojson(bas[k:k + 1000])["features"]):
+                fh.write(("\n" if k + j == 0 else ",\n") + json.dumps(feature))
+        fh.write("\n]}\n" if bas else "]}\n")
 
 
 def set_goal(bm: object, goal: str) -> None:

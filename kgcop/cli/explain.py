@@ -65,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
     robot = RobotDescription(radius=args.radius, v_max=args.v_max, omega_max=args.omega_max,
                              kinematics=args.kinematics)
     try:
-        loop = assemble(files, robot, priority=args.priority, goal=args.goal, wall_clock=False)
+        loop = assemble(files, robot, priority=args.priority, goal=args.goal, wall_clock=False,
+                        navigation=False)     # the paper's method: no route legs, no guidance field
         bm = loop.behavior_map
         bm.set_robot_pose(x, y, theta, args.radius)
         bm.tick(0.0)

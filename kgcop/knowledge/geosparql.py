@@ -7,7 +7,8 @@ questions about a semantic map, its SBs and a behavior map written as RDF
 
 * topology (``xsd:boolean``): ``geof:sfEquals``, ``sfDisjoint``, ``sfIntersects``, ``sfTouches``,
   ``sfCrosses``, ``sfWithin``, ``sfContains``, ``sfOverlaps``, ``geof:relate(g1, g2, "DE-9IM pattern")``;
-* measures (``xsd:double``, metres / m²): ``geof:distance(g1, g2[, units])``, ``geof:area(g)``;
+* measures (``xsd:double``, metres / m²): ``geof:distance(g1, g2[, units])``, ``geof:area(g)``,
+  ``geof:length(g[, units])``;
 * constructions (``geo:wktLiteral``): ``geof:buffer(g, radius[, units])``, ``intersection``, ``union``,
   ``difference``, ``symDifference``, ``envelope``, ``convexHull``, ``boundary``.
 
@@ -133,6 +134,11 @@ def _area(g: Any, units: Any = None) -> Literal:
     return Literal(float(to_geometry(g).area), datatype=XSD.double)
 
 
+def _length(g: Any, units: Any = None) -> Literal:
+    _metres(units)
+    return Literal(float(to_geometry(g).length), datatype=XSD.double)
+
+
 def _relate(a: Any, b: Any, pattern: Any) -> Literal:
     return Literal(bool(to_geometry(a).relate_pattern(to_geometry(b), str(pattern))))
 
@@ -168,7 +174,8 @@ _FUNCTIONS: dict[URIRef, Callable[..., Literal]] = {
     GEOF.sfIntersects: _boolean(shapely.intersects), GEOF.sfTouches: _boolean(shapely.touches),
     GEOF.sfCrosses: _boolean(shapely.crosses), GEOF.sfWithin: _boolean(shapely.within),
     GEOF.sfContains: _boolean(shapely.contains), GEOF.sfOverlaps: _boolean(shapely.overlaps),
-    GEOF.relate: _relate, GEOF.distance: _distance, GEOF.area: _area, GEOF.buffer: _buffer,
+    GEOF.relate: _relate, GEOF.distance: _distance, GEOF.area: _area, GEOF.length: _length,
+    GEOF.buffer: _buffer,
     GEOF.intersection: _construct(shapely.intersection), GEOF.union: _construct(shapely.union),
     GEOF.difference: _construct(shapely.difference), GEOF.symDifference: _construct(shapely.symmetric_difference),
     GEOF.envelope: _unary(shapely.envelope), GEOF.convexHull: _unary(shapely.convex_hull),
@@ -197,6 +204,7 @@ PREFIX geof: <{GEOF}>
 PREFIX kgf: <{KGF}>
 PREFIX uom: <{UOM}>
 PREFIX rdfs: <{RDFS}>
+PREFIX rdf: <{RDF}>
 """
 
 
@@ -232,6 +240,28 @@ def _values(graph: Graph, head: Any, kinds: Sequence[str | None]) -> list[Any]:
     return out
 
 
+#: AreaInDirection's lane-relative direction tokens (kg:accepted_token of kg:DirectionArray)
+_LANE_TOKENS = ("against_lane_direction", "along_lane_direction")
+
+#: the lane ?sa overlaps most and its direction (?lane_dx, ?lane_dy), as
+#: :func:`kgcop.runtime.spatial.lane_of` chooses it: the largest area of the intersection, then its length,
+#: then the smallest IRI (both rounded to 1e-9, so that equal overlaps compare equal)
+_LANE_OF_SA = """  ?lane a/rdfs:subClassOf* kg:Lane ; geo:hasGeometry/geo:asWKT ?lane_g .
+  FILTER(geof:sfIntersects(?sa_g, ?lane_g))
+  BIND(ROUND(geof:area(geof:intersection(?sa_g, ?lane_g)) * 1e9) AS ?lane_a)
+  BIND(ROUND(geof:length(geof:intersection(?sa_g, ?lane_g)) * 1e9) AS ?lane_l)
+  FILTER NOT EXISTS {
+    ?other a/rdfs:subClassOf* kg:Lane ; geo:hasGeometry/geo:asWKT ?other_g .
+    FILTER(?other != ?lane && geof:sfIntersects(?sa_g, ?other_g))
+    BIND(ROUND(geof:area(geof:intersection(?sa_g, ?other_g)) * 1e9) AS ?other_a)
+    BIND(ROUND(geof:length(geof:intersection(?sa_g, ?other_g)) * 1e9) AS ?other_l)
+    FILTER(?other_a > ?lane_a || (?other_a = ?lane_a && (?other_l > ?lane_l ||
+                                                         (?other_l = ?lane_l && STR(?other) < STR(?lane)))))
+  }
+  ?lane kg:direction ?lane_d . ?lane_d rdf:first ?lane_dx ; rdf:rest/rdf:first ?lane_dy .
+"""
+
+
 def algorithm2_query(graph: Graph, sb: Any) -> str:
     """Algorithm 2 (lines 14-35) for SB ``sb`` (an IRI) as one GeoSPARQL SELECT over ``graph``.
 
@@ -240,8 +270,11 @@ def algorithm2_query(graph: Graph, sb: Any) -> str:
     (``kg:filter_SQ``, ``kg:first_argument``, ``kg:second_argument``, ``kg:SA_type``): an FSQ keeps the members
     of its first argument for which ``FILTER EXISTS`` finds a member of its second argument in the relation
     (Contains -> ``geof:sfContains``, ContainedIn -> ``geof:sfWithin``, Intersects -> ``geof:sfIntersects``).
-    TSQ parameters are read from the AE (or the SB) and converted to SI. Raises InvalidInput for a TSQ whose
-    parameters are symbolic (``toward_destination``), which a query cannot resolve.
+    TSQ parameters are read from the AE (or the SB) and converted to SI. An AreaInDirection written with a
+    lane-relative direction (``against_lane_direction``, ``along_lane_direction``) finds the lane the SA
+    overlaps most in the query and uses its ``kg:direction`` (negated for "against"); an SA on a lane
+    without a direction gets no row (the behavior map follows the way to the destination there, which a
+    query cannot know). Raises InvalidInput for other symbolic parameters (``toward_destination``).
     """
     sb = URIRef(str(sb))
     ae = _one(graph, sb, KG.description_geometry_BA, "description_geometry_BA")
@@ -256,7 +289,8 @@ def algorithm2_query(graph: Graph, sb: Any) -> str:
     if head is None:
         head = graph.value(sb, KG.transformation_parameter_value)
     params = _values(graph, head, kinds)
-    if any(isinstance(v, str) for v in params):
+    lane_token = ttype == "AreaInDirection" and params and params[0] in _LANE_TOKENS
+    if any(isinstance(v, str) for v in params[1 if lane_token else 0:]):
         raise InvalidInput(f"SB {short_id(sb)}: the {ttype} parameters {params} are symbolic; a query cannot "
                            "resolve them", node=short_id(sb))
     counter = [0]
@@ -294,6 +328,11 @@ def algorithm2_query(graph: Graph, sb: Any) -> str:
         area, extra = f"geof:buffer({g}, {float(params[0])!r}, uom:metre)", ""
     elif ttype == "AroundArea":
         area, extra = f"kgf:aroundArea({g}, {float(params[0])!r})", ""
+    elif ttype == "AreaInDirection" and lane_token:
+        token, length, width = params
+        sign = "-" if token == "against_lane_direction" else ""
+        area = f"kgf:areaInDirection({g}, {sign}?lane_dx, {sign}?lane_dy, {float(length)!r}, {float(width)!r})"
+        extra = _LANE_OF_SA
     elif ttype == "AreaInDirection":
         (dx, dy), length, width = params
         area, extra = f"kgf:areaInDirection({g}, {dx!r}, {dy!r}, {float(length)!r}, {float(width)!r})", ""

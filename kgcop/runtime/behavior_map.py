@@ -30,16 +30,20 @@ import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
+import numpy as np
 import shapely
 from shapely.geometry import Point, Polygon
 from shapely.geometry.base import BaseGeometry
 
 from kgcop.errors import InvalidInput
+from kgcop.perf import paused_gc
 from kgcop.runtime import spatial
-from kgcop.runtime.behavior_area import BehaviorArea
+from kgcop.runtime.behavior_area import BehaviorArea, read_rings
 from kgcop.runtime.compiled import (
+    AGAINST_LANE_DIRECTION,
     APP,
     KG,
+    LANE_TOKENS,
     TOWARD_DESTINATION,
     ClassLeaf,
     FilterNode,
@@ -59,6 +63,8 @@ __all__ = ["DEFAULT_ROBOT_ID", "BehaviorMap", "BehaviorMapWarning", "FilterEvalu
 DEFAULT_ROBOT_ID = "robot"
 #: default robot footprint radius (m).
 DEFAULT_ROBOT_RADIUS = 0.3
+#: an SB evaluated on at least this many SAs has its TSQ applied in array operations (same BAs)
+_BATCH = 16
 
 _KG = KG
 _APP = APP
@@ -66,7 +72,8 @@ _APP = APP
 
 class BehaviorMapWarning(UserWarning):
     """Something in the application yields no behavior area, but is not an error (e.g. an SB whose filter
-    names a map SA that does not exist, or ``toward_destination`` without a destination)."""
+    names a map SA that does not exist, ``toward_destination`` without a destination, or
+    ``against_lane_direction`` on an SA that lies on no lane or on a lane without a direction)."""
 
 
 class FilterEvaluator(Protocol):
@@ -128,8 +135,9 @@ class BehaviorMap:
             "last_tick_reevaluated_sbs": 0,
         }
         self.store = spatial.SpatialStore()
-        for sa in knowledge.sas:
-            self.store.add(_copy_sa(sa))
+        with paused_gc():
+            for sa in knowledge.sas:
+                self.store.add(_copy_sa(sa))
         self._plans: dict[str, Plan] = dict(knowledge.plans)
         self._removed_sbs: set[str] = set()
         self._check_leaf_references()
@@ -149,10 +157,11 @@ class BehaviorMap:
         self._static_leaf_classes: set[str] = set()
         self._static_leaf_ids: set[str] = set()
         self._direction_cache: dict[str, tuple[float, float] | None] = {}
+        #: per static SA, the lane-relative direction resolution: (lane id or None, lane direction or None)
+        self._lane_cache: dict[str, tuple[str | None, tuple[float, float] | None]] = {}
         #: per lane resolved for ``toward_destination``: (destination id, unit axis, extent of the
         #: destination along it (min, max), sign chosen); survives regenerations (hysteresis)
         self._direction_refs: dict[str, tuple[str, tuple[float, float], float, float, float]] = {}
-        self._bas_cache: list[BehaviorArea] | None = None
         #: per continuous SB, the change counters of its inputs when its BAs were last made
         self._continuous_inputs: dict[str, tuple[Any, ...]] = {}
         #: STRtree over the BAs of non-continuous SBs, for bas_near(): (the dict it indexes, tree, entries)
@@ -231,6 +240,30 @@ class BehaviorMap:
         self._removed_sbs.add(plan.sb)
         self._full_dirty = True
 
+    def drive_classes(self) -> tuple[str, ...]:
+        """The SA classes (IRIs) the drive SBs execute on: the class at the end of the first-argument
+        chain of the area of execution of each SB whose EB gives a driving direction (``kg:Lane`` for
+        Table 1's SB2). These are the drivable areas a route may use (:mod:`kgcop.runtime.navigation`)."""
+        drive = self.knowledge.control.drive_types
+        out = set()
+        for plan in self._plans.values():
+            if plan.eb_type not in drive:
+                continue
+            node: Node = plan.tree
+            while isinstance(node, FilterNode):
+                node = node.first
+            if isinstance(node, ClassLeaf):
+                out.add(node.cls)
+        return tuple(sorted(out))
+
+    def token_parameters(self, sb_id: str) -> tuple[str, ...]:
+        """The EB parameter types (labels) of SB ``sb_id`` whose value is the ``toward_destination``
+        token (resolved per SA by the behavior map; :mod:`kgcop.runtime.navigation` may refine it per
+        tick)."""
+        plan = self._plan(sb_id)
+        return tuple(t for t, v in zip(plan.eb_parameter_type, plan.eb_parameter_value)
+                     if isinstance(v, Token) and v.name == TOWARD_DESTINATION)
+
     # -- the semantic map at runtime ------------------------------------------------------------------
     def update_displaceable(self, sa_id: str, geometry: BaseGeometry) -> None:
         """Move displaceable SA ``sa_id`` (robot, human, laser points) to ``geometry`` (m, map frame).
@@ -243,7 +276,6 @@ class BehaviorMap:
             raise InvalidInput(f"SA {sa_id} is not displaceable", node=sa_id,
                                fix="change non-displaceable SAs with update_sa (it regenerates the map)")
         self.store.update(sa_id, check_geometry(geometry, sa_id))
-        self._bas_cache = None
 
     def add_displaceable(self, sa_id: str, sa_class: str, geometry: BaseGeometry,
                          annotations: Mapping[str, Any] | None = None) -> None:
@@ -261,7 +293,6 @@ class BehaviorMap:
         # A static leaf that now gets a moving member can no longer be cached: regenerate once.
         if (self._static_leaf_classes & sa.classes) or sa_id in self._static_leaf_ids:
             self._full_dirty = True
-        self._bas_cache = None
 
     def remove_displaceable(self, sa_id: str) -> None:
         """Remove a displaceable SA (a human that left, laser points that are gone)."""
@@ -272,7 +303,6 @@ class BehaviorMap:
         self.store.remove(sa_id)
         if sa_id == self.robot_id:
             self.robot_id = None
-        self._bas_cache = None
 
     def update_sa(self, sa_id: str, geometry: BaseGeometry | str | None = None,
                   annotations: Mapping[str, Any] | None = None) -> None:
@@ -294,7 +324,6 @@ class BehaviorMap:
                 self.store.touch(sa_id)
         else:
             self.store.replace(sa_id, geometry=geom, annotations=dict(annotations or {}))
-        self._bas_cache = None
 
     def add_sa(self, sa_id: str, sa_class: str, geometry: BaseGeometry | str,
                annotations: Mapping[str, Any] | None = None, *, displaceable: bool | None = None) -> None:
@@ -314,7 +343,6 @@ class BehaviorMap:
             return
         geom = parse_wkt(geometry, sa_id) if isinstance(geometry, str) else check_geometry(geometry, sa_id)
         self.store.add(spatial.SA(sa_id, classes, geom, False, dict(annotations or {})))
-        self._bas_cache = None
 
     def remove_sa(self, sa_id: str) -> None:
         """Remove any SA; removing a non-displaceable one regenerates the map."""
@@ -322,7 +350,6 @@ class BehaviorMap:
         self.store.remove(sa_id)
         if sa_id == self.robot_id:
             self.robot_id = None
-        self._bas_cache = None
 
     def set_destination(self, goal_id: str) -> None:
         """Make Goal SA ``goal_id`` the current destination: ``kg:Destination`` moves to it from the goal(s)
@@ -341,7 +368,6 @@ class BehaviorMap:
         if goal_id not in current:
             self.store.replace(goal_id, classes=sa.classes | self._closure(dest))
         self._direction_cache.clear()
-        self._bas_cache = None
 
     @property
     def destination(self) -> str | None:
@@ -371,7 +397,6 @@ class BehaviorMap:
         sa = self.store.get(self.robot_id)
         sa.annotations["theta"] = float(theta)
         self.store.update(self.robot_id, disc)
-        self._bas_cache = None
 
     def _sa(self, sa_id: str) -> spatial.SA:
         try:
@@ -403,7 +428,6 @@ class BehaviorMap:
             self._injected_counter += 1
             area.id = f"injected/{self._injected_counter}"
         self._injected[area.id] = area
-        self._bas_cache = None
         return area.id
 
     def check_injection(self, ba: Mapping[str, Any], lifetime: float | None = None, now: float | None = None, *,
@@ -472,11 +496,18 @@ class BehaviorMap:
             except InvalidInput as exc:
                 raise fail(("EB_parameter_value", j), exc.problem.message, exc.problem.fix) from None
             if isinstance(v, Token) and resolve:
-                d = self._toward_destination_of(polygon, {})
-                if d is None:
-                    raise fail(("EB_parameter_value", j), f"{TOWARD_DESTINATION!r} needs a destination",
-                               "set a destination first or give the direction as two numbers")
-                v = d
+                if v.name in LANE_TOKENS:
+                    lane_id, d = self._lane_direction_of(polygon)
+                    if d is None:
+                        raise fail(("EB_parameter_value", j), f"{v.name!r}: " + _lane_problem(lane_id),
+                                   _LANE_FIX)
+                    v = d if v.name != AGAINST_LANE_DIRECTION else (0.0 - d[0], 0.0 - d[1])
+                else:
+                    d = self._toward_destination_of(polygon, {})
+                    if d is None:
+                        raise fail(("EB_parameter_value", j), f"{TOWARD_DESTINATION!r} needs a destination",
+                                   "set a destination first or give the direction as two numbers")
+                    v = d
             converted.append(v)
         remove = ba.get("remove_at_every_loop", False)
         if not isinstance(remove, bool):
@@ -500,7 +531,6 @@ class BehaviorMap:
         if self._injected.pop(ba_id, None) is None:
             raise InvalidInput(f"no injected BA with id {ba_id!r}", node=ba_id,
                                fix=f"injected BAs: {', '.join(self._injected) or 'none'}")
-        self._bas_cache = None
 
     # -- Algorithm 2 --------------------------------------------------------------------------------------
     def generate(self) -> list[BehaviorArea]:
@@ -515,6 +545,13 @@ class BehaviorMap:
         non-displaceable SAs changed; otherwise, if a displaceable SA changed, drops the BAs of continuous
         SBs and regenerates only those. Returns :attr:`bas`.
         """
+        self.update(now)
+        return self.bas
+
+    def update(self, now: float | None = None) -> None:
+        """:meth:`tick` without building the list of all BAs: for a caller that reads the BAs near the
+        robot (:meth:`bas_near`), as the control loop does, so that a tick's cost does not grow with the map
+        (the list of 118,000 BAs of a 100,000-SA map takes 3 ms to build)."""
         now = time.monotonic() if now is None else float(now)
         self.stats["ticks"] += 1
         self.stats["last_tick_reevaluated_sbs"] = 0
@@ -522,12 +559,9 @@ class BehaviorMap:
                 if b.remove_at_every_loop or (b.expires_at is not None and now >= b.expires_at)]
         for k in gone:
             del self._injected[k]
-        if gone:
-            self._bas_cache = None
         if self._direction_passed():
             self._full_dirty = True
         self._ensure_current()
-        return self.bas
 
     def _direction_passed(self) -> bool:
         """Whether the robot has passed the destination along a lane whose ``toward_destination``
@@ -554,6 +588,11 @@ class BehaviorMap:
         return self.stats["regenerations"]
 
     @property
+    def injected_bas(self) -> list[BehaviorArea]:
+        """The injected BAs the map holds now (the end of :attr:`bas`), in the order they were injected."""
+        return list(self._injected.values())
+
+    @property
     def injected_ids(self) -> frozenset[str]:
         """The ids of the injected BAs the map holds now (expired ones are dropped at :meth:`tick`)."""
         return frozenset(self._injected)
@@ -562,14 +601,14 @@ class BehaviorMap:
     def bas(self) -> list[BehaviorArea]:
         """All current BAs: per SB in id order, then the injected ones. Brought up to date first."""
         self._ensure_current()
-        if self._bas_cache is None:
-            out: list[BehaviorArea] = []
-            for sid in sorted(self._plans):
-                out.extend(self._static_bas.get(sid, ()))
-                out.extend(self._continuous_bas.get(sid, ()))
-            out.extend(self._injected.values())
-            self._bas_cache = out
-        return list(self._bas_cache)
+        # built afresh on every read: one copy of the references, as returning a copy of a cached list
+        # would be, and no second one on a tick whose continuous BAs changed (100,000 SAs: 118,000 BAs)
+        out: list[BehaviorArea] = []
+        for sid in sorted(self._plans):
+            out.extend(self._static_bas.get(sid, ()))
+            out.extend(self._continuous_bas.get(sid, ()))
+        out.extend(self._injected.values())
+        return out
 
     def bas_near(self, geometry: BaseGeometry) -> list[BehaviorArea]:
         """The current BAs whose polygon intersects ``geometry`` (m, map frame), in :attr:`bas` order.
@@ -610,9 +649,14 @@ class BehaviorMap:
 
     def _regenerate(self) -> None:
         """Algorithm 2 lines 2-6 and 13-38 for every SB: clear all BAs and generate them again."""
+        with paused_gc():
+            self._regenerate_all()
+
+    def _regenerate_all(self) -> None:
         self._node_static.clear()
         self._static_values.clear()
         self._direction_cache.clear()
+        self._lane_cache.clear()
         self._static_leaf_classes = set()
         self._static_leaf_ids = set()
         if self.robot_id is not None and self.robot_id not in self.store:
@@ -641,7 +685,6 @@ class BehaviorMap:
         self._full_dirty = False
         self._seen_static = self.store.static_version
         self._seen_dynamic = self.store.dynamic_version
-        self._bas_cache = None
         self.stats["regenerations"] += 1
 
     def _reevaluate_continuous(self) -> None:
@@ -661,7 +704,6 @@ class BehaviorMap:
                 self._continuous_inputs[sid] = inputs
                 n += 1
         self._seen_dynamic = self.store.dynamic_version
-        self._bas_cache = None
         self.stats["continuous_evaluations"] += n
         self.stats["last_tick_reevaluated_sbs"] = n
 
@@ -730,15 +772,23 @@ class BehaviorMap:
         sas = self._eval(plan.tree)
         if not sas:
             return []
-        toward = self._robot_xy() if spatial.TSQS[plan.tsq].needs_robot else None
-        areas = None
+        areas = None   # the TSQ evaluated elsewhere (PostGIS) at a full regeneration, if the evaluator does
         if self.evaluator is not None and self._regenerating and self._node_static.get(id(plan.tree), False):
             areas = self.evaluator.transform(plan, sas, self)
+        pre: list[Any] = []   # tokens already resolved per SA by the array path (not resolved, and warned, twice)
+        if areas is None and len(sas) >= _BATCH and not spatial.TSQS[plan.tsq].needs_robot:
+            if plan.has_tokens:
+                batch, pre = self._evaluate_token_batch(plan, sas)
+            else:
+                batch = self._evaluate_batch(plan, sas)
+            if batch is not None:
+                return batch
+        toward = self._robot_xy() if spatial.TSQS[plan.tsq].needs_robot else None
         out: list[BehaviorArea] = []
         for i, sa in enumerate(sas):
             tparams, ebvalues = plan.tsq_parameters, plan.eb_parameter_value
             if plan.has_tokens:
-                resolved = self._resolve_tokens(plan, sa)
+                resolved = pre[i] if i < len(pre) else self._resolve_tokens(plan, sa)
                 if resolved is None:
                     continue
                 tparams, ebvalues = resolved
@@ -757,19 +807,190 @@ class BehaviorMap:
                     semantic_behavior=plan.sb, source_sas=(sa.id,)))
         return out
 
-    def _resolve_tokens(self, plan: Plan, sa: spatial.SA) -> tuple[tuple[Any, ...], tuple[Any, ...]] | None:
-        if sa.displaceable:
-            d = self._toward_destination_of(sa.geometry, sa.annotations)
-        else:
-            if sa.id not in self._direction_cache:
-                self._direction_cache[sa.id] = self._toward_destination_of(sa.geometry, sa.annotations, sa.id)
-            d = self._direction_cache[sa.id]
-        if d is None:
-            warnings.warn(f"SB {plan.sb}: {TOWARD_DESTINATION!r} on {sa.id} cannot be resolved (no destination "
-                          "and no lane direction); no BA", BehaviorMapWarning, stacklevel=4)
+    def _evaluate_token_batch(self, plan: Plan, sas: spatial.SASet
+                              ) -> tuple[list[BehaviorArea] | None, list[Any]]:
+        """:meth:`_evaluate` for an SB whose parameters hold tokens (``against_lane_direction``, ...), on many
+        SAs at once: the tokens resolved per SA (the lanes of all SAs looked up in one STRtree query), the SAs
+        grouped by the values they resolve to (a warehouse's lanes have a handful of directions) and each
+        group evaluated in array operations. The same BAs, in the same order, as one SA at a time; None when
+        the one-by-one path must run (values that cannot be grouped, a group the array path declines), with
+        the resolutions made so far (per SA, None: not resolvable), which that path then uses."""
+        self._prefill_lanes(sas)
+        groups: dict[tuple[Any, Any], list[int]] = {}
+        resolved_of: list[tuple[tuple[Any, ...], tuple[Any, ...]] | None] = []
+        try:
+            for i, sa in enumerate(sas):
+                resolved = self._resolve_tokens(plan, sa)     # warns for an SA it cannot resolve: no BA
+                resolved_of.append(resolved)
+                if resolved is not None:
+                    groups.setdefault(resolved, []).append(i)
+        except TypeError:   # unhashable values: no grouping
+            return None, resolved_of
+        if len(groups) == 1 and len(next(iter(groups.values()))) == len(sas):
+            ((tparams, ebvalues),) = groups
+            return self._evaluate_batch(plan, sas, tparams, ebvalues), resolved_of
+        rows: list[tuple[int, int, BehaviorArea]] = []
+        items = list(sas)
+        for (tparams, ebvalues), idx in groups.items():
+            part = self._evaluate_batch(plan, spatial.SASet(items[i] for i in idx), tparams, ebvalues)
+            if part is None:
+                return None, resolved_of
+            rank = {items[i].id: i for i in idx}
+            rows.extend((rank[ba.source_sas[0]], k, ba) for k, ba in enumerate(part))
+        rows.sort(key=lambda r: (r[0], r[1]))    # SA order; within an SA the pieces keep their order
+        return [ba for _, _, ba in rows], resolved_of
+
+    def _prefill_lanes(self, sas: spatial.SASet) -> None:
+        """The lane (and its direction) of every non-displaceable SA of ``sas`` not yet cached, in one STRtree
+        query: an SA on exactly one lane gets that lane, as :func:`~kgcop.runtime.spatial.lane_of` would give
+        it; SAs on several lanes or none are left to :meth:`_lane_of_sa`. Skipped while a lane moves."""
+        lane_cls = _KG + "Lane"
+        if self.store.displaceable_by_class(lane_cls):
+            return
+        todo = [sa for sa in sas if not sa.displaceable and sa.id not in self._lane_cache]
+        lanes = self.store.static_by_class(lane_cls)
+        if len(todo) < _BATCH or not lanes:
+            return
+        tree = shapely.STRtree(lanes.geoms)
+        which, lane_index = tree.query(np.array([sa.geometry for sa in todo], dtype=object), predicate="intersects")
+        counts = np.bincount(which, minlength=len(todo))
+        first = np.full(len(todo), -1, dtype=np.int64)
+        first[which[::-1]] = lane_index[::-1]         # some lane of each SA (the only one where counts == 1)
+        for k in np.flatnonzero(counts == 1).tolist():
+            self._lane_cache[todo[k].id] = self._lane_direction(lanes[int(first[k])])
+
+    def _evaluate_batch(self, plan: Plan, sas: spatial.SASet, tparams: tuple[Any, ...] | None = None,
+                        ebvalues: tuple[Any, ...] | None = None) -> list[BehaviorArea] | None:
+        """:meth:`_evaluate` for an SB whose TSQ needs no robot, on many SAs at once, with the TSQ parameters
+        ``tparams`` and EB values ``ebvalues`` (default the plan's; tokens resolved by the caller): the TSQ
+        and the decomposition into simple polygons in array operations
+        (:func:`kgcop.runtime.spatial.apply_tsq_many`), the rings of all BAs read and checked in one go. The
+        same BAs (ids, order, coordinates) as one SA at a time; None when something needs the one-by-one path
+        to report it (a GEOS error, a non-finite vertex)."""
+        tparams = plan.tsq_parameters if tparams is None else tparams
+        ebvalues = plan.eb_parameter_value if ebvalues is None else ebvalues
+        checked: list[bool] = []
+        try:
+            pieces, owner = spatial.apply_tsq_many(plan.tsq, sas.geoms, tparams, checked=checked)
+        except (shapely.errors.GEOSException, ValueError, FloatingPointError, OverflowError):
             return None
-        sub = (lambda vals: tuple(d if isinstance(v, Token) else v for v in vals))
+        if not pieces:
+            return []
+        rest = [j for j, ok in enumerate(checked) if not ok]
+        if rest:   # pieces of the one-by-one decomposition: check their rings here
+            xy, index = shapely.get_coordinates(np.asarray([pieces[j] for j in rest], dtype=object),
+                                                return_index=True)   # no holes: the exterior rings
+            if not np.isfinite(xy).all() or (np.bincount(index, minlength=len(rest)) < 4).any():
+                return None   # let the one-by-one path say what is wrong
+        own = np.asarray(owner)
+        first = np.r_[True, own[1:] != own[:-1]]
+        ids_of = sas.ids
+        sids = [ids_of[o] for o in owner]
+        prefix = plan.sb + "/"
+        if first.all():   # one piece per SA, the usual case
+            ids = [f"{prefix}{sid}/0" for sid in sids]
+        else:
+            run_start = np.maximum.accumulate(np.where(first, np.arange(len(own)), 0))
+            ks = (np.arange(len(own)) - run_start).tolist()
+            ids = [f"{prefix}{sid}/{k}" for sid, k in zip(sids, ks)]
+        fields = {"EB_type": plan.eb_type, "EB_parameter_type": plan.eb_parameter_type,
+                  "EB_parameter_value": ebvalues, "intention_type": plan.intention,
+                  "remove_at_every_loop": plan.continuous, "semantic_behavior": plan.sb}
+        return BehaviorArea.many_checked(fields, ids, pieces, list(zip(sids)))
+
+    def _resolve_tokens(self, plan: Plan, sa: spatial.SA) -> tuple[tuple[Any, ...], tuple[Any, ...]] | None:
+        """``plan``'s TSQ and EB parameters with every :class:`Token` resolved for SA ``sa``, or None (and a
+        :class:`BehaviorMapWarning`) when one cannot be resolved: then ``sa`` gets no BA from ``plan``."""
+        values: dict[str, tuple[float, float]] = {}
+        for v in (*plan.tsq_parameters, *plan.eb_parameter_value):
+            if not isinstance(v, Token) or v.name in values:
+                continue
+            d = self._resolve_token(v.name, sa)
+            if d is None:
+                if v.name in LANE_TOKENS:
+                    lane_id = self._lane_of_sa(sa)[0]
+                    warnings.warn(f"SB {plan.sb}: {v.name!r} on {sa.id} cannot be resolved: "
+                                  f"{_lane_problem(lane_id)}; no BA for {sa.id}", BehaviorMapWarning, stacklevel=4)
+                else:
+                    warnings.warn(f"SB {plan.sb}: {TOWARD_DESTINATION!r} on {sa.id} cannot be resolved (no "
+                                  "destination and no lane direction); no BA", BehaviorMapWarning, stacklevel=4)
+                return None
+            values[v.name] = d
+        sub = (lambda vals: tuple(values[v.name] if isinstance(v, Token) else v for v in vals))
         return sub(plan.tsq_parameters), sub(plan.eb_parameter_value)
+
+    def _resolve_token(self, name: str, sa: spatial.SA) -> tuple[float, float] | None:
+        """The unit direction token ``name`` stands for on SA ``sa`` (None: it cannot be resolved)."""
+        if name in LANE_TOKENS:
+            lane_id, d = self._lane_of_sa(sa)
+            if d is None and lane_id is not None and lane_id in self.store:
+                # a two-way lane (no direction): the way a robot drives it toward the destination, as
+                # toward_destination resolves it for that lane (None without a destination)
+                d = self._resolve_token(TOWARD_DESTINATION, self.store.get(lane_id))
+            if d is None:
+                return None
+            return (0.0 - d[0], 0.0 - d[1]) if name == AGAINST_LANE_DIRECTION else d
+        if sa.displaceable:
+            return self._toward_destination_of(sa.geometry, sa.annotations)
+        if sa.id not in self._direction_cache:
+            self._direction_cache[sa.id] = self._toward_destination_of(sa.geometry, sa.annotations, sa.id)
+        return self._direction_cache[sa.id]
+
+    def _lane_of_sa(self, sa: spatial.SA) -> tuple[str | None, tuple[float, float] | None]:
+        """:meth:`_lane_direction_of` for SA ``sa``, cached per regeneration for a non-displaceable SA."""
+        if sa.displaceable:
+            return self._lane_direction_of(sa.geometry)
+        hit = self._lane_cache.get(sa.id)
+        if hit is None:
+            hit = self._lane_cache[sa.id] = self._lane_direction_of(sa.geometry)
+        return hit
+
+    def _lane_direction_of(self, geometry: BaseGeometry) -> tuple[str | None, tuple[float, float] | None]:
+        """The lane ``geometry`` overlaps most (:func:`kgcop.runtime.spatial.lane_of`; an SA of class
+        ``kg:Lane``, subclasses included; a lane's own geometry overlaps itself most) and its driving
+        direction as a unit vector: ``(lane id, direction)``; ``(None, None)`` on no lane, ``(lane id,
+        None)`` when that lane has no ``direction``. The lane-relative tokens of AreaInDirection are
+        resolved from it."""
+        lane = spatial.lane_of(geometry, self.store.query(geometry, "intersects", cls=_KG + "Lane"))
+        if lane is None:
+            return None, None
+        return self._lane_direction(lane)
+
+    @staticmethod
+    def _lane_direction(lane: spatial.SA) -> tuple[str | None, tuple[float, float] | None]:
+        """``(lane id, its direction as a unit vector or None)``."""
+        d = lane.annotations.get("direction")
+        if d is None:
+            return lane.id, None
+        try:
+            u = spatial.unit_vector(d)
+        except (ValueError, TypeError):
+            return lane.id, None
+        return lane.id, (u[0] + 0.0, u[1] + 0.0)
+
+    def lane_token_problems(self) -> list[tuple[str, str, str, str]]:
+        """Where the lane-relative direction tokens of the SBs cannot be resolved on the map as it is now:
+        one ``(SB id, SA id, message, fix)`` per SA that an SB's filter selects and whose AreaInDirection
+        says ``against_lane_direction`` or ``along_lane_direction``, but that lies on no lane (on a lane
+        without ``direction`` the token follows the way to the destination at run time). Such an SA gets
+        no BA from that SB (and a
+        :class:`BehaviorMapWarning` when the map is generated). ``kgcop validate`` reports these as
+        warnings; filters that need the robot or a destination select what they select without them."""
+        self._ensure_current()
+        out: list[tuple[str, str, str, str]] = []
+        for sid in sorted(self._plans):
+            plan = self._plans[sid]
+            names = sorted({v.name for v in (*plan.tsq_parameters, *plan.eb_parameter_value)
+                            if isinstance(v, Token) and v.name in LANE_TOKENS})
+            if not names:
+                continue
+            for sa in self._eval(plan.tree):
+                lane_id = self._lane_of_sa(sa)[0]
+                if lane_id is None:
+                    message = (f"{names[0]!r} on {sa.id} cannot be resolved: {_lane_problem(lane_id)}, so {sid} "
+                               f"gives {sa.id} no behavior area")
+                    out.append((sid, sa.id, message, _LANE_FIX))
+        return out
 
     def _toward_destination_of(self, geometry: BaseGeometry, annotations: Mapping[str, Any],
                                sa_id: str | None = None) -> tuple[float, float] | None:
@@ -844,6 +1065,17 @@ class BehaviorMap:
 # helpers
 # ---------------------------------------------------------------------------------------------------
 
+_LANE_FIX = ("give the lane a driving direction (\"direction\": [1, 0] in the GeoJSON map), put the SA on a lane, "
+             "or write the direction as two numbers in the map frame")
+
+
+def _lane_problem(lane_id: str | None) -> str:
+    """Why a lane-relative direction cannot be resolved: the SA lies on no lane, or its lane has no direction."""
+    if lane_id is None:
+        return "it lies on no lane (kg:Lane)"
+    return f"lane {lane_id}, the lane it overlaps most, has no direction and there is no destination to drive it toward"
+
+
 def _dot(a: Sequence[float], b: Sequence[float]) -> float:
     return a[0] * b[0] + a[1] * b[1]
 
@@ -851,13 +1083,17 @@ def _dot(a: Sequence[float], b: Sequence[float]) -> float:
 def bas_to_geojson(bas: Iterable[BehaviorArea]) -> dict[str, Any]:
     """A GeoJSON FeatureCollection with one Feature per BA: the BA polygon (closed ring, m, map frame) and
     its fields as properties (the paper's BA fields, ``semantic_behavior``, ``source_sas``, ``id``)."""
+    bas = list(bas)
     features = []
-    for ba in bas:
-        ring = [[x, y] for x, y in zip(ba.coordinates_x, ba.coordinates_y)]
-        ring.append(ring[0])
-        features.append({"type": "Feature", "id": ba.id,
-                         "geometry": {"type": "Polygon", "coordinates": [ring]},
-                         "properties": ba.to_dict()})
+    with paused_gc():   # millions of small lists for a large map
+        read_rings(bas)
+        for ba in bas:
+            xs, ys = ba.coordinates_x, ba.coordinates_y
+            ring = list(map(list, zip(xs, ys)))
+            ring.append([xs[0], ys[0]])
+            features.append({"type": "Feature", "id": ba.id,
+                             "geometry": {"type": "Polygon", "coordinates": [ring]},
+                             "properties": ba.to_dict()})
     return {"type": "FeatureCollection", "features": features}
 
 

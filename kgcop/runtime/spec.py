@@ -22,7 +22,7 @@ function has ``kg:function_id``, ``kg:parameter_type`` (list of ``kg:ParameterTy
 ``kg:constraint_replacement_fid`` / ``_par_type`` / ``_par_value`` and ``kg:input_type``. A
 ``kg:Monitor`` has ``kg:FSQ`` (``kg:Intersects`` / ``kg:Contains`` / ``kg:ContainedIn``),
 ``kg:first_argument`` (a ``kg:BehaviorAreaType`` with ``kg:of_EB``) and ``kg:second_argument`` (a
-``kg:MonitorRegion``: ``kg:SA_robot`` or ``kg:LookAheadRegion``).
+``kg:MonitorRegion``: ``kg:SA_robot``, ``kg:ProximityRegion`` or ``kg:LookAheadRegion``).
 
 Units: parameter values in :class:`Term` are SI (m/s, rad/s, rad, m); a direction is a unit 2-tuple in
 the map frame. Geometry is metres in the map frame.
@@ -48,7 +48,9 @@ TRANSLATIONAL = "translational velocity"
 ROTATIONAL = "rotational velocity"
 
 #: Monitor regions the code knows how to compute (local names of kg:MonitorRegion individuals).
-REGIONS = ("SA_robot", "LookAheadRegion")
+REGIONS = ("SA_robot", "LookAheadRegion", "ProximityRegion")
+#: width (m) of the ``ProximityRegion`` round the footprint when the caller gives none (MPCSettings.monitor_proximity)
+PROXIMITY = 1.0
 
 #: Filtering spatial queries usable in monitors: name -> (predicate(BA polygon, region), STRtree
 #: predicate name). STRtree.query(region, predicate=p) tests ``p(region, tree_geometry)``.
@@ -173,7 +175,7 @@ class MonitorSpec:
     iri: str
     fsq: str        # "Intersects" | "Contains" | "ContainedIn"
     eb_type: str    # EB type of the first argument's behavior area type
-    region: str     # "SA_robot" | "LookAheadRegion"
+    region: str     # "SA_robot" | "LookAheadRegion" | "ProximityRegion"
 
     def __str__(self) -> str:
         return f"{{FSQ: {self.fsq}, first_argument: BA_{self.eb_type}, second_argument: {self.region}}}"
@@ -232,16 +234,21 @@ class ControlSpec:
 
     # --- §4.2.3 monitors --------------------------------------------------------------------------------
     def monitor(self, bas: Iterable[BehaviorArea], robot_footprint: BaseGeometry,
-                lookahead_region: BaseGeometry) -> list[BehaviorArea]:
+                lookahead_region: BaseGeometry, proximity_region: BaseGeometry | None = None) -> list[BehaviorArea]:
         """The relevant BAs (Algorithm 3, line 4), in input order.
 
         ``robot_footprint`` is the robot's footprint (``SA_robot``) and ``lookahead_region`` the region it
-        can reach within the horizon (``LookAheadRegion``), both shapely geometries in the map frame (m).
+        can reach within the horizon (``LookAheadRegion``), ``proximity_region`` the footprint grown by the
+        proximity distance (``ProximityRegion``; default: by :data:`PROXIMITY`), shapely geometries in the
+        map frame (m).
         """
         bas = list(bas)
         if not bas:
             return []
-        regions = {"SA_robot": robot_footprint, "LookAheadRegion": lookahead_region}
+        regions = {"SA_robot": robot_footprint, "LookAheadRegion": lookahead_region,
+                   "ProximityRegion": proximity_region}
+        if proximity_region is None and any(m.region == "ProximityRegion" for m in self.monitors):
+            regions["ProximityRegion"] = robot_footprint.buffer(PROXIMITY, quad_segs=8)
         by_type: dict[str, list[int]] = {}
         for i, ba in enumerate(bas):
             by_type.setdefault(ba.EB_type, []).append(i)
@@ -253,7 +260,10 @@ class ControlSpec:
                 continue
             polys = [bas[i].polygon for i in idx]
             for m in mons:
-                relevant[idx] |= _evaluate_fsq(m.fsq, polys, regions[m.region])
+                mask = _evaluate_fsq(m.fsq, polys, regions[m.region])
+                if m.fsq == "Contains" and m.region == "SA_robot" and not mask.all():
+                    mask |= _holds_centre(polys, robot_footprint, ~mask)
+                relevant[idx] |= mask
         return [ba for ba, r in zip(bas, relevant) if r]
 
     # --- §4.2.4 control specifications -------------------------------------------------------------------
@@ -336,6 +346,32 @@ def robot_footprint(x: float, y: float, radius: float, quad_segs: int = 8) -> Po
 # --------------------------------------------------------------------------------------------------------
 # Helpers
 # --------------------------------------------------------------------------------------------------------
+#: per BA polygon (by identity): whether it can hold a disc of the given radius (see _holds_centre)
+_HOLDS_CACHE: dict[tuple[int, float], tuple[Polygon, bool]] = {}
+
+
+def _holds_centre(polys: Sequence[Polygon], footprint: BaseGeometry, todo: np.ndarray) -> np.ndarray:
+    """``Contains(BA, SA_robot)`` for an area too small to hold the footprint (kgcop's reading, not the
+    paper's): such an area — a goal smaller than the robot, say — can never contain the disc, so its
+    centre inside counts instead. Returns a mask over ``polys`` (only the ``todo`` ones are tested): the
+    polygon cannot contain a disc of the footprint's radius, and it covers the footprint's centre."""
+    out = np.zeros(len(polys), dtype=bool)
+    c = footprint.centroid
+    radius = math.sqrt(footprint.area / math.pi)   # the circumscribed polygon: within 0.5 % of the disc
+    for k in np.flatnonzero(todo):
+        poly = polys[k]
+        key = (id(poly), round(radius, 6))
+        hit = _HOLDS_CACHE.get(key)
+        if hit is None or hit[0] is not poly:
+            inner = poly.buffer(-0.999 * radius, quad_segs=4)
+            hit = (poly, bool(not inner.is_empty and inner.area > 1e-9))
+            if len(_HOLDS_CACHE) > 4096:
+                _HOLDS_CACHE.clear()
+            _HOLDS_CACHE[key] = hit
+        out[k] = not hit[1] and poly.covers(c)
+    return out
+
+
 def _evaluate_fsq(fsq: str, polys: Sequence[Polygon], region: BaseGeometry) -> np.ndarray:
     """Boolean mask: ``fsq(poly, region)`` for each polygon (vectorised, or an STRtree for many)."""
     pred, tree_pred = MONITOR_FSQS[fsq]
