@@ -8,7 +8,8 @@ MPC solve, and classifies each sample: progress, zero input (only a standstill i
 §5.2.2 case), infeasible (no admissible input), no drive area (nothing says where to go), no progress
 (moves without advancing) or at the goal. Also checks, without a solver, the semantic consistency of the
 SBs on this map (SBs that never yield a BA, unreachable stop areas and goals, opposing drive directions,
-avoid areas across a lane, speed-limit traps). See docs/analysis.md.
+avoid areas across a lane, speed-limit traps). The paper's method is analysed, without kgcop's liveness
+layer (lane routing, guidance field) that the closed loop adds. See docs/analysis.md.
 
 Writes ``DIR/analysis.json`` (composability = share of samples classified progress, counts per class,
 conflicts between SBs, findings, reachability), ``DIR/regions.geojson`` (one Feature per connected region

@@ -10,7 +10,8 @@ constraint / merged with which duplicate), and whether it is active at the solut
 the paper's §4.2.5 worked example; ``--format json`` prints the same as one JSON object.
 
 The solve runs without the wall-clock deadline (``wall_clock=False``), so the answer does not depend on
-the machine's load. Exit codes: 0 explained, 1 invalid input (unknown goal, bad priority), 2 unreadable files.
+the machine's load, and without kgcop's liveness layer (``navigation=False``: no route legs, no guidance
+field; docs/liveness.md): it explains the paper's method, as ``kgcop analyze`` analyses it. Exit codes: 0 explained, 1 invalid input (unknown goal, bad priority), 2 unreadable files.
 """
 from __future__ import annotations
 
