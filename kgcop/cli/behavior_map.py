@@ -11,6 +11,11 @@ polygon (metres, map frame) and its properties are the paper's BA fields (``EB_t
 places the behavior map where the map is. ``--robot`` places the robot SA (a disc of ``--robot-radius`` m); ``--goal`` makes that Goal SA the
 destination. Warnings (e.g. an SB that yields nothing) go to stderr; they do not change the exit code.
 
+With ``--out BM.ttl`` (or ``.jsonld``, ``.nt``, ``.rdf``, ``.n3``) the behavior map is written as RDF (any
+other extension: GeoJSON): each BA a ``kg:BehaviorArea`` with its paper fields, a GeoSPARQL ``geo:asWKT``
+geometry and PROV links to its SB and SAs (:mod:`kgcop.knowledge.rdf_out`, docs/analysis.md); ``--crs``
+does not apply to it (the WKT is in map-frame metres).
+
 With ``--db URL`` the SAs come from a PostGIS database (``kgcop map push``) and the static spatial queries
 run there (``docs/postgis.md``); the output is the same as with the map files.
 """
@@ -78,7 +83,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot-radius", type=_radius, default=0.3, metavar="R",
                         help="robot footprint radius in metres (default 0.3)")
     parser.add_argument("--goal", metavar="ID", help="id of the Goal SA that is the current destination")
-    parser.add_argument("--out", required=True, metavar="BM.geojson", help="where to write the behavior map")
+    parser.add_argument("--out", required=True, metavar="BM.geojson",
+                        help="where to write the behavior map; the format follows the extension: RDF for .ttl, "
+                             ".jsonld, .nt, .rdf, .n3, GeoJSON for anything else (.geojson)")
     parser.add_argument("--png", metavar="BM.png", help="also draw the semantic map and the BAs into a PNG")
     _args.add_origin(parser)
     parser.add_argument("--crs", metavar="CRS", help="projected CRS (metres) the map coordinates are in, e.g. "
@@ -126,6 +133,7 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(printable(f"kgcop behavior-map: warning: {note}"), file=sys.stderr)
 
+    from kgcop.knowledge.rdf_out import FORMATS
     if args.db:
         from kgcop.store.db import redact
         try:
@@ -138,9 +146,15 @@ def run(args: argparse.Namespace) -> int:
     head = {"type": "FeatureCollection", "name": "behavior map of " + source, "destination": bm.destination,
             **crs_members}
     out = Path(args.out)
+    rdf = out.suffix.lower() in FORMATS      # RDF: WKT in map-frame metres, the crs members do not apply
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        _write_feature_lines(out, head, bas)
+        if rdf:  # --- behavior map as RDF (issue 15) ---
+            from kgcop.knowledge.rdf_out import write_behavior_map
+            write_behavior_map(out, bas, bm.knowledge, files=files, destination=bm.destination,
+                               robot=args.robot)
+        else:
+            _write_feature_lines(out, head, bas)
         if args.png:
             from kgcop.plot import save_behavior_map_png
             title = source + f": {len(bas)} behavior areas"
