@@ -453,8 +453,9 @@ def test_commands_are_always_finite_and_within_limits(x, y, th, v0, w0, vmax, wm
 
 def test_second_start_is_rate_limited_while_the_robot_stands(monkeypatch):
     """A standing robot gets a second start (a way out of local minima); after one that did not win, the
-    next is tried only ``escape_every`` ticks later, and moving again resets the wait."""
-    mpc = MPC(untimed(escape_every=5))
+    next is tried ``escape_every`` ticks later, each further loss in a row doubles the wait up to
+    ``escape_max_wait``, and moving again resets it."""
+    mpc = MPC(untimed(escape_every=5, escape_max_wait=20))
     attempts = []
     real = MPC._attempt
 
@@ -473,7 +474,9 @@ def test_second_start_is_rate_limited_while_the_robot_stands(monkeypatch):
             out.append(len(attempts))
         return out
 
-    per_solve([0, 0], 1)   # the first, cold solve: whichever start wins
-    assert per_solve([0, 0], 11) == [2, 1, 1, 1, 1, 2, 1, 1, 1, 1, 2]
+    counts = per_solve([0, 0], 80)
+    tried = [i for i, c in enumerate(counts) if c == 2]
+    assert set(counts) == {1, 2} and tried[0] == 0
+    assert [b - a for a, b in zip(tried, tried[1:])] == [5, 10, 20, 20, 20], counts
     assert per_solve([0.5, 0], 2) == [1, 1], "no second start while moving"
     assert per_solve([0, 0], 1) == [2], "standing again: tried at once"
