@@ -161,6 +161,8 @@ def assemble(sources: Any, robot: RobotDescription | None = None, *, priority: s
     navigator = None
     if navigation is not False:
         nav = NavigationSettings() if navigation is None or navigation is True else navigation
+        if not wall_clock and not nav.wait_for_field:   # fields installed when due, however slow the machine
+            nav = replace(nav, wait_for_field=True)
         navigator = Navigator(robot.radius, robot.v_max, nav)
         navigator.match_mpc(controller.settings.mpc)
     control_loop = ControlLoop(bm, controller, order, loop, navigator=navigator)

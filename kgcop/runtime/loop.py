@@ -214,6 +214,8 @@ class ControlLoop:
                     diag.navigation = self.navigator.update(self.behavior_map, state.x, state.y, now,
                                                             self.priority)
                     diag.timings["navigation"] = (time.perf_counter() - t2) * 1e3
+                    if "guidance_build_ms" in diag.navigation:   # built off the control thread: not in the tick
+                        diag.timings["guidance_build"] = float(diag.navigation["guidance_build_ms"])
                 self.behavior_map.update(now)   # the BAs near the robot below, not the whole list
                 # only the BAs the robot can reach within the horizon: the monitors select among these
                 # (a superset of every monitor's selection), so the cost does not grow with the map

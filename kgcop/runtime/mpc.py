@@ -120,7 +120,7 @@ class MPCSettings:
     #: iteration limit of sqpmethod (it has no wall-time limit, so this bounds its solve time)
     sqp_max_iter: int = 80
     #: optimality tolerance of the NLP solver
-    tol: float = 1e-6
+    tol: float = 1e-5
     #: stationarity tolerance of sqpmethod (its convergence is linear near flat directions, so looser
     #: than IPOPT's ``tol``)
     sqp_tol_du: float = 1e-3

@@ -52,6 +52,7 @@ import shapely
 from shapely.geometry import Point
 from shapely.geometry.base import BaseGeometry
 
+from kgcop.runtime.field_worker import FieldJob, build_all, shared_builder
 from kgcop.runtime.guidance import (
     Guidance,
     GuidanceField,
@@ -120,6 +121,16 @@ class NavigationSettings:
     advance_overlap: float = 0.05
     #: at most one rebuild per this many seconds for moving inputs (unknown obstacles)
     refresh_period: float = 1.0
+    #: a field asked for at one tick is installed this many seconds later (the first field of a goal or
+    #: of a new route at once); it is built in the meantime off the control thread
+    #: (:mod:`kgcop.runtime.field_worker`)
+    field_latency: float = 0.3
+    #: where fields are built: "process" (a worker process) or "inline" (in the control thread, at the
+    #: tick they are due: the same fields at the same ticks)
+    field_worker: str = "process"
+    #: wait for a field that is due but not built yet (set without a wall clock, so that outcomes do not
+    #: depend on the machine's speed); otherwise the robot keeps its field until the new one is there
+    wait_for_field: bool = False
     #: unknown obstacles (laser points) enter the field after being seen this long (s), and stay in it
     #: for ``obstacle_memory`` s after they were last seen (the laser sees one side of a box at a time)
     obstacle_persistence: float = 1.0
@@ -177,6 +188,9 @@ class Navigator:
         self._static_key: Any = None
         #: (time, area) of the unknown obstacles seen at each rebuild, for obstacle_memory s
         self._memory: deque[tuple[float, BaseGeometry]] = deque()
+        #: fields asked for and not installed yet, oldest first (see _refresh_field)
+        self._jobs: deque[FieldJob] = deque()
+        self._builder = shared_builder() if self.settings.field_worker == "process" else None
 
     # -- mission -------------------------------------------------------------------------------------
     def set_goal(self, bm: Any, goal_id: str) -> None:
@@ -188,6 +202,7 @@ class Navigator:
         self.state = NavigationState(goal=goal_id, status="planning")
         self.field = self.static_field = None
         self._static_key = None
+        self._drop_jobs()
         self._pending_goal = goal_id
 
     # -- per tick --------------------------------------------------------------------------------------
@@ -221,14 +236,16 @@ class Navigator:
         self._keep = self._keep_area(graph, x, y) if st.keep_lane else None
         if st.guidance:
             t0 = time.perf_counter()
-            rebuilt = self._refresh_field(bm, graph, x, y, now)
-            if rebuilt:
-                info["guidance_build_ms"] = (time.perf_counter() - t0) * 1e3
+            installed = self._refresh_field(bm, graph, x, y, now)
+            if installed:
+                info["guidance_install_ms"] = (time.perf_counter() - t0) * 1e3
+                info["guidance_build_ms"] = self.state.last_build_ms
                 if self.field is not None and not self.field.reachable(x, y) and st.routing and graph is not None:
                     if self._reroute(bm, graph, x, y, now):
                         t1 = time.perf_counter()
                         self._refresh_field(bm, graph, x, y, now, force=True)
-                        info["guidance_build_ms"] += (time.perf_counter() - t1) * 1e3
+                        info["guidance_install_ms"] += (time.perf_counter() - t1) * 1e3
+                        info["guidance_build_ms"] = self.state.last_build_ms
                     else:   # no way round: guide up to the blockage and wait there (static field)
                         self.field = self.static_field
         info.update(self.state.to_dict())
@@ -511,23 +528,28 @@ class Navigator:
 
     def _refresh_field(self, bm: Any, graph: LaneGraph | None, x: float, y: float, now: float,
                        force: bool = False) -> bool:
-        """Rebuild what is out of date: the *static* field (map SAs and injected areas; the progress
-        monitor measures along it, so that a changing view of an obstacle cannot pass for progress) when
-        the route, leg, map or injected areas change; the field the MPC gets (with the unknown obstacles
-        remembered for ``obstacle_memory`` s) at most every ``refresh_period`` s while there are any.
-        Returns whether anything was rebuilt."""
+        """Install the fields that are due, and ask for what is out of date: the *static* field (map SAs
+        and injected areas; the progress monitor measures along it, so that a changing view of an
+        obstacle cannot pass for progress) when the route, leg, map or injected areas change; the field
+        the MPC gets (with the unknown obstacles remembered for ``obstacle_memory`` s) at most every
+        ``refresh_period`` s while there are any. A field asked for is installed ``field_latency`` s later
+        (built meanwhile off the control thread, :mod:`kgcop.runtime.field_worker`); the first one of a
+        goal, and one asked for with ``force`` (a new route), at once. Returns whether a field was
+        installed."""
         st = self.settings
+        installed = self._install_due(now, x, y)
         static_key = (self.state.goal, self.state.route.nodes if self.state.route else None, self.state.leg,
                       bm.generation, bm.injected_ids, self._priority)
         stale = force or static_key != self._static_key
         dyn_due = now - self._field_time >= st.refresh_period and bm.store.dynamic_version != self._dyn_seen
         if not stale and not (dyn_due and (self._obstacle_since or self._memory)):
-            return False
+            return installed
         region = self._region(graph, bm)
         if region is None:
             self.field = self.static_field = None
             self._static_key = static_key
-            return False
+            self._drop_jobs()
+            return installed
         area, lanes = region
         goal_geom = bm.store.get(self.state.goal).geometry
         outside = area.difference(lanes)
@@ -537,17 +559,12 @@ class Navigator:
         extent = field_extent(area, st.cell, st.max_cells).buffer(self._reach(), join_style="mitre")
         blocked, hinges, zones, obstacles = self._inputs(bm, now, extent)
 
-        def build(extra: list) -> GuidanceField:
-            return build_field(area, target, v_max=self.v_max, radius=self.radius, blocked=[*blocked, *extra],
-                               costly=lane_cost, hinges=hinges, speed_zones=zones, h=st.cell, max_cells=st.max_cells,
-                               clearance=st.clearance, clearance_factor=st.clearance_factor,
-                               arrival_bonus=st.arrival_bonus)
+        def kwargs(extra: list) -> dict[str, Any]:
+            return dict(region=area, target=target, v_max=self.v_max, radius=self.radius,
+                        blocked=[*blocked, *extra], costly=lane_cost, hinges=hinges, speed_zones=zones, h=st.cell,
+                        max_cells=st.max_cells, clearance=st.clearance, clearance_factor=st.clearance_factor,
+                        arrival_bonus=st.arrival_bonus)
 
-        ms = 0.0
-        if stale or self.static_field is None:
-            self.static_field = build([])
-            self._static_key = static_key
-            ms += self.static_field.build_ms
         # unknown obstacles: what was seen in the last obstacle_memory s (a partly seen box grows as the
         # robot sees more of it, instead of the field flipping with each view)
         if obstacles:
@@ -555,20 +572,62 @@ class Navigator:
         while self._memory and now - self._memory[0][0] > st.obstacle_memory:
             self._memory.popleft()
         remembered = [g for _, g in self._memory]
-        if remembered:
-            f = build(remembered)
-            ms += f.build_ms
-            self.field = f
+        parts: dict[str, dict[str, Any] | None] = {
+            "static": kwargs([]) if stale or self.static_field is None else None,
+            "field": kwargs(remembered) if remembered else None,
+        }
+        self._static_key = static_key
+        self._field_time = now
+        self._dyn_seen = bm.store.dynamic_version
+        job = FieldJob(due=now + max(0.0, st.field_latency), parts=parts)
+        if force or self.field is None or st.field_latency <= 0:
+            # nothing to guide with meanwhile (a new goal), or a new route: at once, and what was asked
+            # before is superseded
+            self._drop_jobs()
+            self._install(job, build_all(parts), x, y)
+            return True
+        self._jobs.append(self._builder.submit(job) if self._builder is not None else
+                          FieldJob(due=job.due, parts=parts, id=0))
+        return installed
+
+    def _install_due(self, now: float, x: float, y: float) -> bool:
+        """Install the asked-for fields whose time has come, oldest first (see
+        :attr:`NavigationSettings.wait_for_field` for one that is not built yet)."""
+        done = False
+        while self._jobs and self._jobs[0].due <= now + 1e-9:
+            job = self._jobs[0]
+            if self._builder is None:
+                result = build_all(job.parts)
+            else:
+                result = self._builder.collect(job, wait=self.settings.wait_for_field)
+                if result is None:    # not built yet: keep the field we have, try again next tick
+                    break
+            self._jobs.popleft()
+            self._install(job, result, x, y)
+            done = True
+        return done
+
+    def _install(self, job: FieldJob, result: dict[str, Any], x: float, y: float) -> None:
+        ms = 0.0
+        if result.get("static") is not None:
+            self.static_field = result["static"]
+            ms += self.static_field.build_ms
+        if result.get("field") is not None:
+            self.field = result["field"]
+            ms += self.field.build_ms
         else:
             self.field = self.static_field
         if self.field is not None and self.field.reachable(x, y) and self.state.status.startswith("blocked") \
                 and self.state.route is not None:
             self.state.status = "route: " + self.state.route.describe()     # the way is open again
-        self._field_time = now
-        self._dyn_seen = bm.store.dynamic_version
-        self.state.field_builds += 1
+        self.state.field_builds += sum(1 for v in result.values() if v is not None)
         self.state.last_build_ms = ms
-        return True
+
+    def _drop_jobs(self) -> None:
+        for job in self._jobs:
+            if self._builder is not None:
+                self._builder.discard(job)
+        self._jobs.clear()
 
     def _reroute(self, bm: Any, graph: LaneGraph, x: float, y: float, now: float) -> bool:
         """The field cannot reach the goal: exclude the route's lanes that are closed and plan again.

@@ -66,8 +66,8 @@ SECTIONS = ("ticks", "scaling", "mpc", "sparql")
 #: libraries whose versions the report records
 LIBRARIES = ("rdflib", "pyshacl", "owlrl", "shapely", "casadi", "numpy", "pyoxigraph", "oxrdflib")
 #: stage keys of ``TickDiagnostics.timings`` shown in the tick breakdown, with their labels
-STAGES = (("behavior_map", "behavior map"), ("monitor", "monitors"), ("cop", "COP"), ("mpc", "MPC call"),
-          ("mpc_solve", "MPC solver"), ("tick", "whole tick"))
+STAGES = (("behavior_map", "behavior map"), ("navigation", "navigator"), ("monitor", "monitors"), ("cop", "COP"),
+          ("mpc", "MPC call"), ("mpc_solve", "MPC solver"), ("tick", "whole tick"))
 #: the size the scaling targets refer to (static SAs)
 TARGET_SIZE = 10_000
 #: the big size of the scaling targets (static SAs; in the full run, not in --quick)
@@ -354,6 +354,9 @@ def scenario_ticks(path: Path, *, max_ticks: int | None, warmup: int, solver: st
         "name": scn.name, "file": path.name, "solver": solver, "ticks_run": len(timings), "warmup_ticks": len(timings) - len(kept),
         "ticks_measured": len(kept), "sim_time_s": s.get("sim_time"), "wall_s": wall,
         "stages": {k: summarize(t[k] for t in kept if k in t) for k, _ in STAGES},
+        # the guidance fields installed in the run: their build time (ms), spent off the control thread
+        # (kgcop.runtime.field_worker), so not part of any stage above
+        "guidance_build": summarize(t["guidance_build"] for t in timings if "guidance_build" in t),
         "ticks_over_10ms": sum(1 for t in kept if t.get("tick", 0.0) > 10.0),
         "goals_reached": [g["id"] for g in s.get("goals_reached", [])],
         "all_goals_reached": bool(s.get("all_goals_reached")),
@@ -1202,13 +1205,20 @@ def _status(targets: list[dict[str, Any]], tid: str, where_prefix: str = "") -> 
     return ""
 
 
+def _builds(b: dict[str, Any] | None) -> str:
+    """'n: median / max ms' of the guidance field builds of a run."""
+    if not b or not b.get("n"):
+        return "0"
+    return f"{b['n']}: {b['median']:.1f} / {b['max']:.1f}"
+
+
 def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]], list[str]]]:
     """(title, header, rows, notes) for every table of the report."""
     out = []
     sec = report["sections"]
     targets = report["targets"]
     if "ticks" in sec:
-        head = ["scenario", "solver", "ticks"] + [label for _, label in STAGES] + ["goals",
+        head = ["scenario", "solver", "ticks"] + [label for _, label in STAGES] + ["field builds", "goals",
                                                                                     "target p95 <= 10 ms"]
         rows = []
         for s in sec["ticks"]["scenarios"]:
@@ -1219,12 +1229,16 @@ def _tables(report: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]
                 verdict = "" if p95 is None else f"({'PASS' if _TARGET['paper_tick_p95'].holds(p95) else 'MISS'})"
             rows.append([s["name"], s["solver"], str(s["ticks_measured"])] +
                         [_mp(s["stages"][k]) for k, _ in STAGES] +
+                        [_builds(s.get("guidance_build"))] +
                         [("all" if s["all_goals_reached"] else ", ".join(s["goals_reached"]) or "none") +
                          (" (cut)" if s["truncated"] else ""), verdict])
         out.append(("(1) Tick breakdown on the paper scenarios, ms, median / p95", head, rows,
                     [f"Closed loop, headless; the first {sec['ticks']['warmup_ticks']} ticks of each run are "
                      "warm-up and not counted. 'MPC call' includes parameter filling, a second start when the "
-                     "robot stands still, and any problem build; 'MPC solver' is the solver calls alone. The "
+                     "robot stands still, and any problem build; 'MPC solver' is the solver calls alone; "
+                     "'navigator' is the liveness layer's share of 'behavior map' (routing, installing guidance "
+                     "fields). 'field builds': how many guidance fields were built, median / max build time, "
+                     "in the field worker process, off the control thread (not part of the tick). The "
                      "target applies to the default solver (ipopt); sqpmethod rows are for comparison."
                      + ("" if sec["ticks"]["max_ticks"] is None else
                         f" '(cut)': the run was limited to {sec['ticks']['max_ticks']} ticks.")]))
