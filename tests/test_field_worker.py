@@ -18,9 +18,9 @@ from kgcop.sim.scenario import load_scenario
 
 def _parts() -> dict:
     lane = box(0, 0, 12, 3)
-    kw = dict(region=lane, target=box(11, 1, 12, 2), v_max=1.0, radius=0.3, blocked=[box(5, 0.8, 5.4, 3.2)],
-              hinges=[(box(8, 0, 9, 1), 0.5, 40.0)], speed_zones=[(box(2, 0, 4, 3), 0.3)], clearance=0.2,
-              clearance_factor=3.0, arrival_bonus=3.0)
+    kw = {"region": lane, "target": box(11, 1, 12, 2), "v_max": 1.0, "radius": 0.3,
+          "blocked": [box(5, 0.8, 5.4, 3.2)], "hinges": [(box(8, 0, 9, 1), 0.5, 40.0)],
+          "speed_zones": [(box(2, 0, 4, 3), 0.3)], "clearance": 0.2, "clearance_factor": 3.0, "arrival_bonus": 3.0}
     return {"static": kw, "field": {**kw, "blocked": [*kw["blocked"], box(7, 2, 7.5, 3)]}}
 
 

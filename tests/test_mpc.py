@@ -2,6 +2,7 @@
 fault injection, limits, stop latch)."""
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -477,6 +478,6 @@ def test_second_start_is_rate_limited_while_the_robot_stands(monkeypatch):
     counts = per_solve([0, 0], 80)
     tried = [i for i, c in enumerate(counts) if c == 2]
     assert set(counts) == {1, 2} and tried[0] == 0
-    assert [b - a for a, b in zip(tried, tried[1:])] == [5, 10, 20, 20, 20], counts
+    assert [b - a for a, b in itertools.pairwise(tried)] == [5, 10, 20, 20, 20], counts
     assert per_solve([0.5, 0], 2) == [1, 1], "no second start while moving"
     assert per_solve([0, 0], 1) == [2], "standing again: tried at once"

@@ -57,7 +57,6 @@ from kgcop.runtime.guidance import (
     Guidance,
     GuidanceField,
     arrival_region,
-    build_field,
     field_extent,
     keep_halfplanes,
 )
@@ -560,10 +559,10 @@ class Navigator:
         blocked, hinges, zones, obstacles = self._inputs(bm, now, extent)
 
         def kwargs(extra: list) -> dict[str, Any]:
-            return dict(region=area, target=target, v_max=self.v_max, radius=self.radius,
-                        blocked=[*blocked, *extra], costly=lane_cost, hinges=hinges, speed_zones=zones, h=st.cell,
-                        max_cells=st.max_cells, clearance=st.clearance, clearance_factor=st.clearance_factor,
-                        arrival_bonus=st.arrival_bonus)
+            return {"region": area, "target": target, "v_max": self.v_max, "radius": self.radius,
+                    "blocked": [*blocked, *extra], "costly": lane_cost, "hinges": hinges, "speed_zones": zones,
+                    "h": st.cell, "max_cells": st.max_cells, "clearance": st.clearance,
+                    "clearance_factor": st.clearance_factor, "arrival_bonus": st.arrival_bonus}
 
         # unknown obstacles: what was seen in the last obstacle_memory s (a partly seen box grows as the
         # robot sees more of it, instead of the field flipping with each view)
