@@ -423,6 +423,54 @@ def _tee(contact: str, branch_width: float = 2.6, robot: float = 0.3):
     return _hand_case(feats, (1.2, W / 2), ["G1"], radius=robot)
 
 
+def test_shortest_time_is_the_free_path_at_top_speed_and_none_when_blocked():
+    """The time-to-goal ratio's denominator: the shortest way of the centre through the oracle's space
+    at v_max — the straight distance in an open corridor (within the 8-neighbour grid's error), None
+    once a box closes the corridor, and through a junction the way round the corner."""
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from shapely.geometry import Point, Polygon
+
+    for i in range(60):
+        case = campaign.generate_case(campaign.case_seed(5, i))
+        if case.kind != "corridor" or case.scenario.obstacles:
+            continue
+        loop = runner.build_loop(case.scenario, graph=campaign._application_graph(case))
+        bm = loop.behavior_map
+        bm.set_destination(case.scenario.goals[0])
+        if campaign.path_exists(SimpleNamespace(scenario=case.scenario, behavior_map=bm)):
+            break
+    else:
+        pytest.fail("no open corridor among 60 cases")
+    scn = case.scenario
+    r, v = scn.robot.radius, scn.robot.v_max
+    goal = bm.store.get(scn.goals[0]).geometry
+    straight = Point(*scn.robot.start[:2]).distance(goal.buffer(-(r - campaign.ORACLE_SLACK)))
+    t = campaign.shortest_time(SimpleNamespace(scenario=scn, behavior_map=bm))
+    assert straight - 0.15 <= t * v <= 1.08 * straight + 0.15, (t, straight)
+    (sx, sy), g = scn.robot.start[:2], goal.centroid
+    d = (g.x - sx, g.y - sy)
+    n = math.hypot(*d)
+    d = (d[0] / n, d[1] / n)
+    m = ((sx + g.x) / 2, (sy + g.y) / 2)
+    slab = Polygon([(m[0] + a * 0.2 * d[0] - b * 20 * d[1], m[1] + a * 0.2 * d[1] + b * 20 * d[0])
+                    for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
+    blocked = replace(scn, obstacles=(Obstacle("across", KIND_UNKNOWN, slab),))
+    assert campaign.shortest_time(SimpleNamespace(scenario=blocked, behavior_map=bm)) is None
+    tee = _tee("touch")
+    loop = runner.build_loop(tee.scenario, graph=campaign._application_graph(tee))
+    ns = SimpleNamespace(scenario=tee.scenario, behavior_map=loop.behavior_map)
+    core = loop.behavior_map.store.get(tee.scenario.goals[0]).geometry
+    start = Point(*tee.scenario.robot.start[:2])
+    t_tee = campaign.shortest_time(ns) * tee.scenario.robot.v_max
+    # round the wall's corner: longer than the straight line to the goal (through the wall), shorter
+    # than going along x first and then along y
+    nearest = core.buffer(-(tee.scenario.robot.radius - campaign.ORACLE_SLACK))
+    p = nearest.exterior.interpolate(nearest.exterior.project(start))
+    assert start.distance(nearest) + 0.5 < t_tee < abs(p.x - start.x) + abs(p.y - start.y), t_tee
+
+
 def test_oracle_routes_through_lanes_at_a_junction():
     """The goal on the branch lane is reachable through the junction whether the lanes overlap or only
     touch; lanes with a gap between them are not connected (the footprint would leave every lane)."""

@@ -686,6 +686,63 @@ def path_verdict(result: Any) -> tuple[bool, str | None]:
     return False, "no lane connection with room for the footprint"
 
 
+def shortest_time(result: Any, h: float = 0.1, max_cells: int = 250_000) -> float | None:
+    """The shortest time (s) the robot's disc could take through the run's goals in turn at ``v_max``:
+    the length of the shortest path of its centre in the path oracle's space (:func:`path_verdict`: where
+    the disc touches a lane and clears every blocker; one-way directions not applied, so this is a lower
+    bound there), from the start into each goal's core in turn (each next leg from a point of the core),
+    divided by v_max. On a grid of ``h`` m (8-neighbour paths: up to 8 % longer than the straight
+    line, on average ~5 %). None when some goal cannot be reached."""
+    from kgcop.runtime.guidance import GridFrame, cost_to_go
+
+    scn, bm = result.scenario, result.behavior_map
+    r = scn.robot.radius
+    drive, _ = _drive_sas(bm)
+    if not drive or not scn.goals:
+        return None
+    drivable = shapely.union_all([sa.geometry.buffer(r - ORACLE_SLACK, quad_segs=4) for sa in drive])
+    keep = [b.polygon for b in _blockers(result)]
+    space = drivable if not keep else drivable.difference(shapely.union_all(keep).buffer(r, quad_segs=4))
+    grid = GridFrame.covering(space, h, 0.0, 2 * h)
+    if grid.nx * grid.ny > max_cells:
+        grid = GridFrame.covering(space, h * math.sqrt(grid.nx * grid.ny / max_cells) * 1.01, 0.0, 2 * h)
+    X, Y = grid.centres()
+    shapely.prepare(space)
+    free = shapely.contains_xy(space, X, Y)
+    cost = np.where(free, 1.0, np.inf)
+    here = np.array([scn.robot.start[0], scn.robot.start[1]])
+    total = 0.0
+    for gid in scn.goals:
+        core = bm.store.get(gid).geometry.buffer(-(r - ORACLE_SLACK))
+        if core.is_empty:
+            return None
+        tgt = free & shapely.contains_xy(core, X, Y)
+        if not tgt.any():
+            return None
+        V, _ = cost_to_go(cost, np.where(tgt, 0.0, np.inf), grid.h)
+        u, v = grid.to_cells(here[None, :])[0]
+        j, i = int(np.clip(round(u), 0, grid.nx - 1)), int(np.clip(round(v), 0, grid.ny - 1))
+        near = V[max(0, i - 1):i + 2, max(0, j - 1):j + 2]
+        if not np.isfinite(near).any():
+            return None
+        total += float(np.min(near[np.isfinite(near)]))
+        p = core.representative_point()
+        here = np.array([p.x, p.y])
+    return total / max(scn.robot.v_max, 1e-6)
+
+
+def _time_fields(result: Any, outcome: str) -> dict[str, Any]:
+    """Time to the last goal, the shortest possible time and their ratio, for a run that reached its goals."""
+    goals = result.summary.get("goals_reached") or []
+    if outcome != "goal" or not goals:
+        return {}
+    t = float(goals[-1]["t"])
+    best = shortest_time(result)
+    if best is None or not best > 0:
+        return {"time_to_goal": t}
+    return {"time_to_goal": t, "shortest_time": best, "time_ratio": t / best}
+
+
 #: the reason of an impassable world that one group of blockers closes alone
 _BLOCKED_BY = {"pallet or bin": "pallet or bin leaves less than the footprint",
                "doorway": "door narrower than the footprint",
@@ -715,7 +772,7 @@ def run_case(case: Case, *, solver: str = "ipopt", keep: bool = False, early_sto
                     "tick_ms_p95": tt.get("p95"), "tick_ms_max": tt.get("max"),
                     "metrics_collision_ticks": int(sm["collisions"]["ticks"]),
                     "no_enter_appeared_on_robot": int(sm["no_enter"].get("appeared_on_robot", 0)),
-                    **_verdict_fields(result)})
+                    **_verdict_fields(result), **_time_fields(result, outcome)})
         if keep:
             rec["_result"] = result
     except Exception as exc:  # noqa: BLE001 - a crash is a failing run, reported with its traceback
@@ -854,6 +911,7 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
     medians = [r["tick_ms_median"] for r in records if r.get("tick_ms_median") is not None]
     p95s = [r["tick_ms_p95"] for r in records if r.get("tick_ms_p95") is not None]
     failing = [_failure_record(r) for r in records if r["failed"]]
+    ratios = [r["time_ratio"] for r in records if r.get("time_ratio") is not None]
     return {
         "format": FORMAT,
         "seed": seed,
@@ -889,6 +947,10 @@ def summarize(records: Sequence[dict[str, Any]], *, seed: int, wall_time: float,
         "sim_time_s": round(sum(float(r.get("sim_time", 0.0)) for r in records), 1),
         "tick_time_ms": {"median_of_run_medians": float(np.median(medians)) if medians else None,
                          "max_of_run_p95": float(np.max(p95s)) if p95s else None},
+        #: time to the last goal / the shortest time through the goals at v_max (shortest_time), over the
+        #: runs that reached their goals
+        "time_ratio": {"n": len(ratios), "median": float(np.median(ratios)) if ratios else None,
+                       "p90": float(np.percentile(ratios, 90)) if ratios else None},
         "wall_time_s": round(wall_time, 1),
         "workers": workers,
         "failing_runs": failing,
@@ -958,6 +1020,10 @@ def format_table(summary: dict[str, Any]) -> str:
         lines += ["", (f"  tick time: median {tt['median_of_run_medians']:.1f} ms, worst run p95 "
                        f"{tt['max_of_run_p95']:.1f} ms;  {s['ticks']} ticks, {s['sim_time_s']:.0f} s simulated, "
                        f"wall time {s['wall_time_s']:.0f} s on {s['workers']} worker(s)")]
+    tr = s.get("time_ratio") or {}
+    if tr.get("n"):
+        lines += [(f"  time to goal / shortest path at v_max: median {tr['median']:.2f}, 90th percentile "
+                  f"{tr['p90']:.2f} ({tr['n']} runs that reached their goals)")]
     if s["failing_runs"]:
         lines += ["", "  failing runs (reproduce: kgcop campaign --case SEED):"]
         for f in s["failing_runs"][:30]:
