@@ -22,7 +22,9 @@ things per tick, all with plain values (it reads the behavior map, it never chan
    :func:`arrival region <kgcop.runtime.guidance.arrival_region>`. The *static* field (without unknown
    obstacles; the progress monitor measures along it) is rebuilt when the behavior map regenerates, the
    route, leg or priority changes, or an injected area comes or goes; the MPC's field, with the unknown
-   obstacles, at most every ``refresh_period`` s while there are any. The MPC gets it through the drive
+   obstacles, at most every ``refresh_period`` s while there are any. Fields are built off the control
+   thread (a worker process, :mod:`kgcop.runtime.field_worker`) and installed ``field_latency`` s after
+   they were asked for; the first of a goal or of a new route at once. The MPC gets it through the drive
    EB's ``CostToGo`` objective (:class:`kgcop.runtime.mpc.CostToGoBuilder`): a cost-to-go on the horizon,
    and half-planes that keep the centre within reach of the current leg's lane (``keep_lane``), so that
    the drive area the objectives come from cannot be left entirely.
