@@ -134,3 +134,41 @@ def test_the_field_reads_only_the_behavior_areas_that_reach_its_grid(tmp_path, m
         counts.append((len(bm.bas_near(extent)), len(bm.bas)))
     (near_small, all_small), (near_big, all_big) = counts
     assert all_big > 5 * all_small and near_big <= 2 * near_small and near_big < all_big / 10, counts
+
+
+def test_lanes_side_by_side_can_be_changed_anywhere_along_their_overlap():
+    """Two one-way lanes side by side (westbound A, eastbound B, overlapping along 10 m): a robot at the
+    west end of A reaches a goal at the east end of B through the piece of the overlap beside it (one
+    portal node at the middle of the overlap would lie behind it: no route)."""
+    a = Lane("A", box(0, 0, 10, 2.5), (-1.0, 0.0))
+    b = Lane("B", box(0, 2.35, 10, 4.85), (1.0, 0.0))
+    g = LaneGraph([a, b], radius=0.3)
+    pieces = [p for p in g.portals.values() if {p.a, p.b} == {"A", "B"}]
+    assert len(pieces) >= 4 and all(p.width >= 0.6 for p in pieces)
+    route = g.route((1.0, 1.2), box(8.5, 3.0, 9.8, 4.5))
+    assert route.lanes == ("A", "B")
+    assert route.legs[0].portal.centre[0] < 1.0 + 0.05     # the piece at (or behind) the robot's x
+    back = g.route((9.0, 3.8), box(0.2, 0.3, 1.5, 2.0), start_lanes=["B"])   # west: over into A at once
+    assert back.lanes == ("B", "A") and back.legs[0].portal.centre[0] > 9.0 - 0.05 - 2.0
+
+
+def test_the_field_follows_one_way_lanes():
+    """Moving against a one-way lane costs ``wrong_way_factor`` times more: on the pair of lanes above,
+    the field from the west end of A to the east end of B leads across into B at once instead of along A
+    the wrong way; without directions it takes the straight way along A."""
+    a_area, b_area = box(0, 0, 10, 2.5), box(0, 2.35, 10, 4.85)
+    region = a_area.union(b_area)
+    target = box(8.5, 3.0, 9.8, 4.5)
+    dirs = [(a_area, (-1.0, 0.0)), (b_area, (1.0, 0.0))]
+    one_way = build_field(region, target, v_max=1.0, radius=0.3, directions=dirs, wrong_way_factor=5.0)
+    free = build_field(region, target, v_max=1.0, radius=0.3)
+    d_one = one_way.direction(1.0, 1.2, lookahead=1.0)
+    d_free = free.direction(1.0, 1.2, lookahead=1.0)
+    assert d_one[1] > 0.7, d_one          # north, into B
+    assert d_free[0] > 0.7, d_free        # east, along A
+    # along A the wrong way costs 5x: from the east end of A back to a target at its west end
+    west = box(0.2, 0.5, 1.2, 2.0)
+    a_only = build_field(a_area, west, v_max=1.0, radius=0.3, directions=[(a_area, (1.0, 0.0))],
+                         wrong_way_factor=5.0)
+    a_free = build_field(a_area, west, v_max=1.0, radius=0.3)
+    assert a_only.value(9.0, 1.25) == pytest.approx(5.0 * a_free.value(9.0, 1.25), rel=0.05)

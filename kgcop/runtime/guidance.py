@@ -143,27 +143,37 @@ class _Lines:
     """Prefix sums of the edge costs along one family of grid lines (rows, columns or a diagonal), in
     both senses, for a fixed per-cell cost array: the sweeps then relax a whole line at once."""
 
-    def __init__(self, cost: np.ndarray, h: float, kind: str):
+    def __init__(self, cost: np.ndarray, h: float, kind: str,
+                 factors: tuple[np.ndarray, np.ndarray] | None = None):
         ny, nx = cost.shape
         self.kind = kind
-        if kind == "rows":
+        if kind in ("rows", "cols"):
             self.gather = None
-            c = cost
-            step = h
-        elif kind == "cols":
-            self.gather = None
-            c = cost.T
             step = h
         else:  # diagonals: each diagonal becomes a row of a sheared array, position along it = grid row
             ii, jj = np.mgrid[0:ny, 0:nx]
             line = jj - ii + (ny - 1) if kind == "diag" else jj + ii   # (i+1, j+1) resp. (i+1, j-1) steps
             self.gather = (line, ii)
-            c = np.full((nx + ny - 1, ny), _BLOCKED)
-            c[line, ii] = cost
             step = h * math.sqrt(2.0)
-        e = 0.5 * step * (c[:, 1:] + c[:, :-1])
-        self.S = np.concatenate([np.zeros((c.shape[0], 1)), np.cumsum(e, axis=1)], axis=1)
-        self.shape = c.shape
+        self.shape = (ny, nx) if kind == "rows" else (nx, ny) if kind == "cols" else (nx + ny - 1, ny)
+
+        def prefix(c_cells: np.ndarray) -> np.ndarray:
+            c = self._layout(c_cells, _BLOCKED)
+            e = 0.5 * step * (c[:, 1:] + c[:, :-1])
+            return np.concatenate([np.zeros((c.shape[0], 1)), np.cumsum(e, axis=1)], axis=1)
+
+        # S_pos: edge costs moving along the line (+), S_neg: against it (-); the same without factors
+        self.S_pos = prefix(cost if factors is None else cost * factors[0])
+        self.S_neg = self.S_pos if factors is None else prefix(cost * factors[1])
+
+    def _layout(self, a: np.ndarray, fill: float) -> np.ndarray:
+        if self.kind == "rows":
+            return a
+        if self.kind == "cols":
+            return a.T
+        out = np.full(self.shape, fill)
+        out[self.gather] = a
+        return out
 
     def to_lines(self, V: np.ndarray) -> np.ndarray:
         if self.kind == "rows":
@@ -183,28 +193,37 @@ class _Lines:
 
     def sweep(self, L: np.ndarray) -> np.ndarray:
         """Relax every line of ``L`` (values in line layout) forward and backward; returns the new values."""
-        S = self.S
+        # from j back to k < j (moving against the line): S_neg[j] - S_neg[k]
+        S = self.S_neg
         fwd = S + np.minimum.accumulate(L - S, axis=1)
         L = np.minimum(L, fwd)
-        # backward: cost from k to j (k > j) is S[k] - S[j]
+        # from j on to k > j (moving along the line): S_pos[k] - S_pos[j]
+        S = self.S_pos
         bwd = np.flip(np.minimum.accumulate(np.flip(L + S, axis=1), axis=1), axis=1) - S
         return np.minimum(L, bwd)
 
 
+#: the four families of grid lines and the step (column, row) that moves along each
+FAMILIES = (("rows", (1, 0)), ("cols", (0, 1)), ("diag", (1, 1)), ("anti", (-1, 1)))
+
+
 def cost_to_go(cost: np.ndarray, initial: np.ndarray, h: float, *, fixed: np.ndarray | None = None,
-               max_passes: int = 60, tol: float = 1e-6) -> tuple[np.ndarray, int]:
+               max_passes: int = 60, tol: float = 1e-6,
+               directional: dict[str, tuple[np.ndarray, np.ndarray]] | None = None) -> tuple[np.ndarray, int]:
     """Shortest 8-neighbour path costs on a grid.
 
     ``cost`` (ny, nx) is the cost per metre (s/m) of each cell (``inf``: blocked); an edge between
     neighbouring cells costs its length (``h`` or ``h√2``, m) times the mean of its two cells' costs.
     ``initial`` holds the start values (0 on target cells, ``inf`` elsewhere; finite values on other
-    cells act as sources with that cost). Cells in ``fixed`` keep their initial value. Returns
-    ``(V, passes)``: V (s) is ``inf`` where nothing is reachable.
+    cells act as sources with that cost). Cells in ``fixed`` keep their initial value. ``directional``:
+    per family of :data:`FAMILIES`, factors (ny, nx) on the cells' costs for moving along the family's
+    step and against it (one-way lanes). Returns ``(V, passes)``: V (s) is ``inf`` where nothing is
+    reachable.
     """
     c = np.where(np.isfinite(cost), cost, _BLOCKED).astype(float)
     V = np.array(initial, dtype=float)
     fixed_vals = V[fixed] if fixed is not None else None
-    families = [_Lines(c, h, k) for k in ("rows", "cols", "diag", "anti")]
+    families = [_Lines(c, h, k, None if directional is None else directional.get(k)) for k, _ in FAMILIES]
     passes = 0
     for passes in range(1, max_passes + 1):
         before = V.copy()
@@ -414,7 +433,9 @@ def build_field(region: BaseGeometry, target: BaseGeometry, *, v_max: float, rad
                 angle: float | None = None, relax: float | None = None, margin: float = 1.0,
                 outside_cost: float | None = None, max_cells: int = 40000,
                 ring_depth: float = 0.6, clearance: float = 0.0, clearance_factor: float = 1.0,
-                arrival_bonus: float = 0.0) -> GuidanceField:
+                arrival_bonus: float = 0.0,
+                directions: Sequence[tuple[BaseGeometry, tuple[float, float] | None]] = (),
+                wrong_way_factor: float = 1.0) -> GuidanceField:
     """The cost-to-go field to ``target`` over ``region``.
 
     * ``region``: where the robot's centre may be (m, map frame), e.g. the route's lanes;
@@ -438,6 +459,11 @@ def build_field(region: BaseGeometry, target: BaseGeometry, *, v_max: float, rad
     * ``arrival_bonus`` (s): added to V everywhere but on the target, so that getting into the target is
       worth that much more than getting close to it (the time-to-go alone makes the last centimetres
       worth almost nothing, less than an avoid area's penalty for entering a goal it overlaps);
+    * ``directions``: (area, unit direction or None) of the lanes: where every area that holds a cell
+      is one-way against a move (a step whose direction is more than ~93° off the lane's), that move
+      costs ``wrong_way_factor`` times more (so that the way the field shows follows one-way lanes, as
+      the route does; a robot that must back up a little still can); cells in no area, or in a two-way
+      one, move freely;
     * ``outside_cost``: s/m of the extension outside the free region (default 3 / v_max); within
       ``ring_depth`` m of the free region a cell's value comes from the cells nearer the free region only,
       so that the field slopes back into the free region there whatever the costs inside.
@@ -511,7 +537,9 @@ def build_field(region: BaseGeometry, target: BaseGeometry, *, v_max: float, rad
     if not tgt.any():
         tgt = tgt_all
     c_free = np.where(free | tgt, cost, np.inf)
-    V, p1 = cost_to_go(c_free, np.where(tgt, 0.0, np.inf), grid.h)
+    directional = _direction_factors(grid, X, Y, directions, wrong_way_factor) \
+        if directions and wrong_way_factor > 1.0 else None
+    V, p1 = cost_to_go(c_free, np.where(tgt, 0.0, np.inf), grid.h, directional=directional)
     reach = np.isfinite(V)
     if arrival_bonus > 0:
         V = np.where(reach & ~tgt, V + arrival_bonus, V)
@@ -534,6 +562,34 @@ def build_field(region: BaseGeometry, target: BaseGeometry, *, v_max: float, rad
     return GuidanceField(grid=grid, V=V, free=reach, target=tgt, build_ms=(t1 - t0) * 1e3, passes=(p1, p2),
                          outside_cost=oc, info={"raster_ms": (t_raster - t0) * 1e3, "cells": float(V.size),
                                                 "h": grid.h})
+
+
+def _direction_factors(grid: GridFrame, X: np.ndarray, Y: np.ndarray,
+                       directions: Sequence[tuple[BaseGeometry, tuple[float, float] | None]],
+                       factor: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per family of :data:`FAMILIES`: the cost factors (along, against) of each cell — 1 where some
+    area holding the cell allows the move (two-way, or the move at most ~93° off its direction) or no
+    area holds it, ``factor`` elsewhere."""
+    eu, ev = grid.axes
+    steps = {}
+    for name, (dc, dr) in FAMILIES:
+        e = dc * eu + dr * ev
+        steps[name] = e / float(np.hypot(e[0], e[1]))
+    covered = np.zeros(X.shape, dtype=bool)
+    ok = {name: [np.zeros(X.shape, dtype=bool), np.zeros(X.shape, dtype=bool)] for name in steps}
+    for area, d in directions:
+        if area is None or area.is_empty:
+            continue
+        inside = shapely.contains_xy(area, X, Y)
+        covered |= inside
+        for name, e in steps.items():
+            dot = 0.0 if d is None else float(e[0] * d[0] + e[1] * d[1])
+            if d is None or dot >= -0.05:
+                ok[name][0] |= inside
+            if d is None or -dot >= -0.05:
+                ok[name][1] |= inside
+    return {name: (np.where(a | ~covered, 1.0, factor), np.where(b | ~covered, 1.0, factor))
+            for name, (a, b) in ok.items()}
 
 
 # ------------------------------------------------------------------------------------------------ for the MPC

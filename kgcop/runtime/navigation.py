@@ -118,6 +118,9 @@ class NavigationSettings:
     #: monitors' look-ahead radius (m; v_max x horizon + radius, set by :meth:`Navigator.match_mpc`)
     #: of the robot: the field counts time at that limit within this distance of the area
     speed_zone_reach: float = 0.0
+    #: moving against the direction of a one-way lane costs this many times more in the field (the way
+    #: it shows follows the lanes' directions as the route does; backing up a little stays possible)
+    wrong_way_factor: float = 5.0
     #: a leg ends once the footprint overlaps the next lane by this much (m)
     advance_overlap: float = 0.05
     #: at most one rebuild per this many seconds for moving inputs (unknown obstacles)
@@ -192,6 +195,7 @@ class Navigator:
         #: fields asked for and not installed yet, oldest first (see _refresh_field)
         self._jobs: deque[FieldJob] = deque()
         self._builder = shared_builder() if self.settings.field_worker == "process" else None
+        self._region_directions: list[tuple[BaseGeometry, tuple[float, float] | None]] = []
 
     # -- mission -------------------------------------------------------------------------------------
     def set_goal(self, bm: Any, goal_id: str) -> None:
@@ -457,6 +461,8 @@ class Navigator:
             return None
         lanes = shapely.union_all([graph.lanes[i].polygon for i in ids])
         margin = max(0.0, self.radius - self.settings.lane_overlap)
+        self._region_directions = [(graph.lanes[i].polygon.buffer(margin, quad_segs=4, join_style="mitre"),
+                                    graph.lanes[i].direction) for i in ids]
         return lanes.buffer(margin, quad_segs=4, join_style="mitre"), lanes
 
     # -- the field ---------------------------------------------------------------------------------------
@@ -559,12 +565,14 @@ class Navigator:
         target = arrival_region(goal_geom, self.radius)
         extent = field_extent(area, st.cell, st.max_cells).buffer(self._reach(), join_style="mitre")
         blocked, hinges, zones, obstacles = self._inputs(bm, now, extent)
+        directions = [d for d in self._region_directions if d[1] is not None] and self._region_directions
 
         def kwargs(extra: list) -> dict[str, Any]:
             return {"region": area, "target": target, "v_max": self.v_max, "radius": self.radius,
                     "blocked": [*blocked, *extra], "costly": lane_cost, "hinges": hinges, "speed_zones": zones,
                     "h": st.cell, "max_cells": st.max_cells, "clearance": st.clearance,
-                    "clearance_factor": st.clearance_factor, "arrival_bonus": st.arrival_bonus}
+                    "clearance_factor": st.clearance_factor, "arrival_bonus": st.arrival_bonus,
+                    "directions": directions, "wrong_way_factor": st.wrong_way_factor}
 
         # unknown obstacles: what was seen in the last obstacle_memory s (a partly seen box grows as the
         # robot sees more of it, instead of the field flipping with each view)

@@ -113,12 +113,17 @@ class LaneGraph:
 
     ``touch_tolerance`` (m): lanes closer than this count as touching; ``min_overlap`` (m²): smaller
     overlaps are slivers and ignored; ``change_penalty`` (s) is added per lane change so that, of two
-    routes about as fast, the one with fewer lane changes wins.
+    routes about as fast, the one with fewer lane changes wins; portals longer than ``split_above`` (m;
+    lanes side by side) are split into pieces of about ``piece_length`` m.
     """
 
     def __init__(self, lanes: Iterable[Lane], radius: float, v_max: float = 1.0, *,
-                 touch_tolerance: float = 0.05, min_overlap: float = 1e-4, change_penalty: float = 1.0):
+                 touch_tolerance: float = 0.05, min_overlap: float = 1e-4, change_penalty: float = 1.0,
+                 split_above: float = 4.0, piece_length: float = 2.0):
         self.lanes: dict[str, Lane] = {ln.id: ln for ln in lanes}
+        #: portals longer than this (m) become pieces of about ``piece_length`` m (see _pieces)
+        self.split_above = float(split_above)
+        self.piece_length = float(piece_length)
         self.radius = float(radius)
         self.v_max = max(float(v_max), 1e-3)
         self.change_penalty = float(change_penalty)
@@ -136,7 +141,44 @@ class LaneGraph:
                 b_id = ids[ib]
                 p = self._portal(a_id, a, b_id, self.lanes[b_id].polygon, touch_tolerance, min_overlap)
                 if p is not None and p.width >= 2 * self.radius:
-                    self.portals[p.id] = p
+                    for q in self._pieces(p):
+                        self.portals[q.id] = q
+
+    def _pieces(self, p: Portal) -> list[Portal]:
+        """A portal longer than ``split_above`` (lanes side by side) as pieces of about ``piece_length``
+        along its long axis, each a node of its own: the robot may change lanes anywhere along it, and
+        on one-way lanes the piece ahead of it is the one it can reach (one node at the middle of a long
+        overlap would lie behind a robot past that middle). Shorter portals (junctions) stay whole."""
+        if p.width <= self.split_above:
+            return [p]
+        rect = p.region.minimum_rotated_rectangle
+        if not isinstance(rect, Polygon):
+            return [p]
+        c = list(rect.exterior.coords)[:3]
+        e1 = (c[1][0] - c[0][0], c[1][1] - c[0][1])
+        e2 = (c[2][0] - c[1][0], c[2][1] - c[1][1])
+        u = e1 if math.hypot(*e1) >= math.hypot(*e2) else e2
+        n_u = math.hypot(*u)
+        u = (u[0] / n_u, u[1] / n_u)
+        v = (-u[1], u[0])
+        pts = shapely.get_coordinates(p.region)
+        su = pts @ [u[0], u[1]]
+        sv = pts @ [v[0], v[1]]
+        s0, s1, v0, v1 = float(su.min()), float(su.max()), float(sv.min()) - 1.0, float(sv.max()) + 1.0
+        piece = max(self.piece_length, 2 * self.radius + 0.1)
+        n = max(1, int((s1 - s0) // piece))
+        if n == 1:
+            return [p]
+        out = []
+        for k in range(n):
+            a, b = s0 + (s1 - s0) * k / n, s0 + (s1 - s0) * (k + 1) / n
+            cut = Polygon([(a * u[0] + w * v[0], a * u[1] + w * v[1]) for w in (v0, v1)]
+                          + [(b * u[0] + w * v[0], b * u[1] + w * v[1]) for w in (v1, v0)])
+            part = _largest_polygon(p.region.intersection(cut))
+            if part is None or part.is_empty:
+                continue
+            out.append(Portal(f"{p.id}~{k}", p.a, p.b, part, b - a, touching=p.touching))
+        return out or [p]
 
     def _portal(self, a_id: str, a: Polygon, b_id: str, b: Polygon, tol: float, min_overlap: float) -> Portal | None:
         inter = a.intersection(b)
