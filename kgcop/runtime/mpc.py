@@ -153,11 +153,14 @@ class MPCSettings:
     #: span more than v_max x horizon x dt on each side ((nodes - 3) / 2 x spacing >= 2.1 m here)
     cost_to_go_nodes: int = 46
     cost_to_go_spacing: float = 0.1
-    #: CostToGo: intermediate steps whose cost-to-go counts too, at this weight relative to the end's:
-    #: with the end alone, arriving at the last step is as good as arriving now, and a robot whose goal an
-    #: avoid area overlaps puts its arrival off from tick to tick
-    cost_to_go_stages: tuple[int, ...] = (8,)
-    cost_to_go_stage_weight: float = 0.5
+    #: CostToGo: intermediate steps whose cost-to-go counts too, at this weight relative to the end's
+    #: (a running cost every 3rd step): with the end alone, arriving at the last step is as good as
+    #: arriving now, and wherever the way on leads through an avoid area (a goal an avoid area overlaps;
+    #: SB8's band round the lane across the way into the next lane at a junction) the plan moves but
+    #: its first input stays 0, from tick to tick. Measured on 12 campaign junctions where the robot
+    #: stood so with (8,) at 0.5: all 12 reach their goals with (3, 6, 9, 12) at 0.6
+    cost_to_go_stages: tuple[int, ...] = (3, 6, 9, 12)
+    cost_to_go_stage_weight: float = 0.6
     #: weight of the translational input rate, per step, on (Δv / v_max)²
     w_rate_v: float = 3.0
     #: weight of the rotational input rate, per step, on (Δω / ω_max)²

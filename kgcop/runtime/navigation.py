@@ -352,8 +352,13 @@ class Navigator:
             # 1 cm inside the portal's part on this lane: a lane must *contain* its waypoint (SB2's
             # Contains(lane, destination)) also where rounding puts a vertex on the wrong side of its border
             inner = target.buffer(-0.01, quad_segs=2, join_style="mitre")
-            if inner.geom_type == "Polygon" and inner.area > 1e-4:
-                target = inner
+            lane_geom = self._graph.lanes[leg.lane].polygon if self._graph is not None and \
+                leg.lane in self._graph.lanes else None
+            if lane_geom is not None:     # inside the lane by construction (rotated lanes round off)
+                inner = inner.intersection(lane_geom.buffer(-0.01, quad_segs=2, join_style="mitre"))
+            parts = [g for g in getattr(inner, "geoms", [inner]) if g.geom_type == "Polygon" and g.area > 1e-4]
+            if parts:
+                target = max(parts, key=lambda g: g.area)
             bm.add_sa(wid, "Goal", target, {"route_waypoint": True})
             self._waypoints.append(wid)
         self._static_key = None
