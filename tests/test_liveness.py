@@ -142,6 +142,18 @@ def doorway(folder: Path, priority, *, door: float = 1.0) -> Path:
     return write_world(folder, "doorway", feats, start=(1.5, 1.2, 0.0), goals=["G1"], priority=priority)
 
 
+def one_way_pair(folder: Path, priority) -> Path:
+    """Two one-way lanes side by side (A westbound below, B eastbound above, overlapping by 0.15 m along
+    12 m): G1 at the west end of A, then G2 at the east end of B — the robot must change lanes beside G1
+    and drive back east on B (A does not lead east)."""
+    a, b = box(0.0, 0.0, 12.0, 2.5), box(0.0, 2.35, 12.0, 4.85)
+    feats = [_feature("LA", "Lane", a, direction=[-1, 0]), _feature("LB", "Lane", b, direction=[1, 0]),
+             _feature("G1", "Goal", box(0.8, 0.3, 2.2, 2.2)), _feature("G2", "Goal", box(9.8, 2.7, 11.2, 4.6))]
+    feats += [_feature(f"W{i}", "Wall", w) for i, w in enumerate(_walls_around(a.union(b)), 1)]
+    return write_world(folder, "one_way_pair", feats, start=(9.0, 1.25, math.pi), goals=["G1", "G2"],
+                       priority=priority, duration=80.0)
+
+
 def ring_of_lanes(folder: Path, priority, *, block_at: float | None = 2.0) -> Path:
     """Four two-way lanes round a block (bottom, right, top, left; 2.6 m wide, 20 x 8.6 m): the robot
     starts on the bottom lane heading east, the goal is at the top of the right lane. At ``block_at`` s a
@@ -229,6 +241,17 @@ def test_goal_on_another_lane_is_reached_through_the_junction(tmp_path, priority
     # stop-at-goal never applied at the intermediate waypoint: the robot did not stand before the junction
     before = [r for r in result.records if r.x < 10.0 and r.t > 2.0]
     assert all(abs(r.v) > 0.05 for r in before)
+
+
+@pytest.mark.parametrize("priority", [SAFETY_FIRST, PROGRESS_FIRST], ids=["safety_first", "progress_first"])
+def test_lanes_side_by_side_are_changed_beside_the_robot_and_driven_their_way(tmp_path, priority):
+    result = _run(one_way_pair(tmp_path, priority))
+    _assert_safe(result)
+    assert _reached(result) == ["G1", "G2"], result.ended
+    t1 = result.summary["goals_reached"][0]["t"]
+    after = [r for r in result.records if r.t > t1]
+    # from G1 over into B (north) before driving east: never east along A (the wrong way)
+    assert all(r.y > 2.2 - 0.3 or r.x < 3.5 for r in after), "drove east on the westbound lane"
 
 
 def test_one_way_lane_against_the_goal_has_no_route(tmp_path):
