@@ -128,7 +128,10 @@ class MPCSettings:
     constraint_tol: float = 1e-4
     #: wall-time limit of one IPOPT solve (s); sqpmethod is bounded by ``max_iter`` only
     max_wall_time: float = 0.05
-    #: backward driving allowed down to -fraction * v limit (unicycle); 0 = forward only
+    #: backward driving allowed down to -fraction * v limit (unicycle: v; holonomic: the forward body
+    #: speed v_x, sideways stays free); 0 = never backward: the laser (270° field of view) does not see
+    #: behind the robot, and a holonomic robot that backed away from a person ran into a box it had not
+    #: seen for a while (campaign seed 5260718018100490608)
     reverse_speed_fraction: float = 0.0
     #: NoEnterArea: half-plane slots per horizon step, filled with the nearest no-enter edges
     no_enter_slots: int = 6
@@ -1066,7 +1069,7 @@ class MPC:
             lo = np.array([-s.reverse_speed_fraction * limits.v, -limits.omega])
             hi = np.array([limits.v, limits.omega])
         else:
-            lo = np.array([-limits.v, -limits.v, -limits.omega])
+            lo = np.array([-s.reverse_speed_fraction * limits.v, -limits.v, -limits.omega])
             hi = np.array([limits.v, limits.v, limits.omega])
         return lo, hi
 

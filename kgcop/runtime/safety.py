@@ -80,7 +80,8 @@ def clip_command(cmd: Command, limits: ActiveLimits, model: str = "unicycle",
                  reverse_speed_fraction: float = 0.0) -> tuple[Command, bool]:
     """Clip a finite command into the active limits; returns (command, whether anything changed).
 
-    Unicycle: -fraction * v_lim <= v <= v_lim; holonomic: |(v, vy)| <= v_lim; always |ω| <= ω_lim.
+    Unicycle: -fraction * v_lim <= v <= v_lim; holonomic: |(v, vy)| <= v_lim and v >= -fraction *
+    v_lim (v the forward body speed); always |ω| <= ω_lim.
     Non-finite components become 0.
     """
     v, om, vy = (c if math.isfinite(c) else 0.0 for c in (cmd.v, cmd.omega, cmd.vy))
@@ -90,6 +91,7 @@ def clip_command(cmd: Command, limits: ActiveLimits, model: str = "unicycle",
         if sp > vl:
             scale = vl / sp if sp > 0 else 0.0
             v, vy = v * scale, vy * scale
+        v = max(v, -reverse_speed_fraction * vl)
     else:
         v = min(max(v, -reverse_speed_fraction * vl), vl)
         vy = 0.0
