@@ -39,7 +39,10 @@ The fixes:
 * ``footprint`` — monitor footprint inscribed in the disc (kgcop/control/spec.py: circumscribed);
 * ``progress`` — a composition that makes the MPC dither at an area's border oscillated for ever
   (kgcop/loop.py: the progress monitor stops a robot that moves without getting closer to its destination
-  and reports ``no_progress``). The dithering itself is not removed: the robot stands and says why.
+  and reports ``no_progress``). The dithering itself is not removed: the robot stands and says why;
+* ``reverse`` — a holonomic robot could move backward in its body frame, where the 270° laser does not see
+  (kgcop/runtime/mpc.py, safety.py: ``reverse_speed_fraction`` bounds the forward body speed of holonomic
+  robots too, 0 by default).
 """
 from __future__ import annotations
 
@@ -330,3 +333,11 @@ def test_seed_1144924492726625054():
     W4 from 30.2 s, next to an unknown obstacle's buffered laser points.
     Fixed by: ``slot``."""
     check(1144924492726625054, version=V2)
+
+
+def test_seed_5260718018100490608():
+    """Before (generator 2, campaign seed 1 run 487, with the running cost-to-go of this stop): pallet lane,
+    holonomic robot, Safety first: backing away from a person it moved body-backward into the unknown box
+    ``box1`` behind it, 44 ticks in collision from 20.2 s.
+    Fixed by: ``reverse``."""
+    check(5260718018100490608, version=V2)
