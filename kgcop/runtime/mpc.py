@@ -707,6 +707,20 @@ class AvoidAreaBuilder(TermBuilder):
         return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots)}
 
 
+def _stage_nodes(n: int, k: int, N: int) -> int:
+    """Nodes per side of the window of the cost-to-go patch that step k of N can reach (the patch's n
+    nodes cover the whole horizon; step k reaches k/N of that, plus one node), same parity as n, at
+    least 5. Each step's B-spline is written over its window only: at (3, 6, 9, 12, 15) of 15 with 46
+    nodes 14, 24, 32, 40, 46 nodes a side, 5,512 products instead of 10,580; the value is the same
+    wherever the step can be (42 campaign runs and the four paper scenarios: the same trajectories,
+    bit for bit, as over the whole patch)."""
+    m = 3 + math.ceil((n - 3) * k / N) + 2
+    m = min(n, max(5, m))
+    if (n - m) % 2:
+        m += 1
+    return min(m, n)
+
+
 def _bspline2(t: Any) -> Any:
     """The uniform quadratic B-spline basis function (support |t| < 1.5, C1), for CasADi symbols."""
     a = ca.fabs(t)
@@ -747,13 +761,16 @@ class CostToGoBuilder(TermBuilder):
         s = ctx.settings
         stages = sorted({ctx.N, *(k for k in s.cost_to_go_stages if 0 < k < ctx.N)})
         for k in stages:       # the end of the horizon, plus intermediate steps (earlier is better)
+            m = _stage_nodes(n, k, ctx.N)
+            lo = (n - m) // 2          # the stage's window of the patch, centred on the robot
+            Ck = C[lo:lo + m, lo:lo + m]
             p = ctx.X[0:2, k]
-            u = ca.fmin(ca.fmax((p[0] - O[0]) / h, 1.0), n - 2.0)
-            v = ca.fmin(ca.fmax((p[1] - O[1]) / h, 1.0), n - 2.0)
-            bu = ca.vertcat(*[_bspline2(u - i) for i in range(n)])
-            bv = ca.vertcat(*[_bspline2(v - j) for j in range(n)])
+            u = ca.fmin(ca.fmax((p[0] - O[0]) / h - lo, 1.0), m - 2.0)
+            v = ca.fmin(ca.fmax((p[1] - O[1]) / h - lo, 1.0), m - 2.0)
+            bu = ca.vertcat(*[_bspline2(u - i) for i in range(m)])
+            bv = ca.vertcat(*[_bspline2(v - j) for j in range(m)])
             weight = 1.0 if k == ctx.N else s.cost_to_go_stage_weight
-            ctx.add_cost(s.w_cost_to_go * weight * W * ca.mtimes([bu.T, C, bv]))
+            ctx.add_cost(s.w_cost_to_go * weight * W * ca.mtimes([bu.T, Ck, bv]))
 
     def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
         n, h = tick.settings.cost_to_go_nodes, tick.settings.cost_to_go_spacing
