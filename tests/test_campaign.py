@@ -315,32 +315,41 @@ def test_outcome_diagnoses_oscillation_standstill_and_progress():
     assert out == "standstill" and reason.startswith("stalled")
 
 
-def test_path_oracle_tells_a_blocked_world_from_an_open_one():
-    from dataclasses import replace
+def _open_corridor(campaign_seed: int = 5):
+    """An open corridor case of the generator (no obstacles, a path exists) and its behavior map."""
     from types import SimpleNamespace
 
-    from shapely.geometry import Polygon
-
     for i in range(60):
-        case = campaign.generate_case(campaign.case_seed(5, i))
+        case = campaign.generate_case(campaign.case_seed(campaign_seed, i))
         if case.kind != "corridor" or case.scenario.obstacles:
             continue
         loop = runner.build_loop(case.scenario, graph=campaign._application_graph(case))
         bm = loop.behavior_map
         bm.set_destination(case.scenario.goals[0])
         if campaign.path_exists(SimpleNamespace(scenario=case.scenario, behavior_map=bm)):
-            break
-    else:
-        pytest.fail("no open corridor among 60 cases")
-    # an unknown box across the whole corridor, halfway between the start and the goal
-    (sx, sy), g = case.scenario.robot.start[:2], bm.store.get(case.scenario.goals[0]).geometry.centroid
+            return case, bm
+    pytest.fail("no open corridor among 60 cases")
+
+
+def _slab_across(scn, goal):
+    """An unknown box across the whole corridor, halfway between the start and the goal's centre."""
+    from shapely.geometry import Polygon
+
+    (sx, sy), g = scn.robot.start[:2], goal.centroid
     d = (g.x - sx, g.y - sy)
     n = math.hypot(*d)
     d = (d[0] / n, d[1] / n)
     m = ((sx + g.x) / 2, (sy + g.y) / 2)
     slab = Polygon([(m[0] + a * 0.2 * d[0] - b * 20 * d[1], m[1] + a * 0.2 * d[1] + b * 20 * d[0])
                     for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
-    blocked = replace(case.scenario, obstacles=(Obstacle("across", KIND_UNKNOWN, slab),))
+    return dataclasses.replace(scn, obstacles=(Obstacle("across", KIND_UNKNOWN, slab),))
+
+
+def test_path_oracle_tells_a_blocked_world_from_an_open_one():
+    from types import SimpleNamespace
+
+    case, bm = _open_corridor()
+    blocked = _slab_across(case.scenario, bm.store.get(case.scenario.goals[0]).geometry)
     assert campaign.path_exists(SimpleNamespace(scenario=blocked, behavior_map=bm)) is False
 
 
@@ -427,36 +436,18 @@ def test_shortest_time_is_the_free_path_at_top_speed_and_none_when_blocked():
     """The time-to-goal ratio's denominator: the shortest way of the centre through the oracle's space
     at v_max — the straight distance in an open corridor (within the 8-neighbour grid's error), None
     once a box closes the corridor, and through a junction the way round the corner."""
-    from dataclasses import replace
     from types import SimpleNamespace
 
-    from shapely.geometry import Point, Polygon
+    from shapely.geometry import Point
 
-    for i in range(60):
-        case = campaign.generate_case(campaign.case_seed(5, i))
-        if case.kind != "corridor" or case.scenario.obstacles:
-            continue
-        loop = runner.build_loop(case.scenario, graph=campaign._application_graph(case))
-        bm = loop.behavior_map
-        bm.set_destination(case.scenario.goals[0])
-        if campaign.path_exists(SimpleNamespace(scenario=case.scenario, behavior_map=bm)):
-            break
-    else:
-        pytest.fail("no open corridor among 60 cases")
+    case, bm = _open_corridor()
     scn = case.scenario
     r, v = scn.robot.radius, scn.robot.v_max
     goal = bm.store.get(scn.goals[0]).geometry
     straight = Point(*scn.robot.start[:2]).distance(goal.buffer(-(r - campaign.ORACLE_SLACK)))
     t = campaign.shortest_time(SimpleNamespace(scenario=scn, behavior_map=bm))
     assert straight - 0.15 <= t * v <= 1.08 * straight + 0.15, (t, straight)
-    (sx, sy), g = scn.robot.start[:2], goal.centroid
-    d = (g.x - sx, g.y - sy)
-    n = math.hypot(*d)
-    d = (d[0] / n, d[1] / n)
-    m = ((sx + g.x) / 2, (sy + g.y) / 2)
-    slab = Polygon([(m[0] + a * 0.2 * d[0] - b * 20 * d[1], m[1] + a * 0.2 * d[1] + b * 20 * d[0])
-                    for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))])
-    blocked = replace(scn, obstacles=(Obstacle("across", KIND_UNKNOWN, slab),))
+    blocked = _slab_across(scn, goal)
     assert campaign.shortest_time(SimpleNamespace(scenario=blocked, behavior_map=bm)) is None
     tee = _tee("touch")
     loop = runner.build_loop(tee.scenario, graph=campaign._application_graph(tee))

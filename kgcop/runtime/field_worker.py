@@ -41,6 +41,21 @@ _HEADER = struct.Struct("!Q")
 MODES = ("process", "inline")
 
 
+def _read_frame(stream: Any) -> bytes | None:
+    """One length-prefixed frame from ``stream``, or None at the end of the input."""
+    head = stream.read(_HEADER.size)
+    if len(head) < _HEADER.size:
+        return None
+    (n,) = _HEADER.unpack(head)
+    body = stream.read(n)
+    return body if len(body) == n else None
+
+
+def _frame(obj: Any) -> bytes:
+    payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    return _HEADER.pack(len(payload)) + payload
+
+
 def build_all(parts: Mapping[str, Mapping[str, Any] | None]) -> dict[str, Any]:
     """Build every field of one job: ``{name: build_field kwargs or None}`` -> ``{name: GuidanceField or
     None}``. The same function runs in the worker and inline."""
@@ -129,14 +144,7 @@ class FieldBuilder:
         stdout = proc.stdout
         assert stdout is not None
         try:
-            while True:
-                head = stdout.read(_HEADER.size)
-                if len(head) < _HEADER.size:
-                    break
-                (n,) = _HEADER.unpack(head)
-                body = stdout.read(n)
-                if len(body) < n:
-                    break
+            while (body := _read_frame(stdout)) is not None:
                 job_id, result = pickle.loads(body)
                 with self._cond:
                     self._done[job_id] = result
@@ -166,11 +174,11 @@ class FieldBuilder:
         job.id = next(self._ids)
         if mode == "process" and self._ensure():
             try:
-                payload = pickle.dumps((job.id, job.parts), protocol=pickle.HIGHEST_PROTOCOL)
+                frame = _frame((job.id, job.parts))
             except (pickle.PicklingError, TypeError, AttributeError):
                 job.id = -job.id          # cannot travel: built inline
                 return job
-            self._outbox.put(_HEADER.pack(len(payload)) + payload)
+            self._outbox.put(frame)
         else:
             job.id = -job.id
         return job
@@ -226,21 +234,13 @@ def shared_builder() -> FieldBuilder:
 def _serve() -> None:
     """The worker: read jobs from stdin, answer on stdout, until the input ends."""
     stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
-    while True:
-        head = stdin.read(_HEADER.size)
-        if len(head) < _HEADER.size:
-            return
-        (n,) = _HEADER.unpack(head)
-        body = stdin.read(n)
-        if len(body) < n:
-            return
+    while (body := _read_frame(stdin)) is not None:
         job_id, parts = pickle.loads(body)
         try:
             result: Any = build_all(parts)
         except Exception as exc:  # noqa: BLE001 - reported to the parent, which builds the job itself
             result = f"{type(exc).__name__}: {exc}"
-        payload = pickle.dumps((job_id, result), protocol=pickle.HIGHEST_PROTOCOL)
-        stdout.write(_HEADER.pack(len(payload)) + payload)
+        stdout.write(_frame((job_id, result)))
         stdout.flush()
 
 

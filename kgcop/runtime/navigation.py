@@ -195,7 +195,6 @@ class Navigator:
         #: fields asked for and not installed yet, oldest first (see _refresh_field)
         self._jobs: deque[FieldJob] = deque()
         self._builder = shared_builder() if self.settings.field_worker == "process" else None
-        self._region_directions: list[tuple[BaseGeometry, tuple[float, float] | None]] = []
 
     # -- mission -------------------------------------------------------------------------------------
     def set_goal(self, bm: Any, goal_id: str) -> None:
@@ -451,8 +450,9 @@ class Navigator:
                 bm.remove_sa(wid)
         self._waypoints = []
 
-    def _region(self, graph: LaneGraph | None, bm: Any) -> tuple[BaseGeometry, BaseGeometry] | None:
-        """(region the centre may be in, the lanes themselves) for the rest of the route."""
+    def _region(self, graph: LaneGraph | None, bm: Any) -> tuple[BaseGeometry, BaseGeometry, list] | None:
+        """(region the centre may be in, the lanes themselves, their (grown area, direction) pairs when
+        any is one-way) for the rest of the route."""
         goal_geom = bm.store.get(self.state.goal).geometry
         if graph is None:
             return None
@@ -466,9 +466,9 @@ class Navigator:
             return None
         lanes = shapely.union_all([graph.lanes[i].polygon for i in ids])
         margin = max(0.0, self.radius - self.settings.lane_overlap)
-        self._region_directions = [(graph.lanes[i].polygon.buffer(margin, quad_segs=4, join_style="mitre"),
-                                    graph.lanes[i].direction) for i in ids]
-        return lanes.buffer(margin, quad_segs=4, join_style="mitre"), lanes
+        directions = [(graph.lanes[i].polygon.buffer(margin, quad_segs=4, join_style="mitre"), graph.lanes[i].direction)
+                      for i in ids] if any(graph.lanes[i].direction is not None for i in ids) else []
+        return lanes.buffer(margin, quad_segs=4, join_style="mitre"), lanes, directions
 
     # -- the field ---------------------------------------------------------------------------------------
     def _binding(self, intention: str, drive_intention: str) -> bool:
@@ -562,7 +562,7 @@ class Navigator:
             self._static_key = static_key
             self._drop_jobs()
             return installed
-        area, lanes = region
+        area, lanes, directions = region
         goal_geom = bm.store.get(self.state.goal).geometry
         outside = area.difference(lanes)
         lane_cost = [(outside, st.outside_lane_factor)] if st.outside_lane_factor > 1.0 and not outside.is_empty \
@@ -570,7 +570,6 @@ class Navigator:
         target = arrival_region(goal_geom, self.radius)
         extent = field_extent(area, st.cell, st.max_cells).buffer(self._reach(), join_style="mitre")
         blocked, hinges, zones, obstacles = self._inputs(bm, now, extent)
-        directions = [d for d in self._region_directions if d[1] is not None] and self._region_directions
 
         def kwargs(extra: list) -> dict[str, Any]:
             return {"region": area, "target": target, "v_max": self.v_max, "radius": self.radius,
@@ -598,10 +597,9 @@ class Navigator:
             # nothing to guide with meanwhile (a new goal), or a new route: at once, and what was asked
             # before is superseded
             self._drop_jobs()
-            self._install(job, build_all(parts), x, y)
+            self._install(build_all(parts), x, y)
             return True
-        self._jobs.append(self._builder.submit(job) if self._builder is not None else
-                          FieldJob(due=job.due, parts=parts, id=0))
+        self._jobs.append(self._builder.submit(job) if self._builder is not None else job)
         return installed
 
     def _install_due(self, now: float, x: float, y: float) -> bool:
@@ -617,11 +615,11 @@ class Navigator:
                 if result is None:    # not built yet: keep the field we have, try again next tick
                     break
             self._jobs.popleft()
-            self._install(job, result, x, y)
+            self._install(result, x, y)
             done = True
         return done
 
-    def _install(self, job: FieldJob, result: dict[str, Any], x: float, y: float) -> None:
+    def _install(self, result: dict[str, Any], x: float, y: float) -> None:
         ms = 0.0
         if result.get("static") is not None:
             self.static_field = result["static"]

@@ -648,8 +648,7 @@ def path_verdict(result: Any) -> tuple[bool, str | None]:
 
     def passable(skip: frozenset[str] = frozenset(), skip_ids: frozenset[str] = frozenset(),
                  one_way: bool = True) -> bool:
-        keep = [b.polygon for b in blockers if b.group not in skip and b.id not in skip_ids]
-        space = drivable if not keep else drivable.difference(shapely.union_all(keep).buffer(r, quad_segs=4))
+        space = _free_space(drivable, [b.polygon for b in blockers if b.group not in skip and b.id not in skip_ids], r)
         seed = start
         for core in inner:
             reached = _reach(lanes, space, seed, one_way)
@@ -686,6 +685,11 @@ def path_verdict(result: Any) -> tuple[bool, str | None]:
     return False, "no lane connection with room for the footprint"
 
 
+def _free_space(drivable: Any, blockers: Sequence[Any], r: float) -> Any:
+    """Where the oracle's disc centre may be: the drivable zone minus the blockers grown by ``r``."""
+    return drivable if not blockers else drivable.difference(shapely.union_all(list(blockers)).buffer(r, quad_segs=4))
+
+
 def shortest_time(result: Any, h: float = 0.1, max_cells: int = 250_000) -> float | None:
     """The shortest time (s) the robot's disc could take through the run's goals in turn at ``v_max``:
     the length of the shortest path of its centre in the path oracle's space (:func:`path_verdict`: where
@@ -701,8 +705,7 @@ def shortest_time(result: Any, h: float = 0.1, max_cells: int = 250_000) -> floa
     if not drive or not scn.goals:
         return None
     drivable = shapely.union_all([sa.geometry.buffer(r - ORACLE_SLACK, quad_segs=4) for sa in drive])
-    keep = [b.polygon for b in _blockers(result)]
-    space = drivable if not keep else drivable.difference(shapely.union_all(keep).buffer(r, quad_segs=4))
+    space = _free_space(drivable, [b.polygon for b in _blockers(result)], r)
     grid = GridFrame.covering(space, h, 0.0, 2 * h)
     if grid.nx * grid.ny > max_cells:
         grid = GridFrame.covering(space, h * math.sqrt(grid.nx * grid.ny / max_cells) * 1.01, 0.0, 2 * h)
