@@ -103,7 +103,7 @@ class KgcopError(Exception):
         import re
         from pathlib import Path
 
-        local = pr.node.rsplit("#", 1)[-1].rsplit("/", 1)[-1]
+        local = pr.node.strip("<>").rsplit("#", 1)[-1].rsplit("/", 1)[-1]
         name = r'[:/#"]' + re.escape(local) + r'(?![\w-])'
         # where the node is described (a Turtle subject, a JSON-LD "@id"), else where it is named
         patterns = (re.compile(r'(?m)^\s*(?:\S*' + name + r'|"@id"\s*:\s*"[^"]*' + name + ')'), re.compile(name))

@@ -46,7 +46,7 @@ from __future__ import annotations
 import os
 import time
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from functools import lru_cache
 from typing import Any, NamedTuple
 
@@ -202,6 +202,8 @@ def load_sources(paths: Iterable[str | os.PathLike[str]], *, origin: tuple[float
     """
     files = [str(p) for p in paths]
     parts, layers = read_parts(files, origin=origin)
+    if infer:
+        check_schema_size(parts)
     graph = merge(bundled_parts() + parts)
     try:
         if infer:
@@ -222,6 +224,8 @@ def load_application(paths: Iterable[str | os.PathLike[str]], *, infer: bool = T
     be read safely (see :func:`kgcop.knowledge.io.load_file`).
     """
     parts = load_parts(paths)
+    if infer:
+        check_schema_size(parts[len(bundled_parts()):])
     graph = merge(parts)
     try:
         if infer:
@@ -402,6 +406,28 @@ def _too_large(what: str, node: Any) -> InferenceTooLarge:
             "ranges, equivalences and owl:hasValue), or write the facts they would entail explicitly")
 
 
+def check_schema_size(app_parts: Sequence[tuple[str, Graph]]) -> None:
+    """Refuse application files that, with the bundled knowledge, hold more than
+    :data:`MAX_SCHEMA_STATEMENTS` schema statements, naming the file that holds most of them and its first
+    schema node (the loaders call this before they merge; :func:`expand` checks the merged graph again)."""
+    counts = [(sum(1 for t in g if _is_schema(t)), name, g) for name, g in app_parts]
+    total = sum(n for n, _, _ in counts) + sum(1 for _, g in bundled_parts() for t in g if _is_schema(t))
+    if total <= MAX_SCHEMA_STATEMENTS:
+        return
+    n, name, g = max(counts, key=lambda c: c[0])
+    node = min((t[0] for t in g if _is_schema(t)), key=str)
+    raise _schema_too_large(node, f"; this file holds {n}").locate([name]).at(name)
+
+
+def _schema_too_large(node: Any, where: str = "") -> InferenceTooLarge:
+    return InferenceTooLarge(
+        f"the files hold more than {MAX_SCHEMA_STATEMENTS} schema statements (class and property "
+        "definitions such as rdfs:subClassOf, rdfs:domain, owl: axioms); kgcop's inference accepts "
+        f"{MAX_SCHEMA_STATEMENTS}{where}", node=io.short(node),
+        fix="keep only the classes your semantic behaviors and map use (a few subclasses of "
+            "kg:Wall, kg:Lane, ...); kgcop needs no imported ontology")
+
+
 def _check_schema_size(graph: Graph) -> None:
     """Refuse more than :data:`MAX_SCHEMA_STATEMENTS` schema statements (before any inference)."""
     n = 0
@@ -409,12 +435,15 @@ def _check_schema_size(graph: Graph) -> None:
         if _is_schema(t):
             n += 1
             if n > MAX_SCHEMA_STATEMENTS:
-                raise InferenceTooLarge(
-                    f"the files hold more than {MAX_SCHEMA_STATEMENTS} schema statements (class and property "
-                    "definitions such as rdfs:subClassOf, rdfs:domain, owl: axioms); kgcop's inference accepts "
-                    f"{MAX_SCHEMA_STATEMENTS}", node=io.short(t[0]),
-                    fix="keep only the classes your semantic behaviors and map use (a few subclasses of "
-                        "kg:Wall, kg:Lane, ...); kgcop needs no imported ontology")
+                break
+    else:
+        return
+    # Name one of the application's nodes, the same on every run: the graph's iteration order depends on
+    # the hash seed, and kgcop's own nodes (the ontology's kg: terms) are in no file the loaders can name.
+    ours = str(KG)
+    node = min((t[0] for t in graph if _is_schema(t) and isinstance(t[0], URIRef)
+                and not str(t[0]).startswith(ours)), key=str, default=t[0])
+    raise _schema_too_large(node)
 
 
 def _check_hierarchy_depth(graph: Graph) -> None:

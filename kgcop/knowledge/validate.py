@@ -1092,6 +1092,7 @@ def validate(paths: Iterable[str | os.PathLike[str]], *, origin: tuple[float, fl
         raise UnreadableInput("no files to validate", fix="name at least one .ttl, .jsonld, .json or .geojson file")
     bundled = kgraph.bundled_parts()
     app_parts, layers = kgraph.read_parts(files, origin=origin, keep_documents=True)
+    kgraph.check_schema_size(app_parts)
     parts = bundled + app_parts
     g = kgraph.merge(parts)
     try:
