@@ -42,6 +42,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import shapely
 from shapely.geometry import Polygon
 
 from kgcop.errors import InvalidInput
@@ -451,6 +452,25 @@ class PolygonEdges:
         self.normal = np.stack([self.D[:, 1] / safe, -self.D[:, 0] / safe], axis=1)
         #: area centroids of the polygons, (n_polygons, 2)
         self.centroids = np.array([[p.centroid.x, p.centroid.y] for p in polygons], dtype=float).reshape(-1, 2)
+        self._depth: np.ndarray | None = None
+
+    @property
+    def depth(self) -> np.ndarray:
+        """(n_polygons,) the deepest a point can be inside each polygon's exterior ring (m): the radius of
+        its largest inscribed circle, so the signed distance to the ring is never below -depth. Computed
+        on first use (shapely's maximum inscribed circle, to 1 cm) and kept with the edges."""
+        if self._depth is None:
+            out = np.zeros(self.n_polygons)
+            for j in range(self.n_polygons):
+                lo = self.starts[j]
+                hi = self.starts[j + 1] if j + 1 < self.n_polygons else self.n_edges
+                ring = Polygon(self.A[lo:hi])
+                if ring.is_valid and ring.area > 0:
+                    out[j] = float(shapely.maximum_inscribed_circle(ring, 0.01).length)
+                else:   # a degenerate ring: bounded by half its extent
+                    out[j] = 0.5 * float(np.ptp(self.A[lo:hi], axis=0).max(initial=0.0))
+            self._depth = out
+        return self._depth
 
     @property
     def n_edges(self) -> int:
@@ -656,7 +676,14 @@ class NoEnterAreaBuilder(TermBuilder):
 class AvoidAreaBuilder(TermBuilder):
     """Objective: discourage entering or lingering in avoid areas. Per step and area, a squared hinge
     w_avoid · max(0, radius + avoid_margin - s_k)² on the signed distance s (m, negative inside)
-    linearised at the predicted position p̂_k: s_k ≈ s(p̂_k) + g·(p_k - p̂_k), g its gradient."""
+    linearised at the predicted position p̂_k: s_k ≈ s(p̂_k) + g·(p_k - p̂_k), g its gradient, and
+    bounded below by -depth, the area's largest inscribed radius (no point of the area is deeper).
+
+    The bound matters for thin areas (SB8's band along a lane's border, a margin round a pillar): linearised
+    at a point just inside the band, the distance falls without end across it, so crossing the band looked
+    ever more expensive and a robot whose way on led across stood in front of it with a plan that kept
+    starting later (campaign: 32 of 51 standstills with a path). The true distance bottoms out at -depth
+    half way across and then rises; the bound keeps that, and a crossing costs what its depth costs."""
 
     def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
         return _bucket(len(terms), settings.max_avoid_areas)
@@ -664,10 +691,13 @@ class AvoidAreaBuilder(TermBuilder):
     def build(self, ctx: BuildContext, slots: int) -> None:
         G = ctx.parameter("AvoidArea.g", 2, ctx.N * slots)
         H = ctx.parameter("AvoidArea.h", 1, ctx.N * slots)
+        D = ctx.parameter("AvoidArea.depth", 1, ctx.N * slots)
         P = ca.kron(ctx.positions, ca.DM.ones(1, slots))
-        s = ca.sum1(G * P) + H
-        z = ctx.radius + ctx.settings.avoid_margin - s
         eps = ctx.settings.avoid_smoothing
+        s_lin = ca.sum1(G * P) + H
+        d = s_lin + D                                   # s >= -depth, as a smooth max (C-infinity)
+        s = 0.5 * (s_lin - D + ca.sqrt(d ** 2 + eps ** 2))
+        z = ctx.radius + ctx.settings.avoid_margin - s
         hinge = 0.5 * (z + ca.sqrt(z ** 2 + eps ** 2))  # smooth max(0, z): C-infinity, for SQP
         ctx.add_least_squares(hinge, ctx.settings.w_avoid)
 
@@ -675,8 +705,10 @@ class AvoidAreaBuilder(TermBuilder):
         N = tick.settings.horizon
         G = np.zeros((2, N, slots))
         H = np.full((N, slots), 1e3)
+        D = np.zeros((N, slots))
         if not terms:  # inactive slots: far outside, the hinge is ~0
-            return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots)}
+            return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots),
+                    "AvoidArea.depth": D.reshape(1, N * slots)}
         areas = _areas(terms)
         if len(areas) > slots:  # keep the areas nearest to the robot
             pe_all = polygon_edges(areas)
@@ -704,7 +736,9 @@ class AvoidAreaBuilder(TermBuilder):
             s0 = np.where(ins, -dk, dk)
             G[:, :, j] = g.T
             H[:, j] = s0 - np.einsum("ki,ki->k", g, P)
-        return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots)}
+        D[:, :pe.n_polygons] = pe.depth[None, :]
+        return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots),
+                "AvoidArea.depth": D.reshape(1, N * slots)}
 
 
 def _stage_nodes(n: int, k: int, N: int) -> int:
@@ -725,6 +759,16 @@ def _bspline2(t: Any) -> Any:
     """The uniform quadratic B-spline basis function (support |t| < 1.5, C1), for CasADi symbols."""
     a = ca.fabs(t)
     return ca.if_else(a < 0.5, 0.75 - a * a, ca.if_else(a < 1.5, 0.5 * (1.5 - a) ** 2, 0.0))
+
+
+def _way_on(guidance: Any, q: np.ndarray) -> tuple[float, float] | None:
+    """The field's drive direction (carrot, :meth:`kgcop.runtime.guidance.GuidanceField.direction`) at the
+    position of state ``q``, or None (on the target, a flat field, or guidance without directions)."""
+    f = getattr(guidance, "field", guidance)
+    direction = getattr(f, "direction", None)
+    if direction is None:
+        return None
+    return direction(float(q[0]), float(q[1]))
 
 
 @register("CostToGo")
@@ -760,6 +804,10 @@ class CostToGoBuilder(TermBuilder):
         ctx.add_inequality(ca.repmat(Kc.T, 1, ctx.N) - ca.mtimes(Kn.T, P))
         s = ctx.settings
         stages = sorted({ctx.N, *(k for k in s.cost_to_go_stages if 0 < k < ctx.N)})
+        turn = s.model == "unicycle"
+        if turn:
+            TH = ctx.parameter("CostToGo.theta", 1)     # the way on, seen from the predicted end
+            TW = ctx.parameter("CostToGo.turn_root", 1)  # sqrt(s to turn half round at the active limit)
         for k in stages:       # the end of the horizon, plus intermediate steps (earlier is better)
             m = _stage_nodes(n, k, ctx.N)
             lo = (n - m) // 2          # the stage's window of the patch, centred on the robot
@@ -771,13 +819,17 @@ class CostToGoBuilder(TermBuilder):
             bv = ca.vertcat(*[_bspline2(v - j) for j in range(m)])
             weight = 1.0 if k == ctx.N else s.cost_to_go_stage_weight
             ctx.add_cost(s.w_cost_to_go * weight * W * ca.mtimes([bu.T, Ck, bv]))
+            if turn:    # + the time still to turn toward the way on: 2 sin²(e/2) TW = (1 - cos e) TW
+                e = ca.sin(0.5 * (ctx.X[2, k] - TH[0]))
+                ctx.add_least_squares(TW[0] * e, 2 * s.w_cost_to_go * weight)
 
     def fill(self, tick: TickContext, terms: Sequence[Term], slots: int) -> dict[str, np.ndarray]:
         n, h = tick.settings.cost_to_go_nodes, tick.settings.cost_to_go_spacing
         origin = tick.x0[:2] - h * (n - 1) / 2
         f = tick.guidance
         off = {"CostToGo.values": np.zeros((n, n)), "CostToGo.origin": origin, "CostToGo.w": np.zeros(1),
-               "CostToGo.keep_n": np.zeros((2, 4)), "CostToGo.keep_c": np.ones((1, 4))}
+               "CostToGo.keep_n": np.zeros((2, 4)), "CostToGo.keep_c": np.ones((1, 4)),
+               "CostToGo.theta": np.zeros(1), "CostToGo.turn_root": np.zeros(1)}
         if not terms or f is None:
             return off
         g = np.arange(n) * h
@@ -786,6 +838,10 @@ class CostToGoBuilder(TermBuilder):
         if not np.all(np.isfinite(V)):
             return off
         out = {**off, "CostToGo.values": V - float(np.min(V)), "CostToGo.w": np.ones(1)}
+        way = _way_on(f, tick.X_pred[-1])
+        if way is not None and tick.limits.omega > 1e-6:
+            out["CostToGo.theta"] = np.array([math.atan2(way[1], way[0])])
+            out["CostToGo.turn_root"] = np.array([math.sqrt(0.5 * math.pi / tick.limits.omega)])
         kn, kc = getattr(f, "keep_n", None), getattr(f, "keep_c", None)
         if kn is not None and kc is not None:
             kn = np.asarray(kn, dtype=float)[:4]

@@ -93,6 +93,9 @@ class NavigationSettings:
     #: the MPC keeps the robot's centre within ``radius - lane_overlap`` of the lane of the route's
     #: current leg (a hard constraint of the CostToGo objective, relaxed from the current position)
     keep_lane: bool = True
+    #: within this distance (m) of the current leg's portal the keep area also holds the next lane's part
+    #: within it (about what the MPC can drive in one horizon; see :meth:`Navigator._keep_area`)
+    keep_reach: float = 1.5
     #: the field's way keeps this much room (m) from no-enter areas where it can, at this time factor
     #: (see :func:`kgcop.runtime.guidance.build_field`)
     clearance: float = 0.2
@@ -424,22 +427,37 @@ class Navigator:
 
     def _keep_area(self, graph: LaneGraph | None, x: float, y: float) -> tuple[Any, Any] | None:
         """Half-planes of the current leg's lane grown by radius - lane_overlap (without a route: of the
-        lane the centre is on), cached per lane."""
+        lane the centre is on), cached per lane.
+
+        Within ``keep_reach`` of the leg's portal the area also holds the next lane's part within that
+        distance of the portal (the convex hull of both): the leg ends only once the footprint overlaps the
+        next lane, which is where the current lane's area ends, so the MPC's plan could at best arrive
+        there at the end of its horizon — and with an avoid area on the way (SB8's band round the lane's
+        end) a plan that arrives that late was the best one at every tick, and the robot stood in front
+        of the junction (4 of 51 campaign standstills)."""
         if graph is None:
             return None
         route = self.state.route
+        leg = None
         if route is not None:
-            lane_id = route.legs[min(self.state.leg, len(route.legs) - 1)].lane
+            leg = route.legs[min(self.state.leg, len(route.legs) - 1)]
+            lane_id = leg.lane
         else:
             here = graph.lanes_at(x, y, radius=0.0)
             if not here:
                 return None
             lane_id = here[0]
-        key = (lane_id, id(graph))
+        reach = self.settings.keep_reach
+        near = leg is not None and leg.portal is not None and leg.next_lane in graph.lanes and reach > 0 \
+            and leg.portal.region.distance(Point(x, y)) <= reach
+        key = (lane_id, id(graph), leg.portal.id if near else None)
         if self._keep_cache.get("key") != key:
-            grown = graph.lanes[lane_id].polygon.buffer(max(0.0, self.radius - self.settings.lane_overlap),
-                                                         quad_segs=4, join_style="mitre")
-            self._keep_cache = {"key": key, "value": keep_halfplanes(grown)}
+            margin = max(0.0, self.radius - self.settings.lane_overlap)
+            area = graph.lanes[lane_id].polygon.buffer(margin, quad_segs=4, join_style="mitre")
+            if near:
+                ahead = graph.lanes[leg.next_lane].polygon.buffer(margin, quad_segs=4, join_style="mitre")
+                area = area.union(ahead.intersection(leg.portal.region.buffer(reach, quad_segs=4)))
+            self._keep_cache = {"key": key, "value": keep_halfplanes(area)}
         return self._keep_cache["value"]
 
     def _clear_waypoints(self, bm: Any) -> None:
