@@ -341,3 +341,27 @@ def test_seed_5260718018100490608():
     ``box1`` behind it, 44 ticks in collision from 20.2 s.
     Fixed by: ``reverse``."""
     check(5260718018100490608, version=V2)
+
+
+# ------------------------------------------------------------------------ liveness: standstills with a path
+# Campaign seed 1 (generator 2, --no-wall-clock) at 64087cc: these robots stood although the oracle found a
+# way, each for a reason one mechanism removes; each must now reach its goals (and stay safe).
+@pytest.mark.parametrize("seed", [2166405226669660934, 1275813900183798449, 4509345396300129501])
+def test_liveness_the_keep_area_reaches_into_the_next_lane_near_the_portal(seed):
+    """Before: crossing / one-way pair / T-junction, Table 1, Safety first: stood 0.3-0.5 m before the end of
+    its lane, where SB8's band lies across the way into the next lane; the MPC's plan could only reach the
+    next lane at the end of its horizon and started later at every tick. ``keep_reach=0`` brings the
+    standstill back on all three (measured). Fixed by: the keep area near the portal (navigation.py)."""
+    rec = check(seed, version=V2)
+    assert rec["outcome"] == "goal", rec["reason"]
+
+
+@pytest.mark.parametrize("seed", [5044919126478685420, 227749208118326005, 2089149928156473984])
+def test_liveness_the_cost_to_go_counts_the_turn_toward_the_way_on(seed):
+    """Before: crossing (Table 1) / pallet lane (user SBs) / doorway (Table 1), Safety first: stood at an
+    avoid area (functional area, pallet, pillar) facing away from the field's way on, with AlignDirection
+    dismissed and the rotation limited by the area: turning alone gained nothing within the horizon.
+    Without the turn term (``mpc._way_on`` returning None) all three stand again (measured).
+    Fixed by: the cost-to-go's turn term (mpc.py, CostToGoBuilder)."""
+    rec = check(seed, version=V2)
+    assert rec["outcome"] == "goal", rec["reason"]

@@ -481,3 +481,47 @@ def test_second_start_is_rate_limited_while_the_robot_stands(monkeypatch):
     assert [b - a for a, b in itertools.pairwise(tried)] == [5, 10, 20, 20, 20], counts
     assert per_solve([0.5, 0], 2) == [1, 1], "no second start while moving"
     assert per_solve([0, 0], 1) == [2], "standing again: tried at once"
+
+
+# --------------------------------------------------------------------------------------------------------
+# the cost-to-go with a guidance field: turning toward the way on, thin avoid areas
+# --------------------------------------------------------------------------------------------------------
+def _east_field():
+    from kgcop.runtime.guidance import Guidance, arrival_region, build_field
+    return Guidance(build_field(rect(0, 0, 14, 4), arrival_region(rect(12, 1, 13.5, 3), R), v_max=1.0, radius=R))
+
+
+def test_a_robot_facing_away_from_the_way_on_turns_toward_it_although_turning_alone_gains_nothing_in_the_horizon():
+    """Standing with the way on behind it, rotation limited so that turning round takes 6 s (four
+    horizons), no AlignDirection (an avoid area dismissed it) and no reversing: the field's value depends
+    on the position only, so a plan that only turns gained nothing and the robot stood. The cost-to-go of
+    a unicycle counts the time still to turn toward the field's way on, and the robot turns round and
+    drives on."""
+    guidance = _east_field()
+    mpc = MPC(untimed())
+    cop = cop_from_terms([speed(), T("CostToGo", input_type=TRANS),
+                          T("SpeedLimitRot", ["rotational speed limit"], [0.5])])
+    x = np.array([4.0, 2.0, math.pi])          # facing west; the goal is 8 m east
+    v0 = float(guidance.sample(x[None, :2])[0])
+    for _ in range(100):
+        res = mpc.solve(x, cop, ROBOT, u_prev=None, guidance=guidance)
+        assert res.accepted
+        assert abs(res.command[1]) <= 0.5 + 1e-6
+        x, _ = integrate(x, Command(float(res.command[0]), float(res.command[1]), 0.0))
+    assert float(guidance.sample(x[None, :2])[0]) < v0 - 4.0      # well on the way east
+    assert math.cos(x[2]) > 0.9                                    # and facing it
+
+
+def test_avoid_area_distance_is_bounded_by_its_inscribed_radius():
+    """The signed distance the AvoidArea term linearises never goes below -depth, the area's largest
+    inscribed radius: crossing a 0.4 m band costs what 0.2 m of depth costs, not an ever deeper hinge."""
+    band = rect(0, 0, 10, 0.4)
+    pe = M.polygon_edges([band, rect(0, 2, 3, 5)])
+    assert pe.depth == pytest.approx([0.2, 1.5], abs=0.011)
+    s = MPCSettings()
+    X = np.zeros((s.horizon + 1, 3))
+    X[:, 1] = 0.1                                                      # inside the band
+    tick = M.TickContext(settings=s, x0=X[0], X_pred=X, limits=M.ActiveLimits(v=1.0, omega=1.0), robot=ROBOT)
+    out = M.builder("AvoidArea").fill(tick, [T("AvoidArea", area=band, intention="Safety")], 8)
+    depth = out["AvoidArea.depth"].reshape(s.horizon, 8)
+    assert depth[:, 0] == pytest.approx(0.2, abs=0.011) and np.all(depth[:, 1:] == 0.0)
