@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -297,6 +298,9 @@ class GuidanceField:
     info: dict[str, float] = field(default_factory=dict)
     _grad: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
     _frame: tuple[float, float, float, float, float] = field(default=(0.0, 0.0, 1.0, 0.0, 1.0), repr=False)
+    #: the last :meth:`direction` asked for and its answer (in one tick the navigator, for the drive
+    #: directions, and the MPC, for the cost-to-go's turn term, ask at the robot's position)
+    _last_direction: tuple[Any, Any] | None = field(default=None, repr=False, compare=False)
 
     # -- sampling
     def value(self, x: float, y: float) -> float:
@@ -409,6 +413,14 @@ class GuidanceField:
         (x, y) through free cells. Looking ahead smooths the grid's metric and turns early at corners;
         the line of sight keeps the direction from cutting a corner through an obstacle. (From outside
         the free region, the farthest point of the path.) None on the target or where the field is flat."""
+        key = (x, y, lookahead)
+        if self._last_direction is not None and self._last_direction[0] == key:
+            return self._last_direction[1]
+        out = self._direction(x, y, lookahead)
+        self._last_direction = (key, out)
+        return out
+
+    def _direction(self, x: float, y: float, lookahead: float) -> tuple[float, float] | None:
         if self.in_target(x, y):
             return None
         p = np.array([x, y], dtype=float)
@@ -629,6 +641,13 @@ class Guidance:
     field: GuidanceField
     keep_n: np.ndarray | None = None
     keep_c: np.ndarray | None = None
+    #: carrot distance (m) of the field's drive direction (:meth:`GuidanceField.direction`), the navigator's
+    lookahead: float = 1.0
+
+    def direction(self, x: float, y: float) -> tuple[float, float] | None:
+        """The field's drive direction at (x, y), with the navigator's look-ahead (the same call, cached,
+        that gave the drive BAs their direction this tick)."""
+        return self.field.direction(x, y, self.lookahead)
 
     def sample(self, xy: np.ndarray) -> np.ndarray:
         return self.field.sample(xy)

@@ -762,10 +762,9 @@ def _bspline2(t: Any) -> Any:
 
 
 def _way_on(guidance: Any, q: np.ndarray) -> tuple[float, float] | None:
-    """The field's drive direction (carrot, :meth:`kgcop.runtime.guidance.GuidanceField.direction`) at the
-    position of state ``q``, or None (on the target, a flat field, or guidance without directions)."""
-    f = getattr(guidance, "field", guidance)
-    direction = getattr(f, "direction", None)
+    """The guidance's drive direction (the field's carrot, :meth:`kgcop.runtime.guidance.Guidance.direction`)
+    at the position of state ``q``, or None (on the target, a flat field, or guidance without directions)."""
+    direction = getattr(guidance, "direction", None)
     if direction is None:
         return None
     return direction(float(q[0]), float(q[1]))
@@ -806,7 +805,7 @@ class CostToGoBuilder(TermBuilder):
         stages = sorted({ctx.N, *(k for k in s.cost_to_go_stages if 0 < k < ctx.N)})
         turn = s.model == "unicycle"
         if turn:
-            TH = ctx.parameter("CostToGo.theta", 1)     # the way on, seen from the predicted end
+            TH = ctx.parameter("CostToGo.theta", 1)     # the way on, seen from the robot
             TW = ctx.parameter("CostToGo.turn_root", 1)  # sqrt(s to turn half round at the active limit)
         for k in stages:       # the end of the horizon, plus intermediate steps (earlier is better)
             m = _stage_nodes(n, k, ctx.N)
@@ -838,7 +837,7 @@ class CostToGoBuilder(TermBuilder):
         if not np.all(np.isfinite(V)):
             return off
         out = {**off, "CostToGo.values": V - float(np.min(V)), "CostToGo.w": np.ones(1)}
-        way = _way_on(f, tick.X_pred[-1])
+        way = _way_on(f, tick.x0)
         if way is not None and tick.limits.omega > 1e-6:
             out["CostToGo.theta"] = np.array([math.atan2(way[1], way[0])])
             out["CostToGo.turn_root"] = np.array([math.sqrt(0.5 * math.pi / tick.limits.omega)])

@@ -311,7 +311,7 @@ class Navigator:
         if self.field is None or not self.settings.terminal_cost:
             return None
         keep = self._keep
-        return Guidance(self.field, *(keep if keep is not None else (None, None)))
+        return Guidance(self.field, *(keep if keep is not None else (None, None)), lookahead=self.settings.lookahead)
 
     # -- lanes and routes ------------------------------------------------------------------------------
     def _lane_graph(self, bm: Any) -> LaneGraph | None:
