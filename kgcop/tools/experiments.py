@@ -177,4 +177,4 @@ def compare_exp1(progress: RunResult, safety: RunResult) -> list[Claim]:
                   tp is not None and ts is not None and 1.2 <= ts / tp <= 1.9,
                   f"{ts / tp:.2f}" if tp and ts is not None else "n/a"),
             Claim("and keeps more clearance from the pillars", cs > cp,
-                  f"{cs:.2f} m against {cp:.2f} m")]
+                  f"{cs:.3f} m against {cp:.3f} m")]
