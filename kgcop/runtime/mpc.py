@@ -679,11 +679,12 @@ class AvoidAreaBuilder(TermBuilder):
     linearised at the predicted position p̂_k: s_k ≈ s(p̂_k) + g·(p_k - p̂_k), g its gradient, and
     bounded below by -depth, the area's largest inscribed radius (no point of the area is deeper).
 
-    The bound matters for thin areas (SB8's band along a lane's border, a margin round a pillar): linearised
-    at a point just inside the band, the distance falls without end across it, so crossing the band looked
-    ever more expensive and a robot whose way on led across stood in front of it with a plan that kept
-    starting later (campaign: 32 of 51 standstills with a path). The true distance bottoms out at -depth
-    half way across and then rises; the bound keeps that, and a crossing costs what its depth costs."""
+    The bound matters for thin areas (SB8's 0.5 m band along a lane's border, a margin round a pillar):
+    linearised at a point just inside the band, the distance falls without end across it, so crossing the
+    band looked ever more expensive than it is. The true distance bottoms out at -depth half way across
+    and then rises; the bound keeps that, and a crossing costs what its depth costs. (On the 32 campaign
+    runs that stood at avoid areas it changed 2 outcomes alone; the turn term of CostToGo and the keep area
+    near a leg's portal removed most of those standstills.)"""
 
     def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
         return _bucket(len(terms), settings.max_avoid_areas)
