@@ -281,6 +281,7 @@ def test_priority_order_default_user_and_conflict(tmp_path):
 def test_too_many_schema_statements_name_the_users_file_and_node_on_every_hash_seed(tmp_path, hash_seed):
     """The refusal names the application file that holds the statements and its first class, whatever order
     the graph iterates in (CI once got kgcop's own kg:priority_order, in no file, so "<input>")."""
+    import os
     import subprocess
     import sys
     big = tmp_path / "wide.ttl"
@@ -290,9 +291,9 @@ def test_too_many_schema_statements_name_the_users_file_and_node_on_every_hash_s
     small = tmp_path / "small.ttl"
     small.write_text("@prefix : <http://example.org/app#> .\n@prefix kg: <https://w3id.org/kgcop#> .\n"
                      "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n:Oak rdfs:subClassOf kg:Wall .\n")
-    env = {**__import__("os").environ, "PYTHONHASHSEED": hash_seed}
-    r = subprocess.run([sys.executable, "-m", "kgcop", "validate", str(small), str(big)], capture_output=True,
-                       text=True, env=env, timeout=120)
+    env = {**os.environ, "PYTHONHASHSEED": hash_seed}
+    r = subprocess.run([sys.executable, "-m", "kgcop", "validate", str(small), str(big)], check=False,
+                       capture_output=True, text=True, env=env, timeout=120)
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith(f"kgcop validate: {big}, line 4, node <http://example.org/app#C0>:"), r.stderr
     assert f"this file holds {kgraph.MAX_SCHEMA_STATEMENTS + 5}" in r.stderr
