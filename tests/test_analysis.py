@@ -68,6 +68,7 @@ def lane_with_marking(marking: bool = True, width: float = 1.5) -> MapBuilder:
 
 
 # ------------------------------------------------------------------------------------------------ classes
+@pytest.mark.slow
 def test_a_lane_crossed_by_a_stop_area_of_the_highest_intention_is_zero_input_there_and_progress_elsewhere(tmp_path):
     files = write(tmp_path, lane_with_marking(), PREFIX + DRIVE_ON.format(target="lane_robot") + MARKING)
     a = analyze(files, goal="G1", settings=FAST)
@@ -86,6 +87,7 @@ def test_a_lane_crossed_by_a_stop_area_of_the_highest_intention_is_zero_input_th
     assert a.reach["positions_reaching_goal"] > 0 and a.reach["cut_off_area_m2"] > 5
 
 
+@pytest.mark.slow
 def test_the_same_lane_without_the_marking_works_everywhere(tmp_path, capsys):
     files = write(tmp_path, lane_with_marking(marking=False), PREFIX + DRIVE_ON.format(target="lane_robot"))
     out = tmp_path / "out"
@@ -106,6 +108,7 @@ def test_the_same_lane_without_the_marking_works_everywhere(tmp_path, capsys):
     assert "composability 1.000" in text
 
 
+@pytest.mark.slow
 def test_the_picture_draws_each_area_once_with_its_sb_and_no_direction(tmp_path):
     from kgcop.analysis.figure import picture_bas
     from kgcop.plot import ba_label
@@ -120,6 +123,7 @@ def test_the_picture_draws_each_area_once_with_its_sb_and_no_direction(tmp_path)
     assert {ba_label(b) for b in drive} == {"SBdrive"} and all(b.source_sas == ("L1",) for b in drive)
 
 
+@pytest.mark.slow
 def test_an_unreachable_goal_exits_1(tmp_path, capsys):
     m = MapBuilder()
     m.lane("L1", rect(0, 0, 10, 2.5), direction=(1, 0)).goal("G_off", rect(4, 5, 6, 7))
@@ -133,6 +137,7 @@ def test_an_unreachable_goal_exits_1(tmp_path, capsys):
     assert "goal G_off at (5.00, 6.00) lies on no lane or drive area" in text
 
 
+@pytest.mark.slow
 def test_a_lane_without_a_drive_area_is_no_drive(tmp_path):
     # the drive SB applies to the lane that contains the goal and the robot: L1, without the goal, has no
     # drive area anywhere (the robot stands there); L2 leads into the goal
@@ -148,6 +153,7 @@ def test_a_lane_without_a_drive_area_is_no_drive(tmp_path):
 
 
 # ------------------------------------------------------------------------------------------------ conflicts
+@pytest.mark.slow
 def test_conflicts_name_the_sbs_and_who_wins_for_both_priority_orders(tmp_path):
     m = MapBuilder()
     m.lane("L1", rect(0, 0, 12, 2.5), direction=(1, 0)).goal("G1", rect(10, 0, 11.5, 2.5))
@@ -189,6 +195,7 @@ CHECKED = PREFIX + DRIVE_ON.format(target="lane_robot") + PILLAR_AVOID + """
 """
 
 
+@pytest.mark.slow
 def test_consistency_checks_without_a_solver(tmp_path):
     m = MapBuilder()
     m.lane("L1", rect(0, 0, 8, 2.5), direction=(1, 0)).goal("G1", rect(6, 0, 7.5, 2.5)).goal("G9", rect(3, 5, 4, 6))

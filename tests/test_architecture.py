@@ -105,6 +105,7 @@ def creep_world(tmp_path: Path) -> dict[str, Path]:
     return paths
 
 
+@pytest.mark.slow
 def test_a_control_spec_in_an_application_file_reaches_cop_and_simulate(creep_world, tmp_path, capsys):
     args = ["cop", "--map", str(creep_world["map"]), "--behaviors", str(creep_world["sbs"]),
             "--robot", "2,1.25,0", "--goal", "G1", "--format", "json"]

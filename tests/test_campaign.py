@@ -170,6 +170,7 @@ def _lanes_and_goals(case):
     return loop, bm, lanes
 
 
+@pytest.mark.slow
 def test_generated_maps_are_valid_starts_are_clear_and_goals_lie_on_lanes():
     seen = Counter()
     for i in range(80):
@@ -388,6 +389,7 @@ def _pallet_corridor(gap: float, *, radius: float = 0.3, direction=(1.0, 0.0), t
     return _hand_case(feats, (1.2, W / 2), ["G1"], radius=radius, table1=table1)
 
 
+@pytest.mark.slow
 def test_oracle_uses_the_footprint_beside_a_pallet():
     """A pallet leaving less than the robot's diameter beside it blocks the lane; leaving the diameter
     plus a little, or 1.3 m, it does not — in both SB sets."""

@@ -89,6 +89,7 @@ def test_safety_first_drives_past_the_avoid_area_and_stops_in_the_stop_area(solv
     assert min(Point(p[:2]).distance(AVOID.polygon) for p, _, _ in log) >= R
 
 
+@pytest.mark.slow
 def test_progress_first_ignores_the_avoid_area_and_arrives_sooner():
     _, safe = run(("NoDamage", "CompleteTask", "Safety", "Progress"))
     x, fast = run(("NoDamage", "CompleteTask", "Progress", "Safety"))

@@ -187,6 +187,7 @@ def _case_path(case: dict, tmp_path: Path) -> Path:
 # ------------------------------------------------------------------------------------------------------
 
 def test_manifest_matches_the_corpus_folder():
+    assert SLOW_CASES <= {c["file"] for c in CASES}
     listed = [c["file"] for c in CASES]
     assert len(listed) == len(set(listed)), "a file is listed twice"
     committed = {str(p.relative_to(CORPUS)) for p in CORPUS.rglob("*") if p.is_file()} - {"MANIFEST.yaml"}
@@ -226,7 +227,14 @@ def test_support_files_are_valid(capsys):
 # Every case
 # ------------------------------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("case", CASES, ids=[c["file"] for c in CASES])
+#: the cases that take more than ~1.5 s (huge or inference-heavy files): left out of the quick subset
+SLOW_CASES = {"rdf/inference_transitive_chain_200.ttl", "rdf/too_many_statements.ttl",
+              "rdf/inference_sameas_chain_100.ttl", "behaviors/eb_values_20000.ttl", "rdf/jsonld_list_1e6.jsonld",
+              "rdf/priority_12000_items.ttl", "rdf/inference_derived_blowup.ttl"}
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.slow) if c["file"] in SLOW_CASES else c
+                                  for c in CASES], ids=[c["file"] for c in CASES])
 def test_case(case, tmp_path, capsys):
     path = _case_path(case, tmp_path)
     if case["run"] == "validate":

@@ -371,6 +371,7 @@ def test_a_person_touching_the_robot_is_a_safe_stop():
 
 
 # --------------------------------------------------------------------------------------------- liveness
+@pytest.mark.slow
 def test_moving_without_progress_is_a_reported_standstill_until_the_mission_retries():
     """A controller that dithers (turning back and forth on the spot) is stopped by the progress monitor once the
     window is full, stays stopped while nothing changes, and drives again after a new destination."""

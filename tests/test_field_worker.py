@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from shapely.geometry import box
 
 from kgcop.resources import data_dir
@@ -87,6 +88,7 @@ def _trajectory(worker: str) -> tuple[list[tuple[float, float, float]], int, lis
     return [(rec.t, rec.x, rec.y) for rec in r.records], len(installs), installs
 
 
+@pytest.mark.slow
 def test_fields_are_installed_at_the_same_ticks_whichever_builds_them():
     """Without a wall clock the navigator waits for a field that is due: the worker process and the
     control thread give the same run, tick for tick (the paper's human-and-bin experiment: the unknown

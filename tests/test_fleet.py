@@ -17,6 +17,9 @@ from kgcop.sim.runner import run_fleet, run_scenario
 from kgcop.sim.scenario import load_scenario
 from kgcop.testing import MapBuilder, rect
 
+#: closed-loop runs: left out of the quick subset (-m "not slow"); CI runs everything
+pytestmark = pytest.mark.slow
+
 CORRIDOR = rect(0, 0, 20, 3.0)
 
 

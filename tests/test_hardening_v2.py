@@ -180,6 +180,7 @@ def test_a_filter_expression_within_the_bounds_compiles(tmp_path):
 # Inference blow-up
 # ------------------------------------------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_inference_refusal_names_the_file_for_every_loader_and_leaves_the_cache_usable(tmp_path):
     """Before: validate ran for 35 s (sameAs chain) without a word; behavior-map the same."""
     from kgcop.knowledge import graph as kgraph
@@ -217,6 +218,7 @@ def test_a_hierarchy_within_the_bounds_is_inferred(tmp_path):
     assert (APP.w, RDF.type, KG.Wall) in g and (APP.w, RDF.type, APP.C0) in g
 
 
+@pytest.mark.slow
 def test_the_owlrl_bound_counts_rule_applications_not_seconds(monkeypatch):
     """The refusal does not depend on the machine's speed: with no time budget at all it still comes."""
     from kgcop.knowledge import graph as kgraph
@@ -343,6 +345,7 @@ figures.save_trajectory_png(out + "/trajectory.png", res)
 """
 
 
+@pytest.mark.slow
 def test_a_matplotlibrc_in_the_working_directory_has_no_effect(tmp_path):
     """matplotlib reads ./matplotlibrc when it is imported: a hostile one must not change kgcop's figures
     (nor start LaTeX through text.usetex). Fresh interpreters, one in a clean folder, one beside the file."""

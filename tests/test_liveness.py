@@ -21,6 +21,9 @@ from shapely.geometry import Point, box
 from kgcop.sim.runner import run_scenario
 from kgcop.sim.scenario import load_scenario
 
+#: closed-loop runs: left out of the quick subset (-m "not slow"); CI runs everything
+pytestmark = pytest.mark.slow
+
 SAFETY_FIRST = ["NoDamage", "CompleteTask", "Safety", "Progress"]
 PROGRESS_FIRST = ["NoDamage", "CompleteTask", "Progress", "Safety"]
 

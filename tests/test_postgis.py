@@ -195,6 +195,7 @@ def test_the_warehouse_helper_builds_the_sas_the_files_give(tmp_path):
         [(s.id, s.classes, s.annotations, s.geometry.wkb) for s in files.sas]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tsq", ["shapely", "postgis"])
 def test_postgis_gives_the_behavior_areas_of_a_10000_sa_warehouse(pg_url, tmp_path, tsq):
     PostGISMap, PostGISEvaluator, compile_with_store = _store()
@@ -386,6 +387,7 @@ def _robot_maps(url, n, poses):
     return out
 
 
+@pytest.mark.slow
 def test_an_injected_ba_reaches_every_robot_within_the_bound(paper_db):
     """Three robots on one map, each its own behavior map and connections; a fleet manager injects 20 BAs
     (with lifetimes) through the database; every one reaches all three maps within the bound; expired and
@@ -496,6 +498,7 @@ def test_a_map_pushed_again_reaches_the_robots(paper_db, tmp_path):
             shared.close()
 
 
+@pytest.mark.slow
 def test_two_control_loops_share_one_map(paper_db):
     """Two closed control loops (MPC and all) on one database: each tick polls, ticks and publishes; each
     robot's behavior map holds the other robot where it is, and a BA injected meanwhile reaches both."""
@@ -584,6 +587,7 @@ def test_the_tick_never_waits_on_a_database_that_is_gone(pg_cluster):
         assert report["rejected"]   # its rows could not be removed: said, not raised
 
 
+@pytest.mark.slow
 def test_simulate_reads_the_map_from_the_database(paper_db, tmp_path, capsys):
     """A scenario with store: drives exactly as the same scenario with the map file (wall clock off)."""
     from kgcop.sim.runner import run_scenario
@@ -639,6 +643,7 @@ def test_no_session_came_over_the_network(pg_cluster, paper_db):
     assert listen == "" and remote == 0
 
 
+@pytest.mark.slow
 def test_ten_robots_on_one_shared_map_see_each_other_and_never_touch(paper_db, tmp_path):
     """A fleet of 10 on the paper's lab, the map and every robot's footprint shared through PostGIS: each
     robot's behavior map holds the other nine as kg:OtherRobot SAs (from the database, not from its

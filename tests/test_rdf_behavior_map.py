@@ -162,6 +162,7 @@ def _with_robot_and_destination(graph: Graph, pose, goal: str, humans=()) -> Gra
     return g
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("pose, goal", [((20.5, 6.0, 1.57), "G1"), ((2.5, 11.25, 0.0), "G1"),
                                         ((10.0, 2.25, 3.14), "G2"), ((12.25, 6.0, 1.57), "G5")])
 def test_algorithm2_as_one_geosparql_query_per_sb_gives_the_compiled_plans_bas(pose, goal):

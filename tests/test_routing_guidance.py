@@ -97,6 +97,7 @@ def test_keep_halfplanes_contain_the_area():
     assert Point(2, 1).within(area)
 
 
+@pytest.mark.slow
 def test_the_field_reads_only_the_behavior_areas_that_reach_its_grid(tmp_path, monkeypatch):
     """On a big map the navigator hands the field only the BAs near its grid (the behavior map's index),
     not every BA of the map: the field is the same as from all BAs, and its inputs do not grow with the map."""
