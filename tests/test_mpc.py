@@ -515,13 +515,14 @@ def test_a_robot_facing_away_from_the_way_on_turns_toward_it_although_turning_al
 def test_avoid_area_distance_is_bounded_by_its_inscribed_radius():
     """The signed distance the AvoidArea term linearises never goes below -depth, the area's largest
     inscribed radius: crossing a 0.4 m band costs what 0.2 m of depth costs, not an ever deeper hinge."""
-    band = rect(0, 0, 10, 0.4)
-    pe = M.polygon_edges([band, rect(0, 2, 3, 5)])
-    assert pe.depth == pytest.approx([0.2, 1.5], abs=0.011)
+    band, square = rect(0, 0, 10, 0.4), rect(0, 2, 3, 5)
+    # an upper bound, within the estimate's tolerance (5 % of the square root of the area, >= 2 cm)
+    assert 0.2 - 1e-9 <= M.area_depth(band) <= 0.2 + 0.05 * math.sqrt(band.area) + 1e-9
+    assert 1.5 - 1e-9 <= M.area_depth(square) <= 1.5 + 0.05 * math.sqrt(square.area) + 1e-9
     s = MPCSettings()
     X = np.zeros((s.horizon + 1, 3))
     X[:, 1] = 0.1                                                      # inside the band
     tick = M.TickContext(settings=s, x0=X[0], X_pred=X, limits=M.ActiveLimits(v=1.0, omega=1.0), robot=ROBOT)
     out = M.builder("AvoidArea").fill(tick, [T("AvoidArea", area=band, intention="Safety")], 8)
     depth = out["AvoidArea.depth"].reshape(s.horizon, 8)
-    assert depth[:, 0] == pytest.approx(0.2, abs=0.011) and np.all(depth[:, 1:] == 0.0)
+    assert np.all(depth[:, 0] == M.area_depth(band)) and np.all(depth[:, 1:] == 0.0)

@@ -298,3 +298,26 @@ def test_too_many_schema_statements_name_the_users_file_and_node_on_every_hash_s
     assert r.stderr.startswith(f"kgcop validate: {big}, line 4, node <http://example.org/app#C0>:"), r.stderr
     assert f"this file holds {kgraph.MAX_SCHEMA_STATEMENTS + 5}" in r.stderr
     assert "Traceback" not in r.stderr
+
+
+def test_the_schema_limit_counts_distinct_statements_not_their_copies(tmp_path):
+    """Two files that repeat the same 3,000 class definitions merge into 3,000 statements: under the limit,
+    so they are not refused for it (counting per file, they were 6,000)."""
+    text = ("@prefix : <http://example.org/app#> .\n@prefix kg: <https://w3id.org/kgcop#> .\n"
+            "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+            + "".join(f":C{i} rdfs:subClassOf kg:Wall .\n" for i in range(3000)))
+    a, b = tmp_path / "a.ttl", tmp_path / "b.ttl"
+    a.write_text(text)
+    b.write_text(text)
+    parts = [(str(a), io.load_file(a)), (str(b), io.load_file(b))]
+    kgraph.check_schema_size(parts)                          # no refusal
+    with pytest.raises(kgraph.InferenceTooLarge) as exc:               # new statements are counted
+        kgraph.check_schema_size(parts + [("c.ttl", _classes(kgraph.MAX_SCHEMA_STATEMENTS))])
+    assert exc.value.problem.file == "c.ttl"
+
+
+def _classes(n: int) -> Graph:
+    g = Graph()
+    for i in range(n):
+        g.add((APP[f"D{i}"], RDFS.subClassOf, KG.Wall))
+    return g

@@ -173,3 +173,44 @@ def test_the_field_follows_one_way_lanes():
                          wrong_way_factor=5.0)
     a_free = build_field(a_area, west, v_max=1.0, radius=0.3)
     assert a_only.value(9.0, 1.25) == pytest.approx(5.0 * a_free.value(9.0, 1.25), rel=0.05)
+
+
+@pytest.mark.parametrize("angle", [0.0, 35.0, 120.0])
+@pytest.mark.parametrize("turn", [False, True], ids=["straight_on", "turning"])
+@pytest.mark.parametrize("radius", [0.2, 0.35])
+def test_the_keep_area_admits_the_next_lane_only_near_the_portal(angle, turn, radius):
+    """Lane A (10 x 2.2 m) and lane B touch: B continues A at its end, or leaves its side at the far end
+    (a turn); the whole map turned by ``angle``. Far from the portal the MPC's keep area is A grown by
+    r - 5 cm; within ``keep_reach`` (1.5 m) of the portal it also holds B's first metre and a half, so the
+    plan can get into B (where the leg ends) before the last step of its horizon — but not B's far part."""
+    from shapely import affinity
+
+    from kgcop.runtime.navigation import Navigator
+
+    def rot(g):
+        return affinity.rotate(g, angle, origin=(0, 0))
+
+    def xy(x, y):
+        p = rot(Point(x, y))
+        return p.x, p.y
+
+    a = box(0, 0, 10, 2.2)
+    b = box(10, 0, 20, 2.2) if not turn else box(7.8, 2.2, 10, 14)
+    into_b = (lambda d: (10.0 + d, 1.1)) if not turn else (lambda d: (8.9, 2.2 + d))
+    goal = box(17, 0.3, 18.5, 1.9) if not turn else box(8.0, 11, 9.8, 12.5)
+    graph = LaneGraph([Lane("A", rot(a)), Lane("B", rot(b))], radius=radius, v_max=1.0)
+    nav = Navigator(radius, 1.0)
+    nav.state.route = graph.route(xy(1.0, 1.1), rot(goal))
+    assert nav.state.route.lanes == ("A", "B")
+
+    def inside(keep, p):
+        n, c = keep
+        return bool(np.all(n @ np.asarray(p) <= c + 1e-9))
+
+    near_pos = xy(9.0, 1.1) if not turn else xy(8.9, 1.1)
+    far = nav._keep_area(graph, *xy(1.0, 1.1))
+    near = nav._keep_area(graph, *near_pos)
+    assert inside(far, xy(1.0, 1.1)) and inside(near, near_pos)
+    assert not inside(far, xy(*into_b(0.6)))          # far away: A only (grown by r - 5 cm < 0.6 m)
+    assert inside(near, xy(*into_b(0.6)))             # near the portal: into B
+    assert not inside(near, xy(*into_b(4.0)))         # but not B's far part

@@ -407,16 +407,26 @@ def _too_large(what: str, node: Any) -> InferenceTooLarge:
 
 
 def check_schema_size(app_parts: Sequence[tuple[str, Graph]]) -> None:
-    """Refuse application files that, with the bundled knowledge, hold more than
-    :data:`MAX_SCHEMA_STATEMENTS` schema statements, naming the file that holds most of them and its first
-    schema node (the loaders call this before they merge; :func:`expand` checks the merged graph again)."""
-    counts = [(sum(1 for t in g if _is_schema(t)), name, g) for name, g in app_parts]
-    total = sum(n for n, _, _ in counts) + sum(1 for _, g in bundled_parts() for t in g if _is_schema(t))
-    if total <= MAX_SCHEMA_STATEMENTS:
+    """Refuse application files that, merged with the bundled knowledge, hold more than
+    :data:`MAX_SCHEMA_STATEMENTS` distinct schema statements, naming the file that holds most of them and
+    its first schema node (the loaders call this before they merge, so that the message names a file;
+    :func:`expand` checks the merged graph again for callers that merge themselves)."""
+    schema = set(_bundled_schema())
+    own = []
+    for name, g in app_parts:
+        mine = {t for t in g if _is_schema(t)}
+        own.append((len(mine), name, mine))
+        schema |= mine
+    if len(schema) <= MAX_SCHEMA_STATEMENTS:
         return
-    n, name, g = max(counts, key=lambda c: c[0])
-    node = min((t[0] for t in g if _is_schema(t)), key=str)
+    n, name, mine = max(own, key=lambda c: c[0])
+    node = min((t[0] for t in mine), key=str)
     raise _schema_too_large(node, f"; this file holds {n}").locate([name]).at(name)
+
+
+@lru_cache(maxsize=1)
+def _bundled_schema() -> frozenset[tuple[Any, Any, Any]]:
+    return frozenset(t for _, g in bundled_parts() for t in g if _is_schema(t))
 
 
 def _schema_too_large(node: Any, where: str = "") -> InferenceTooLarge:

@@ -452,25 +452,6 @@ class PolygonEdges:
         self.normal = np.stack([self.D[:, 1] / safe, -self.D[:, 0] / safe], axis=1)
         #: area centroids of the polygons, (n_polygons, 2)
         self.centroids = np.array([[p.centroid.x, p.centroid.y] for p in polygons], dtype=float).reshape(-1, 2)
-        self._depth: np.ndarray | None = None
-
-    @property
-    def depth(self) -> np.ndarray:
-        """(n_polygons,) the deepest a point can be inside each polygon's exterior ring (m): the radius of
-        its largest inscribed circle, so the signed distance to the ring is never below -depth. Computed
-        on first use (shapely's maximum inscribed circle, to 1 cm) and kept with the edges."""
-        if self._depth is None:
-            out = np.zeros(self.n_polygons)
-            for j in range(self.n_polygons):
-                lo = self.starts[j]
-                hi = self.starts[j + 1] if j + 1 < self.n_polygons else self.n_edges
-                ring = Polygon(self.A[lo:hi])
-                if ring.is_valid and ring.area > 0:
-                    out[j] = float(shapely.maximum_inscribed_circle(ring, 0.01).length)
-                else:   # a degenerate ring: bounded by half its extent
-                    out[j] = 0.5 * float(np.ptp(self.A[lo:hi], axis=0).max(initial=0.0))
-            self._depth = out
-        return self._depth
 
     @property
     def n_edges(self) -> int:
@@ -512,6 +493,33 @@ def polygon_edges(polygons: Sequence[Polygon]) -> PolygonEdges:
     if len(_EDGE_CACHE) > 64:
         _EDGE_CACHE.popitem(last=False)
     return pe
+
+
+#: depth (m) of avoid-area polygons, by polygon identity (the polygon kept alive so that ids stay unique)
+_DEPTH_CACHE: OrderedDict[int, tuple[Polygon, float]] = OrderedDict()
+
+
+def area_depth(poly: Polygon) -> float:
+    """An upper bound (m) on how deep a point can lie inside ``poly``'s exterior ring — the radius of its
+    largest inscribed circle, found to a tolerance that grows with the area's size (5 % of the square root
+    of its area, at least 2 cm) plus that tolerance — so that the signed distance to the ring is never
+    below -depth. Cached by polygon identity: static areas are computed once; a person's moving zone, a
+    new polygon each tick, costs one estimate (~0.1-0.5 ms) per tick."""
+    hit = _DEPTH_CACHE.get(id(poly))
+    if hit is not None and hit[0] is poly:
+        _DEPTH_CACHE.move_to_end(id(poly))
+        return hit[1]
+    ring = Polygon(poly.exterior)
+    if ring.is_valid and ring.area > 0:
+        tol = max(0.02, 0.05 * math.sqrt(ring.area))
+        depth = float(shapely.maximum_inscribed_circle(ring, tol).length) + tol
+    else:   # a degenerate ring: bounded by half its extent
+        minx, miny, maxx, maxy = ring.bounds
+        depth = 0.5 * max(maxx - minx, maxy - miny)
+    _DEPTH_CACHE[id(poly)] = (poly, depth)
+    if len(_DEPTH_CACHE) > 256:
+        _DEPTH_CACHE.popitem(last=False)
+    return depth
 
 
 def _areas(terms: Sequence[Term]) -> list[Polygon]:
@@ -677,7 +685,8 @@ class AvoidAreaBuilder(TermBuilder):
     """Objective: discourage entering or lingering in avoid areas. Per step and area, a squared hinge
     w_avoid · max(0, radius + avoid_margin - s_k)² on the signed distance s (m, negative inside)
     linearised at the predicted position p̂_k: s_k ≈ s(p̂_k) + g·(p_k - p̂_k), g its gradient, and
-    bounded below by -depth, the area's largest inscribed radius (no point of the area is deeper).
+    bounded below by -depth, the area's largest inscribed radius (no point of the area is deeper;
+    :func:`area_depth`).
 
     The bound matters for thin areas (SB8's 0.5 m band along a lane's border, a margin round a pillar):
     linearised at a point just inside the band, the distance falls without end across it, so crossing the
@@ -737,7 +746,7 @@ class AvoidAreaBuilder(TermBuilder):
             s0 = np.where(ins, -dk, dk)
             G[:, :, j] = g.T
             H[:, j] = s0 - np.einsum("ki,ki->k", g, P)
-        D[:, :pe.n_polygons] = pe.depth[None, :]
+        D[:, :pe.n_polygons] = np.array([area_depth(a) for a in areas])[None, :]
         return {"AvoidArea.g": G.reshape(2, N * slots), "AvoidArea.h": H.reshape(1, N * slots),
                 "AvoidArea.depth": D.reshape(1, N * slots)}
 
@@ -788,7 +797,13 @@ class CostToGoBuilder(TermBuilder):
     With the field comes, optionally (``keep_n``, ``keep_c`` of :class:`kgcop.guidance.Guidance`), a convex
     area of up to 4 half-planes that every predicted position stays in (hard, relaxed so that the
     current position always satisfies it): the lane of the route's current leg, grown so that the
-    footprint still overlaps it — the drive area the drive EB's objectives depend on."""
+    footprint still overlaps it — the drive area the drive EB's objectives depend on.
+
+    For a unicycle the cost-to-go also counts the time still to turn toward the way on, at the same steps:
+    (1 - cos(θ_k - φ)) · π / (2 ω_lim) s, φ the guidance's drive direction at the robot (``direction(x,
+    y)``, the field's carrot) and ω_lim the active rotational limit. V depends on the position only, so
+    without it a robot facing away from its way on, with its rotation limited, gained nothing by turning
+    within the horizon and stood."""
 
     def slots(self, terms: Sequence[Term], settings: MPCSettings) -> int:
         return 1 if terms else 0
