@@ -151,7 +151,7 @@ class ControlLoop:
         """Build the MPC problem before the first tick (so the first tick meets its deadline); returns
         the build time (s). COPs that fit the controller's structure floor reuse this problem."""
         from kgcop.runtime.mpc import cop_from_terms
-        return self.controller.mpc.prebuild(cop_from_terms([]))
+        return self.controller.mpc.prebuild(cop_from_terms([]), self.controller.settings.robot)
 
     # --- mission-level calls (between ticks) ---------------------------------------------------------
     def set_priority(self, priority: Sequence[str]) -> None:

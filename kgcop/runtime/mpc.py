@@ -153,9 +153,12 @@ class MPCSettings:
     w_avoid: float = 40.0
     #: weight of CostToGo, on the guidance field's cost-to-go (s) at the end of the horizon
     w_cost_to_go: float = 10.0
-    #: CostToGo: nodes per side and spacing (m) of the field patch around the robot; the patch must
-    #: span more than v_max x horizon x dt on each side ((nodes - 3) / 2 x spacing >= 2.1 m here)
-    cost_to_go_nodes: int = 46
+    #: CostToGo: nodes per side and spacing (m) of the field patch around the robot. The patch must span
+    #: more than the robot can drive in one horizon on each side ((nodes - 3) / 2 x spacing >= v_max x
+    #: horizon x dt); None sizes it so for the robot of each solve (:meth:`patch_nodes`: 35 nodes at 1 m/s
+    #: and the default horizon). A fixed number fixes it (a faster robot's far positions are then clamped
+    #: to the patch's edge)
+    cost_to_go_nodes: int | None = None
     cost_to_go_spacing: float = 0.1
     #: CostToGo: intermediate steps whose cost-to-go counts too, at this weight relative to the end's
     #: (a running cost every 3rd step): with the end alone, arriving at the last step is as good as
@@ -198,6 +201,19 @@ class MPCSettings:
             raise ValueError(f"solver must be one of {SOLVERS}, got {self.solver!r}")
         if self.horizon < 1 or not self.dt > 0 or not self.radius >= 0:
             raise ValueError("horizon >= 1, dt > 0 and radius >= 0 are required")
+        if self.cost_to_go_nodes is not None and self.cost_to_go_nodes < 5:
+            raise ValueError(f"cost_to_go_nodes must be None or >= 5, got {self.cost_to_go_nodes!r}")
+        if not self.cost_to_go_spacing > 0:
+            raise ValueError(f"cost_to_go_spacing must be > 0, got {self.cost_to_go_spacing!r}")
+
+    def patch_nodes(self, v_max: float) -> int:
+        """Nodes per side of the cost-to-go patch: ``cost_to_go_nodes`` if set, else enough for a robot of
+        ``v_max`` (m/s) to stay on it for the whole horizon, with one spare node each side (the B-spline
+        is clamped 1 node inside the edge): 2 ceil(v_max N dt / spacing) + 5."""
+        if self.cost_to_go_nodes is not None:
+            return self.cost_to_go_nodes
+        reach = max(float(v_max), 0.0) * self.horizon * self.dt
+        return 2 * math.ceil(reach / self.cost_to_go_spacing - 1e-9) + 5
 
     @property
     def nu(self) -> int:
@@ -983,6 +999,8 @@ class MPC:
 
     def __init__(self, settings: MPCSettings | None = None):
         self.settings = settings or MPCSettings()
+        #: the settings as given (``cost_to_go_nodes`` None: sized to the robot of each solve)
+        self._patch_settings = self.settings
         self._cache: OrderedDict[tuple[Any, ...], _Problem] = OrderedDict()
         self._prev: dict[str, Any] | None = None
         #: ticks to go before the next second start may be tried
@@ -1039,8 +1057,15 @@ class MPC:
 
     def _key(self, slots: dict[str, int]) -> tuple[Any, ...]:
         s = self.settings
-        return (s.model, s.horizon, s.dt, s.solver, s.qpsol,
+        return (s.model, s.horizon, s.dt, s.solver, s.qpsol, s.cost_to_go_nodes,
                 tuple(sorted((fid, n) for fid, n in slots.items() if n > 0)))
+
+    def _size_patch(self, robot: RobotLimits) -> None:
+        """Fix the cost-to-go patch's size for ``robot`` (see :meth:`MPCSettings.patch_nodes`); it is part of
+        the problem structure, so a robot with another speed gets its own problems."""
+        n = self._patch_settings.patch_nodes(robot.v_max)
+        if n != self.settings.cost_to_go_nodes:
+            self.settings = replace(self.settings, cost_to_go_nodes=n)
 
     def _problem(self, key: tuple[Any, ...], slots: dict[str, int]) -> tuple[_Problem, float]:
         prob = self._cache.get(key)
@@ -1090,6 +1115,8 @@ class MPC:
                 # dropped beside a scenario could redirect IPOPT's output or change the controller
                 "ipopt.option_file_name": "",
                 "ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False, "error_on_fail": False,
+                # the parameters' multipliers are not used (another pass over the problem's expressions)
+                "calc_lam_p": False,
                 "ipopt.max_iter": s.max_iter, "ipopt.tol": s.tol,
                 "ipopt.constr_viol_tol": s.constraint_tol * 0.1,
                 "ipopt.acceptable_tol": max(s.tol * 100, 1e-4),
@@ -1102,6 +1129,14 @@ class MPC:
                 # monotone rule spends ~15 iterations walking mu down to tol; measured on the four paper
                 # scenarios: 40 % fewer iterations, the same trajectories' goal times and clearances
                 "ipopt.mu_strategy": "adaptive",
+                # iterative refinement of the KKT solves only when IPOPT's residual test asks for it (default:
+                # at least one step every solve); replaying the four paper scenarios' solves: the same iterations,
+                # ~8 % less time (monotone mu from 1e-6 was ~12 % faster on the slowest tenth but took up to
+                # twice the iterations on cold starts and hard ticks, so the barrier rule stays adaptive)
+                "ipopt.min_refinement_steps": 0,
+                # no MUMPS scaling of the KKT matrix (the problem is written in m, rad, s: all O(1)); replayed:
+                # the same iterations, objectives within 1e-8, ~7 % less time
+                "ipopt.mumps_permuting_scaling": 0, "ipopt.mumps_scaling": 0,
             }
         if s.qpsol == "osqp":
             qp_opts: dict[str, Any] = {"osqp": {"verbose": False, "eps_abs": 1e-7, "eps_rel": 1e-7,
@@ -1144,8 +1179,10 @@ class MPC:
         return _Problem(key=key, solver=solver, layout=layout, n_p=off, lbg=lbg, ubg=ubg, u_idx=u_idx,
                         x_idx=x_idx, n_w=w.shape[0], slots=slots, build_time=0.0)
 
-    def prebuild(self, cop: COP) -> float:
-        """Build (and cache) the problem structure ``cop`` needs ahead of time; returns the build time (s)."""
+    def prebuild(self, cop: COP, robot: RobotLimits | None = None) -> float:
+        """Build (and cache) the problem structure ``cop`` needs ahead of time for ``robot`` (default
+        :class:`RobotLimits`); returns the build time (s)."""
+        self._size_patch(robot or RobotLimits())
         slots = self.structure_slots(self._terms_by_function(cop))
         return self._problem(self._key(slots), slots)[1]
 
@@ -1192,6 +1229,7 @@ class MPC:
         for a term without builder; solver trouble is reported in the result, never raised."""
         self._guidance = guidance
         t_prep = time.perf_counter()
+        self._size_patch(robot)
         s = self.settings
         nu = s.nu
         x0 = np.asarray(state, dtype=float)[:3]
@@ -1351,6 +1389,7 @@ class MPC:
         """Baseline: build a fresh ``casadi.Opti`` problem from the same builders and call ``solve()``
         (no cache, no warm start). Same formulation and solver settings as :meth:`solve`; for benchmarks."""
         t0 = time.perf_counter()
+        self._size_patch(robot)
         s = self.settings
         x0 = np.asarray(state, dtype=float)[:3]
         by = self._terms_by_function(cop)
