@@ -526,3 +526,35 @@ def test_avoid_area_distance_is_bounded_by_its_inscribed_radius():
     out = M.builder("AvoidArea").fill(tick, [T("AvoidArea", area=band, intention="Safety")], 8)
     depth = out["AvoidArea.depth"].reshape(s.horizon, 8)
     assert np.all(depth[:, 0] == M.area_depth(band)) and np.all(depth[:, 1:] == 0.0)
+
+
+def test_the_cost_to_go_patch_covers_what_the_robot_can_reach_in_one_horizon():
+    """The patch of field values the MPC interpolates is sized to the robot of the solve
+    (MPCSettings.patch_nodes): a 2 m/s robot drives 3 m in the 1.5 s horizon, beyond the 2.15 m a fixed
+    46-node patch spanned (positions beyond are clamped to its edge, where the field's slope is lost); a
+    1 m/s robot gets 35 nodes instead of 46 (the tick's B-spline products fall by 40 %). A fixed number
+    is kept as given."""
+    s = MPCSettings()
+    for v in (0.3, 1.0, 1.43, 2.0, 3.5):
+        n = s.patch_nodes(v)
+        assert (n - 3) / 2 * s.cost_to_go_spacing >= v * s.horizon * s.dt - 1e-9
+        assert (n - 5) / 2 * s.cost_to_go_spacing < v * s.horizon * s.dt + s.cost_to_go_spacing
+    assert s.patch_nodes(1.0) == 35 and MPCSettings(cost_to_go_nodes=46).patch_nodes(2.0) == 46
+    with pytest.raises(ValueError):
+        MPCSettings(cost_to_go_nodes=3)
+
+    from kgcop.runtime.guidance import Guidance, arrival_region, build_field
+    guidance = Guidance(build_field(rect(0, 0, 30, 4), arrival_region(rect(27, 1, 28.5, 3), R), v_max=2.0, radius=R))
+    fast = RobotLimits(v_max=2.0, omega_max=1.5)
+    mpc = MPC(untimed())
+    cop = cop_from_terms([speed(), T("CostToGo", input_type=TRANS)])
+    x = np.array([3.0, 2.0, 0.0])
+    for _ in range(15):
+        res = mpc.solve(x, cop, fast, u_prev=None, guidance=guidance)
+        assert res.accepted
+        x, _ = integrate(x, Command(float(res.command[0]), float(res.command[1]), 0.0))
+    n = mpc.settings.cost_to_go_nodes
+    assert n == s.patch_nodes(2.0)
+    span = (n - 3) / 2 * s.cost_to_go_spacing
+    assert np.max(np.abs(res.X[-1, :2] - res.X[0, :2])) <= span       # the plan's end is on the patch
+    assert res.command[0] > 1.5          # and driving fast pays (1.72 m/s; 1.17 m/s with a fixed 46-node patch)

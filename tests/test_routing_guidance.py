@@ -214,3 +214,75 @@ def test_the_keep_area_admits_the_next_lane_only_near_the_portal(angle, turn, ra
     assert not inside(far, xy(*into_b(0.6)))          # far away: A only (grown by r - 5 cm < 0.6 m)
     assert inside(near, xy(*into_b(0.6)))             # near the portal: into B
     assert not inside(near, xy(*into_b(4.0)))         # but not B's far part
+
+
+def _descent(field, start, goal, step=0.1, n=400):
+    """Positions along the field's descent from ``start`` (steps of ``step`` m) until the goal is reached."""
+    p = np.asarray(start, dtype=float)
+    path = [p.copy()]
+    for _ in range(n):
+        if goal.contains(Point(*p)):
+            break
+        g = np.asarray(field.gradient(float(p[0]), float(p[1])), dtype=float)
+        norm = float(np.hypot(*g))
+        if norm < 1e-12:
+            break
+        p = p - step * g / norm
+        path.append(p.copy())
+    return np.array(path)
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, 135.0])
+@pytest.mark.parametrize("radius", [0.25, 0.35])
+@pytest.mark.parametrize("start_x", [8.0, 9.3])
+def test_the_field_changes_lanes_where_the_route_does(angle, radius, start_x):
+    """Two one-way lanes side by side (L1 westward above L2 eastward, 14 m, touching along their long side),
+    the robot in L1 and its goal in L2 east of it; the whole map turned by ``angle``. The route drives west
+    in L1 to the piece of the shared side at or ahead of the robot, then east in L2. The union of the two
+    lanes lets the field cross anywhere along the shared side (its strip is in both lanes, so two-way):
+    before, its way led down to the side and east along it, backwards with respect to L1 — to a crossing
+    the route, the keep area and the legs never take (campaign seed 1673321372456352718 drove 3.6 m
+    the wrong way and stood at L1's side above its goal). Now the way enters L2 within the route's piece
+    (measured: at most 0.2 m beyond its ends; with the plain union of the lanes 1.4-2.0 m beyond its
+    eastern end, in every case here)."""
+    from shapely import affinity
+
+    from kgcop.runtime.navigation import Navigator
+
+    def rot(g):
+        return affinity.rotate(g, angle, origin=(0, 0))
+
+    c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+    west = (-c, -s)
+    l1, l2 = box(0, 2.5, 14, 5.0), box(0, 0, 14, 2.5)
+    goal = box(12.0, 0.4, 13.4, 2.1)
+    start = rot(Point(start_x, 3.75))
+    graph = LaneGraph([Lane("L1", rot(l1), direction=west), Lane("L2", rot(l2), direction=(c, s))],
+                      radius=radius, v_max=1.0)
+    nav = Navigator(radius, 1.0)
+    nav.state.route = graph.route((start.x, start.y), rot(goal))
+    assert nav.state.route.lanes == ("L1", "L2")
+    portal = nav.state.route.legs[0].portal
+    # the region as Navigator._region builds it (no behavior map needed here)
+    ids = ["L1", "L2"]
+    lanes = graph.lanes["L1"].polygon.union(graph.lanes["L2"].polygon)
+    margin = radius - nav.settings.lane_overlap
+    union = lanes.buffer(margin, quad_segs=4, join_style="mitre")
+    closed = nav._closed_sides(graph, nav.state.route, 0, ids, start.x, start.y)
+    assert closed is not None
+    region = union.difference(closed)
+    directions = [(graph.lanes[i].polygon.buffer(margin, quad_segs=4, join_style="mitre"), graph.lanes[i].direction)
+                  for i in ids]
+    target = arrival_region(rot(goal), radius)
+
+    def back(p):        # map frame -> the lanes' frame (x along the lanes, y across)
+        q = affinity.rotate(Point(*p), -angle, origin=(0, 0))
+        return q.x, q.y
+
+    field = build_field(region, target, v_max=1.0, radius=radius, directions=directions, wrong_way_factor=5.0)
+    path = np.array([back(p) for p in _descent(field, (start.x, start.y), target)])
+    assert goal.buffer(0.2).contains(Point(*path[-1]))                # the way leads to the goal
+    k = int(np.argmax(path[:, 1] < 2.5))                          # first position in L2
+    x0, _, x1, _ = affinity.rotate(portal.region, -angle, origin=(0, 0)).bounds
+    assert x0 - 0.25 <= path[k, 0] <= x1 + 0.25                     # through the route's piece
+    assert region.contains(start) and region.contains(portal.region.centroid)

@@ -468,9 +468,10 @@ class Navigator:
                 bm.remove_sa(wid)
         self._waypoints = []
 
-    def _region(self, graph: LaneGraph | None, bm: Any) -> tuple[BaseGeometry, BaseGeometry, list] | None:
+    def _region(self, graph: LaneGraph | None, bm: Any, x: float | None = None,
+                y: float | None = None) -> tuple[BaseGeometry, BaseGeometry, list] | None:
         """(region the centre may be in, the lanes themselves, their (grown area, direction) pairs when
-        any is one-way) for the rest of the route."""
+        any is one-way) for the rest of the route, for the robot at (x, y) (see :meth:`_closed_sides`)."""
         goal_geom = bm.store.get(self.state.goal).geometry
         if graph is None:
             return None
@@ -486,7 +487,32 @@ class Navigator:
         margin = max(0.0, self.radius - self.settings.lane_overlap)
         directions = [(graph.lanes[i].polygon.buffer(margin, quad_segs=4, join_style="mitre"), graph.lanes[i].direction)
                       for i in ids] if any(graph.lanes[i].direction is not None for i in ids) else []
-        return lanes.buffer(margin, quad_segs=4, join_style="mitre"), lanes, directions
+        area = lanes.buffer(margin, quad_segs=4, join_style="mitre")
+        if route is not None and x is not None and y is not None:
+            closed = self._closed_sides(graph, route, first, ids, x, y)
+            if closed is not None:
+                area = area.difference(closed)
+        return area, lanes, directions
+
+    def _closed_sides(self, graph: LaneGraph, route: Route, first: int, ids: Sequence[str], x: float,
+                      y: float) -> BaseGeometry | None:
+        """Where lanes of the rest of the route lie side by side (a touching portal, split into pieces),
+        the pieces the route does not pass through: the field's region leaves them out, so that the way
+        it shows changes lanes where the route does. The union of the lanes alone would let it cross
+        anywhere along the shared side — backwards along a one-way lane (whose wrong way only costs more
+        in the field) to a crossing the route never takes, and the keep area, the legs and the behavior
+        map (SB8's band round the leg's lane) know only the route's. The footprint round the robot
+        (with two cells to spare) stays open, so that a robot standing at the side is never cut off."""
+        on_route = set(ids)
+        used = {leg.portal.id for leg in route.legs[first:] if leg.portal is not None}
+        pieces = [p.region for p in graph.portals.values()
+                  if p.touching and p.a in on_route and p.b in on_route and p.id not in used]
+        if not pieces:
+            return None
+        closed = shapely.union_all(pieces)
+        keep_open = [graph.portals[i].region for i in used if i in graph.portals]
+        keep_open.append(Point(x, y).buffer(self.radius + 2 * self.settings.cell, quad_segs=8))
+        return closed.difference(shapely.union_all(keep_open))
 
     # -- the field ---------------------------------------------------------------------------------------
     def _binding(self, intention: str, drive_intention: str) -> bool:
@@ -574,7 +600,7 @@ class Navigator:
         dyn_due = now - self._field_time >= st.refresh_period and bm.store.dynamic_version != self._dyn_seen
         if not stale and not (dyn_due and (self._obstacle_since or self._memory)):
             return installed
-        region = self._region(graph, bm)
+        region = self._region(graph, bm, x, y)
         if region is None:
             self.field = self.static_field = None
             self._static_key = static_key
