@@ -771,7 +771,8 @@ def _stage_nodes(n: int, k: int, N: int) -> int:
     """Nodes per side of the window of the cost-to-go patch that step k of N can reach (the patch's n
     nodes cover the whole horizon; step k reaches k/N of that, plus one node), same parity as n, at
     least 5. Each step's B-spline is written over its window only: at (3, 6, 9, 12, 15) of 15 with 46
-    nodes 14, 24, 32, 40, 46 nodes a side, 5,512 products instead of 10,580; the value is the same
+    nodes 14, 24, 32, 40, 46 nodes a side, 5,512 products instead of 10,580 (with the 35 nodes of a 1 m/s
+    robot, :meth:`MPCSettings.patch_nodes`: 13, 19, 25, 31, 35 and 3,341); the value is the same
     wherever the step can be (42 campaign runs and the four paper scenarios: the same trajectories,
     bit for bit, as over the whole patch)."""
     m = 3 + math.ceil((n - 3) * k / N) + 2
@@ -806,8 +807,10 @@ class CostToGoBuilder(TermBuilder):
     m apart (map-frame axes, origin a parameter), filled each tick by sampling the field, and
     interpolated with quadratic B-splines (C1, so IPOPT sees a smooth landscape; the B-spline smooths
     the field over about one spacing). The patch moves with the robot, so the problem is built once and
-    reused; it spans ±(nodes - 3)/2 spacings, more than the robot can drive in one horizon at the limits
-    it is built for (positions beyond are clamped to the patch). Without a guidance field (none given to
+    reused; it spans ±(nodes - 3)/2 spacings, more than the robot of the solve can drive in one horizon
+    (:meth:`MPCSettings.patch_nodes`; part of the problem's structure; positions beyond are clamped to the
+    patch). The B-spline products dominate the problem's expressions (three quarters of the objective's,
+    gradient's and Hessian's SX instructions at 35 nodes), so the patch is no bigger than that. Without a guidance field (none given to
     :meth:`MPC.solve`) the term is inactive. Several terms (several drive areas) are one objective.
 
     With the field comes, optionally (``keep_n``, ``keep_c`` of :class:`kgcop.guidance.Guidance`), a convex
