@@ -365,3 +365,16 @@ def test_liveness_the_cost_to_go_counts_the_turn_toward_the_way_on(seed):
     Fixed by: the cost-to-go's turn term (mpc.py, CostToGoBuilder)."""
     rec = check(seed, version=V2)
     assert rec["outcome"] == "goal", rec["reason"]
+
+
+def test_liveness_the_field_changes_lanes_where_the_route_does():
+    """Campaign seed 1 (generator 2) at e591ce4 and after: one-way pair, Table 1, Safety first, a person on
+    the robot for its first 18.8 s. The field's region was the union of the two lanes, whose shared side is
+    in both (two-way), so its way led 3.6 m backwards along the westward lane to a cheaper crossing that the
+    route, the keep area and SB8's band do not know; there the robot stood at the lane's side, sliding to
+    and fro (an oscillation: a failing run). With the sides the route does not cross left out of the field
+    (``Navigator._closed_sides`` returning None brings the oscillation back, measured), it drives west to
+    the route's crossing, changes lanes there and is driving east toward its goal, 1 m before it, when the
+    46.4 s run ends. Fixed by: the field's closed sides (navigation.py)."""
+    rec = check(1673321372456352718, version=V2)
+    assert rec["outcome"] in ("goal", "incomplete"), rec["reason"]
