@@ -532,14 +532,15 @@ def test_the_cost_to_go_patch_covers_what_the_robot_can_reach_in_one_horizon():
     """The patch of field values the MPC interpolates is sized to the robot of the solve
     (MPCSettings.patch_nodes): a 2 m/s robot drives 3 m in the 1.5 s horizon, beyond the 2.15 m a fixed
     46-node patch spanned (positions beyond are clamped to its edge, where the field's slope is lost); a
-    1 m/s robot gets 35 nodes instead of 46 (the tick's B-spline products fall by 40 %). A fixed number
-    is kept as given."""
+    1 m/s robot gets 36 nodes instead of 46 (the tick's B-spline products fall by 36 %), an even number
+    like 46, so the nodes sit where they did. A fixed number is kept as given."""
     s = MPCSettings()
     for v in (0.3, 1.0, 1.43, 2.0, 3.5):
         n = s.patch_nodes(v)
         assert (n - 3) / 2 * s.cost_to_go_spacing >= v * s.horizon * s.dt - 1e-9
-        assert (n - 5) / 2 * s.cost_to_go_spacing < v * s.horizon * s.dt + s.cost_to_go_spacing
-    assert s.patch_nodes(1.0) == 35 and MPCSettings(cost_to_go_nodes=46).patch_nodes(2.0) == 46
+        assert (n - 6) / 2 * s.cost_to_go_spacing < v * s.horizon * s.dt + s.cost_to_go_spacing
+        assert n % 2 == 0
+    assert s.patch_nodes(1.0) == 36 and MPCSettings(cost_to_go_nodes=46).patch_nodes(2.0) == 46
     with pytest.raises(ValueError):
         MPCSettings(cost_to_go_nodes=3)
 

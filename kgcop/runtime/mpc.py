@@ -155,7 +155,7 @@ class MPCSettings:
     w_cost_to_go: float = 10.0
     #: CostToGo: nodes per side and spacing (m) of the field patch around the robot. The patch must span
     #: more than the robot can drive in one horizon on each side ((nodes - 3) / 2 x spacing >= v_max x
-    #: horizon x dt); None sizes it so for the robot of each solve (:meth:`patch_nodes`: 35 nodes at 1 m/s
+    #: horizon x dt); None sizes it so for the robot of each solve (:meth:`patch_nodes`: 36 nodes at 1 m/s
     #: and the default horizon). A fixed number fixes it (a faster robot's far positions are then clamped
     #: to the patch's edge)
     cost_to_go_nodes: int | None = None
@@ -208,12 +208,14 @@ class MPCSettings:
 
     def patch_nodes(self, v_max: float) -> int:
         """Nodes per side of the cost-to-go patch: ``cost_to_go_nodes`` if set, else enough for a robot of
-        ``v_max`` (m/s) to stay on it for the whole horizon, with one spare node each side (the B-spline
-        is clamped 1 node inside the edge): 2 ceil(v_max N dt / spacing) + 5."""
+        ``v_max`` (m/s) to stay on it for the whole horizon (the B-spline is clamped 1 node inside the
+        edge), with a spare node each side, and even: 2 ceil(v_max N dt / spacing) + 6. An even count puts
+        the robot between nodes, as the 46 nodes of before did, so that the nodes sample the field where
+        they did (an odd count shifts them by half a spacing: the smoothed field differs by that much)."""
         if self.cost_to_go_nodes is not None:
             return self.cost_to_go_nodes
         reach = max(float(v_max), 0.0) * self.horizon * self.dt
-        return 2 * math.ceil(reach / self.cost_to_go_spacing - 1e-9) + 5
+        return 2 * math.ceil(reach / self.cost_to_go_spacing - 1e-9) + 6
 
     @property
     def nu(self) -> int:
@@ -771,8 +773,8 @@ def _stage_nodes(n: int, k: int, N: int) -> int:
     """Nodes per side of the window of the cost-to-go patch that step k of N can reach (the patch's n
     nodes cover the whole horizon; step k reaches k/N of that, plus one node), same parity as n, at
     least 5. Each step's B-spline is written over its window only: at (3, 6, 9, 12, 15) of 15 with 46
-    nodes 14, 24, 32, 40, 46 nodes a side, 5,512 products instead of 10,580 (with the 35 nodes of a 1 m/s
-    robot, :meth:`MPCSettings.patch_nodes`: 13, 19, 25, 31, 35 and 3,341); the value is the same
+    nodes 14, 24, 32, 40, 46 nodes a side, 5,512 products instead of 10,580 (with the 36 nodes of a 1 m/s
+    robot, :meth:`MPCSettings.patch_nodes`: 12, 20, 26, 32, 36 and 3,540); the value is the same
     wherever the step can be (42 campaign runs and the four paper scenarios: the same trajectories,
     bit for bit, as over the whole patch)."""
     m = 3 + math.ceil((n - 3) * k / N) + 2
@@ -810,7 +812,7 @@ class CostToGoBuilder(TermBuilder):
     reused; it spans ±(nodes - 3)/2 spacings, more than the robot of the solve can drive in one horizon
     (:meth:`MPCSettings.patch_nodes`; part of the problem's structure; positions beyond are clamped to the
     patch). The B-spline products dominate the problem's expressions (three quarters of the objective's,
-    gradient's and Hessian's SX instructions at 35 nodes), so the patch is no bigger than that. Without a guidance field (none given to
+    gradient's and Hessian's SX instructions at 36 nodes), so the patch is no bigger than that. Without a guidance field (none given to
     :meth:`MPC.solve`) the term is inactive. Several terms (several drive areas) are one objective.
 
     With the field comes, optionally (``keep_n``, ``keep_c`` of :class:`kgcop.guidance.Guidance`), a convex
