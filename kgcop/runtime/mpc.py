@@ -1004,8 +1004,8 @@ class MPC:
 
     def __init__(self, settings: MPCSettings | None = None):
         self.settings = settings or MPCSettings()
-        #: the settings as given (``cost_to_go_nodes`` None: sized to the robot of each solve)
-        self._patch_settings = self.settings
+        #: ``cost_to_go_nodes`` was given as None: the patch is sized to the robot of each solve
+        self._auto_patch = self.settings.cost_to_go_nodes is None
         self._cache: OrderedDict[tuple[Any, ...], _Problem] = OrderedDict()
         self._prev: dict[str, Any] | None = None
         #: ticks to go before the next second start may be tried
@@ -1068,7 +1068,9 @@ class MPC:
     def _size_patch(self, robot: RobotLimits) -> None:
         """Fix the cost-to-go patch's size for ``robot`` (see :meth:`MPCSettings.patch_nodes`); it is part of
         the problem structure, so a robot with another speed gets its own problems."""
-        n = self._patch_settings.patch_nodes(robot.v_max)
+        if not self._auto_patch:
+            return
+        n = replace(self.settings, cost_to_go_nodes=None).patch_nodes(robot.v_max)
         if n != self.settings.cost_to_go_nodes:
             self.settings = replace(self.settings, cost_to_go_nodes=n)
 
