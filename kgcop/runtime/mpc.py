@@ -1137,12 +1137,13 @@ class MPC:
                 # scenarios: 40 % fewer iterations, the same trajectories' goal times and clearances
                 "ipopt.mu_strategy": "adaptive",
                 # iterative refinement of the KKT solves only when IPOPT's residual test asks for it (default:
-                # at least one step every solve); replaying the four paper scenarios' solves: the same iterations,
-                # ~8 % less time (monotone mu from 1e-6 was ~12 % faster on the slowest tenth but took up to
-                # twice the iterations on cold starts and hard ticks, so the barrier rule stays adaptive)
+                # at least one step every solve); benchmarks/bench_ipopt_options.py on 5.2.4 / 5.2.2: the same
+                # iterations, 4-5 % less time on the slowest tenth of solves (monotone mu from 1e-6 is 14 %
+                # faster there but took up to twice the iterations on a cold start and a hard tick, so the
+                # barrier rule stays adaptive)
                 "ipopt.min_refinement_steps": 0,
-                # no MUMPS scaling of the KKT matrix (the problem is written in m, rad, s: all O(1)); replayed:
-                # the same iterations, objectives within 1e-8, ~7 % less time
+                # no MUMPS scaling of the KKT matrix (the problem is written in m, rad, s: all O(1)); same
+                # script: the same iterations, objectives within 3e-10, 6-7 % less time
                 "ipopt.mumps_permuting_scaling": 0, "ipopt.mumps_scaling": 0,
             }
         if s.qpsol == "osqp":
