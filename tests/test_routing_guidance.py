@@ -130,7 +130,7 @@ def test_the_field_reads_only_the_behavior_areas_that_reach_its_grid(tmp_path, m
         nav._refresh_field(bm, nav._lane_graph(bm), x, y, 0.0, force=True)     # from every BA of the map
         monkeypatch.undo()
         assert np.array_equal(nav.field.V, restricted), n
-        region = nav._region(nav._lane_graph(bm), bm)[0]
+        region = nav._region(nav._lane_graph(bm), bm, x, y)[0]
         extent = field_extent(region, nav.settings.cell, nav.settings.max_cells).buffer(nav._reach())
         counts.append((len(bm.bas_near(extent)), len(bm.bas)))
     (near_small, all_small), (near_big, all_big) = counts
@@ -235,16 +235,17 @@ def _descent(field, start, goal, step=0.1, n=400):
 @pytest.mark.parametrize("angle", [0.0, 30.0, 135.0])
 @pytest.mark.parametrize("radius", [0.25, 0.35])
 @pytest.mark.parametrize("start_x", [8.0, 9.3])
-def test_the_field_changes_lanes_where_the_route_does(angle, radius, start_x):
-    """Two one-way lanes side by side (L1 westward above L2 eastward, 14 m, touching along their long side),
-    the robot in L1 and its goal in L2 east of it; the whole map turned by ``angle``. The route drives west
-    in L1 to the piece of the shared side at or ahead of the robot, then east in L2. The union of the two
-    lanes lets the field cross anywhere along the shared side (its strip is in both lanes, so two-way):
-    before, its way led down to the side and east along it, backwards with respect to L1 — to a crossing
-    the route, the keep area and the legs never take (campaign seed 1673321372456352718 drove 3.6 m
-    the wrong way and stood at L1's side above its goal). Now the way enters L2 within the route's piece
-    (measured: at most 0.2 m beyond its ends; with the plain union of the lanes 1.4-2.0 m beyond its
-    eastern end, in every case here)."""
+@pytest.mark.parametrize("one_way", [True, False], ids=["one_way", "two_way"])
+def test_the_field_changes_lanes_where_the_route_does(angle, radius, start_x, one_way):
+    """Two lanes side by side (L1 above L2, 14 m, touching along their long side; one-way: L1 westward and
+    L2 eastward), the robot in L1 and its goal in L2 east of it; the whole map turned by ``angle``. The
+    union of the two lanes lets the field cross anywhere along the shared side (its strip is in both
+    lanes, so two-way): before, its way led down to the side and along it, on a one-way pair backwards
+    with respect to L1, to a crossing the route, the keep area and the legs never take (campaign seed
+    1673321372456352718 drove 3.6 m the wrong way and stood at L1's side above its goal). Now the way
+    enters L2 within the route's piece (measured: at most 0.2 m beyond its ends; with the plain union of
+    the lanes, ``_closed_sides`` returning None, 1.4-2.0 m beyond the piece in every one-way case).
+    Two-way lanes: the route's piece is the one nearest the goal, and the way crosses there either way."""
     from shapely import affinity
 
     from kgcop.runtime.navigation import Navigator
@@ -252,37 +253,26 @@ def test_the_field_changes_lanes_where_the_route_does(angle, radius, start_x):
     def rot(g):
         return affinity.rotate(g, angle, origin=(0, 0))
 
-    c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
-    west = (-c, -s)
-    l1, l2 = box(0, 2.5, 14, 5.0), box(0, 0, 14, 2.5)
-    goal = box(12.0, 0.4, 13.4, 2.1)
-    start = rot(Point(start_x, 3.75))
-    graph = LaneGraph([Lane("L1", rot(l1), direction=west), Lane("L2", rot(l2), direction=(c, s))],
-                      radius=radius, v_max=1.0)
-    nav = Navigator(radius, 1.0)
-    nav.state.route = graph.route((start.x, start.y), rot(goal))
-    assert nav.state.route.lanes == ("L1", "L2")
-    portal = nav.state.route.legs[0].portal
-    # the region as Navigator._region builds it (no behavior map needed here)
-    ids = ["L1", "L2"]
-    lanes = graph.lanes["L1"].polygon.union(graph.lanes["L2"].polygon)
-    margin = radius - nav.settings.lane_overlap
-    union = lanes.buffer(margin, quad_segs=4, join_style="mitre")
-    closed = nav._closed_sides(graph, nav.state.route, 0, ids, start.x, start.y)
-    assert closed is not None
-    region = union.difference(closed)
-    directions = [(graph.lanes[i].polygon.buffer(margin, quad_segs=4, join_style="mitre"), graph.lanes[i].direction)
-                  for i in ids]
-    target = arrival_region(rot(goal), radius)
-
     def back(p):        # map frame -> the lanes' frame (x along the lanes, y across)
         q = affinity.rotate(Point(*p), -angle, origin=(0, 0))
         return q.x, q.y
 
-    field = build_field(region, target, v_max=1.0, radius=radius, directions=directions, wrong_way_factor=5.0)
-    path = np.array([back(p) for p in _descent(field, (start.x, start.y), target)])
-    assert goal.buffer(0.2).contains(Point(*path[-1]))                # the way leads to the goal
-    k = int(np.argmax(path[:, 1] < 2.5))                          # first position in L2
-    x0, _, x1, _ = affinity.rotate(portal.region, -angle, origin=(0, 0)).bounds
-    assert x0 - 0.25 <= path[k, 0] <= x1 + 0.25                     # through the route's piece
+    c, s = math.cos(math.radians(angle)), math.sin(math.radians(angle))
+    l1, l2 = box(0, 2.5, 14, 5.0), box(0, 0, 14, 2.5)
+    goal = box(12.0, 0.4, 13.4, 2.1)
+    start = rot(Point(start_x, 3.75))
+    graph = LaneGraph([Lane("L1", rot(l1), direction=(-c, -s) if one_way else None),
+                       Lane("L2", rot(l2), direction=(c, s) if one_way else None)], radius=radius, v_max=1.0)
+    nav = Navigator(radius, 1.0)
+    nav.state.route = graph.route((start.x, start.y), rot(goal))
+    assert nav.state.route.lanes == ("L1", "L2")
+    portal = nav.state.route.legs[0].portal
+    region, _, directions = nav._region(graph, None, start.x, start.y)   # with a route it needs no map
     assert region.contains(start) and region.contains(portal.region.centroid)
+    field = build_field(region, arrival_region(rot(goal), radius), v_max=1.0, radius=radius,
+                        directions=directions, wrong_way_factor=5.0)
+    path = np.array([back(p) for p in _descent(field, (start.x, start.y), arrival_region(rot(goal), radius))])
+    assert goal.buffer(0.2).contains(Point(*path[-1]))                 # the way leads to the goal
+    k = int(np.argmax(path[:, 1] < 2.5))                               # first position in L2
+    x0, _, x1, _ = affinity.rotate(portal.region, -angle, origin=(0, 0)).bounds
+    assert x0 - 0.25 <= path[k, 0] <= x1 + 0.25                        # through the route's piece

@@ -1004,8 +1004,10 @@ class MPC:
 
     def __init__(self, settings: MPCSettings | None = None):
         self.settings = settings or MPCSettings()
-        #: ``cost_to_go_nodes`` was given as None: the patch is sized to the robot of each solve
+        #: ``cost_to_go_nodes`` was given as None: the patch is sized to the robot of each solve; the
+        #: top speed it was last sized for
         self._auto_patch = self.settings.cost_to_go_nodes is None
+        self._patch_speed: float | None = None
         self._cache: OrderedDict[tuple[Any, ...], _Problem] = OrderedDict()
         self._prev: dict[str, Any] | None = None
         #: ticks to go before the next second start may be tried
@@ -1068,11 +1070,11 @@ class MPC:
     def _size_patch(self, robot: RobotLimits) -> None:
         """Fix the cost-to-go patch's size for ``robot`` (see :meth:`MPCSettings.patch_nodes`); it is part of
         the problem structure, so a robot with another speed gets its own problems."""
-        if not self._auto_patch:
-            return
+        if not self._auto_patch or robot.v_max == self._patch_speed:
+            return      # the same robot as the last solve: nothing to do (every tick)
         n = replace(self.settings, cost_to_go_nodes=None).patch_nodes(robot.v_max)
-        if n != self.settings.cost_to_go_nodes:
-            self.settings = replace(self.settings, cost_to_go_nodes=n)
+        self.settings = replace(self.settings, cost_to_go_nodes=n)
+        self._patch_speed = robot.v_max
 
     def _problem(self, key: tuple[Any, ...], slots: dict[str, int]) -> tuple[_Problem, float]:
         prob = self._cache.get(key)

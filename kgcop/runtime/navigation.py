@@ -468,11 +468,10 @@ class Navigator:
                 bm.remove_sa(wid)
         self._waypoints = []
 
-    def _region(self, graph: LaneGraph | None, bm: Any, x: float | None = None,
-                y: float | None = None) -> tuple[BaseGeometry, BaseGeometry, list] | None:
+    def _region(self, graph: LaneGraph | None, bm: Any, x: float,
+                y: float) -> tuple[BaseGeometry, BaseGeometry, list] | None:
         """(region the centre may be in, the lanes themselves, their (grown area, direction) pairs when
         any is one-way) for the rest of the route, for the robot at (x, y) (see :meth:`_closed_sides`)."""
-        goal_geom = bm.store.get(self.state.goal).geometry
         if graph is None:
             return None
         route = self.state.route
@@ -480,7 +479,7 @@ class Navigator:
             first = max(0, self.state.leg - 1)
             ids = list(dict.fromkeys(leg.lane for leg in route.legs[first:]))
         else:   # no route: the lanes that hold the goal (the behavior map's own notion)
-            ids = graph.lanes_of(goal_geom)
+            ids = graph.lanes_of(bm.store.get(self.state.goal).geometry)
         if not ids:
             return None
         lanes = shapely.union_all([graph.lanes[i].polygon for i in ids])
@@ -488,7 +487,7 @@ class Navigator:
         directions = [(graph.lanes[i].polygon.buffer(margin, quad_segs=4, join_style="mitre"), graph.lanes[i].direction)
                       for i in ids] if any(graph.lanes[i].direction is not None for i in ids) else []
         area = lanes.buffer(margin, quad_segs=4, join_style="mitre")
-        if route is not None and x is not None and y is not None:
+        if route is not None:
             closed = self._closed_sides(graph, route, first, ids, x, y)
             if closed is not None:
                 area = area.difference(closed)
@@ -504,15 +503,13 @@ class Navigator:
         map (SB8's band round the leg's lane) know only the route's. The footprint round the robot
         (with two cells to spare) stays open, so that a robot standing at the side is never cut off."""
         on_route = set(ids)
-        used = {leg.portal.id for leg in route.legs[first:] if leg.portal is not None}
+        used = {leg.portal.id: leg.portal.region for leg in route.legs[first:] if leg.portal is not None}
         pieces = [p.region for p in graph.portals.values()
                   if p.touching and p.a in on_route and p.b in on_route and p.id not in used]
         if not pieces:
             return None
-        closed = shapely.union_all(pieces)
-        keep_open = [graph.portals[i].region for i in used if i in graph.portals]
-        keep_open.append(Point(x, y).buffer(self.radius + 2 * self.settings.cell, quad_segs=8))
-        return closed.difference(shapely.union_all(keep_open))
+        keep_open = [*used.values(), Point(x, y).buffer(self.radius + 2 * self.settings.cell, quad_segs=8)]
+        return shapely.union_all(pieces).difference(shapely.union_all(keep_open))
 
     # -- the field ---------------------------------------------------------------------------------------
     def _binding(self, intention: str, drive_intention: str) -> bool:
